@@ -1,0 +1,17 @@
+"""CLI command groups, one module per stage; `register_all` adds those that exist to the app."""
+
+from __future__ import annotations
+
+import importlib
+
+import typer
+
+# (module, attribute) pairs; each module defines `register(app)`. Stages add themselves here.
+_COMMAND_MODULES = (
+    "hoigen.commands.scene",
+)
+
+
+def register_all(app: typer.Typer) -> None:
+    for name in _COMMAND_MODULES:
+        importlib.import_module(name).register(app)

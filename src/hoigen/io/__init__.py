@@ -1,0 +1,1 @@
+"""Files in and out: motion files, atomic writes, exports."""
