@@ -9,6 +9,7 @@ import typer
 # (module, attribute) pairs; each module defines `register(app)`. Stages add themselves here.
 _COMMAND_MODULES = (
     "hoigen.commands.scene",
+    "hoigen.commands.plan",
 )
 
 

@@ -1,0 +1,106 @@
+"""`hoigen plan` and `hoigen eval planner`."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from hoigen.commands.common import console
+
+
+def _eval_group(app: typer.Typer) -> typer.Typer:
+    """The app's `eval` group, created here unless another stage registered it already."""
+    for info in app.registered_groups:
+        if info.name == "eval" and info.typer_instance is not None:
+            return info.typer_instance
+    group = typer.Typer(help="Evaluate a stage against the paper's metrics.", no_args_is_help=True)
+    app.add_typer(group, name="eval")
+    return group
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("plan")
+    def plan(
+        scene: Path = typer.Option(..., "--scene", help="scene.json to plan in."),
+        instruction: str = typer.Option(..., "--instruction", help="What should happen, in words."),
+        out: Path = typer.Option(..., "--out", help="Folder for plan.json and plan.png."),
+        llm: str = typer.Option("offline", "--llm", help="offline, openai:MODEL or replay:FILE."),
+        llm_base_url: Optional[str] = typer.Option(  # noqa: UP007 - typer needs Optional
+            None, "--llm-base-url", help="OpenAI-compatible server (vLLM, llama.cpp, Ollama)."
+        ),
+        baseline: bool = typer.Option(
+            False, "--baseline", help="Use the direct-position baseline instead of relations."
+        ),
+        seed: int = typer.Option(0, "--seed", help="Seed of the solver's sampling."),
+        force: bool = typer.Option(False, "--force", help="Overwrite an existing plan."),
+    ) -> None:
+        """Plan an instruction: LLM relations → scene map → ordered steps → A* paths."""
+        from hoigen.planner.pipeline import (
+            PLAN_PICTURE,
+            existing_plan_hash,
+            plan_input_hash,
+            plan_scene,
+        )
+
+        resumed = (
+            not force
+            and scene.is_file()
+            and existing_plan_hash(out) == plan_input_hash(scene, instruction, llm, seed, baseline)
+            and (out / PLAN_PICTURE).exists()
+        )
+        with console.status("planning…"):
+            path = plan_scene(scene, instruction, llm=llm, llm_base_url=llm_base_url, out_dir=out,
+                              baseline=baseline, seed=seed, force=force)
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        if resumed:
+            console.print(f"[green]up to date[/]: {path} already holds this plan.")
+        llm_info = doc["llm"]
+        n_steps = len(doc["steps"])
+        console.print(
+            f"[bold]{doc['scene']}[/]: {n_steps} step{'s' if n_steps != 1 else ''} moving "
+            f"{', '.join(s['object'] for s in doc['steps'])}; "
+            f"{llm_info['backend']}{':' + llm_info['model'] if llm_info.get('model') else ''} "
+            f"answered in {llm_info['attempts']} attempt{'s' if llm_info['attempts'] != 1 else ''}."
+        )
+        for k, step in enumerate(doc["steps"], start=1):
+            g = step["goal"]
+            console.print(
+                f"  {k}. {step['object']} → ({g['position'][0]:.2f}, {g['position'][1]:.2f}, "
+                f"{g['position'][2]:.2f}) yaw {g['yaw']:.0f}°  "
+                f"[dim]walk {len(step['approach_path'])} / carry {len(step['carry_path'])} waypoints[/]",
+                highlight=False,
+            )
+        for note in doc.get("notes", []):
+            console.print(f"  [dim]note: {note}[/]", highlight=False)
+        console.print(f"wrote {path} and {path.parent / PLAN_PICTURE}", highlight=False)
+
+    eval_app = _eval_group(app)
+
+    @eval_app.command("planner")
+    def eval_planner(
+        instructions: Path = typer.Option(
+            ..., "--instructions", help="JSONL file of {scene, instruction} lines."
+        ),
+        llm: str = typer.Option("offline", "--llm", help="offline, openai:MODEL or replay:FILE."),
+        llm_base_url: Optional[str] = typer.Option(None, "--llm-base-url"),  # noqa: UP007
+        seed: int = typer.Option(0, "--seed"),
+    ) -> None:
+        """PE_p / PE_o of ours (relations) and the direct-position baseline (paper §5.1)."""
+        from rich.progress import Progress
+
+        from hoigen.planner.evaluate import eval_table, evaluate_planner, failure_lines
+
+        with Progress(console=console, transient=True) as progress:
+            task = progress.add_task("instructions", total=None)
+
+            def tick(done: int, total: int, _text: str) -> None:
+                progress.update(task, completed=done, total=total)
+
+            result = evaluate_planner(instructions, llm=llm, llm_base_url=llm_base_url, seed=seed,
+                                      progress=tick)
+        console.print(eval_table(result))
+        for line in failure_lines(result):
+            console.print(f"  [dim]{line}[/]", highlight=False)

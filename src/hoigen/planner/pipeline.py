@@ -1,0 +1,343 @@
+"""The `plan` stage: scene + instruction → plan.json (+ plan.png), DESIGN §3.
+
+Ask the LLM backend for a relation program (or, for the baseline, direct placements), validate
+it structurally and by solving it (re-asking with the errors), compute the scene map, order the
+steps and find the paths. Outputs are written atomically, and only when everything succeeded.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import math
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from hoigen.errors import OutputExistsError, PlanError
+from hoigen.io.atomic import atomic_path, check_writable
+from hoigen.planner.ordering import order_steps, unchanged_error, unchanged_objects
+from hoigen.planner.paths import StepPaths, plan_paths
+from hoigen.planner.solver import (
+    Pose,
+    SceneMap,
+    layout_errors,
+    placements_scene_map,
+    solve_scene_map,
+)
+
+if TYPE_CHECKING:
+    from hoigen.planner.relations import PlanItem
+    from hoigen.scene import Scene
+
+PLAN_FILE = "plan.json"
+PLAN_PICTURE = "plan.png"
+PLAN_FORMAT_VERSION = 1
+_DECIMALS_M = 4
+_DECIMALS_DEG = 3
+
+
+@dataclass
+class PlanResult:
+    """Everything the planner decided for one instruction (before it is written out)."""
+
+    scene: Scene
+    instruction: str
+    program: Any  # RelationProgram or PlacementProgram
+    scene_map: SceneMap
+    steps: list[PlanItem]
+    paths: list[StepPaths] | None
+    notes: list[str]
+    attempts: int
+    backend: str
+    model: str | None
+    mode: str
+    seed: int = 0
+
+    @property
+    def relations(self) -> list:
+        return list(getattr(self.program, "relations", []))
+
+
+def _solver_checks(scene: Scene, program, seed: int, with_paths: bool, last_attempt: bool = False):
+    """Solve, order and (optionally) route `program`; returns (errors, solution or None).
+
+    Plan steps for objects that do not move are an error to re-ask about, except on the last
+    attempt, where they are dropped with a note (harmless, and better than no plan)."""
+    try:
+        scene_map = solve_scene_map(scene, program, seed=seed)
+    except PlanError as err:
+        return [str(err)], None
+    if not scene_map.moved():
+        return [
+            "The relations leave every object where it already is, so nothing would change; "
+            "give relations that move the objects the instruction is about."
+        ], None
+    unchanged = unchanged_objects(list(program.plan), scene_map)
+    if unchanged and not last_attempt:
+        return [unchanged_error(unchanged)], None
+    problems = layout_errors(scene, scene_map.poses, program.relations, objects=scene_map.moved())
+    if problems:
+        return [
+            f"{p} Change the relations so that the objects do not collide and stand on the floor "
+            "or on a top surface." for p in problems
+        ], None
+    try:
+        steps, notes = order_steps(scene, program, scene_map)
+        paths = plan_paths(scene, scene_map, steps) if with_paths else None
+    except PlanError as err:
+        return [str(err)], None
+    return [], (scene_map, steps, notes, paths)
+
+
+def make_plan(
+    scene: Scene,
+    instruction: str,
+    backend,
+    baseline: bool = False,
+    seed: int = 0,
+    with_paths: bool = True,
+) -> PlanResult:
+    """Plan `instruction` in `scene` with `backend` (an LLM backend from make_backend).
+
+    Ours: the relation program is validated structurally and by the solver (no collisions,
+    correct heights, objects that move, an orderable plan, paths), re-asking on errors.
+    Baseline: the placements are validated structurally only and used as they are.
+    Raises PlanError when no usable plan results.
+    """
+    from hoigen.planner.llm import PlannerRequest, ask
+    from hoigen.planner.llm.base import MAX_ATTEMPTS
+    from hoigen.planner.relations import validate_placements, validate_program
+
+    mode = "placements" if baseline else "relations"
+    request = PlannerRequest(scene=scene, instruction=instruction, mode=mode)
+    solved: dict[int, tuple] = {}
+    calls = [0]
+
+    def validate(program) -> list[str]:
+        calls[0] += 1
+        if baseline:
+            return validate_placements(program, scene)
+        errors = validate_program(program, scene)
+        if errors:
+            return errors
+        errors, solution = _solver_checks(
+            scene, program, seed, with_paths, last_attempt=calls[0] >= MAX_ATTEMPTS
+        )
+        if solution is not None:
+            solved[id(program)] = solution
+        return errors
+
+    program, attempts = ask(backend, request, validate)
+    if baseline:
+        scene_map = placements_scene_map(scene, program)
+        steps, notes = order_steps(scene, program, scene_map)
+        paths = None
+        if with_paths:
+            try:
+                paths = plan_paths(scene, scene_map, steps)
+            except PlanError as err:
+                raise PlanError(f"The baseline's placements cannot be executed: {err}") from None
+    else:
+        scene_map, steps, notes, paths = solved[id(program)]
+    notes = list(scene_map.notes) + list(notes)
+    for sp in paths or []:
+        notes.extend(sp.notes)
+    return PlanResult(
+        scene=scene,
+        instruction=instruction,
+        program=program,
+        scene_map=scene_map,
+        steps=steps,
+        paths=paths,
+        notes=notes,
+        attempts=attempts,
+        backend=str(getattr(backend, "name", "unknown")),
+        model=getattr(backend, "model", None),
+        mode=mode,
+        seed=seed,
+    )
+
+
+# --- plan.json ----------------------------------------------------------------------------------
+
+
+def _pose_json(pose: Pose) -> dict:
+    return {
+        "position": [round(float(v), _DECIMALS_M) + 0.0 for v in pose.position],
+        "yaw": round(float(np.degrees(pose.yaw_rad)), _DECIMALS_DEG) + 0.0,
+    }
+
+
+def _path_json(points: np.ndarray) -> list[list[float]]:
+    return [[round(float(x), _DECIMALS_M) + 0.0, round(float(y), _DECIMALS_M) + 0.0] for x, y in points]
+
+
+def _model_json(model) -> dict:
+    data = model.model_dump() if hasattr(model, "model_dump") else dict(vars(model))
+    return {k: (list(v) if isinstance(v, tuple) else v) for k, v in data.items() if v is not None}
+
+
+def plan_document(result: PlanResult, input_hash: str | None = None) -> dict:
+    """plan.json (DESIGN §3) as a dict: scene_map and step poses with yaw in degrees."""
+    smap = result.scene_map
+    names = [o.name for o in result.scene.objects]
+    doc: dict[str, Any] = {
+        "instruction": result.instruction,
+        "scene": result.scene.name,
+        "reasoning": getattr(result.program, "reasoning", ""),
+        "relations": [_model_json(r) for r in result.relations],
+    }
+    if result.mode == "placements":
+        doc["placements"] = [_model_json(p) for p in result.program.placements]
+    moved = set(smap.moved())
+    doc["scene_map"] = [
+        {"object": n, **_pose_json(smap.poses[n])} for n in names if n in moved
+    ]
+    steps = []
+    for k, item in enumerate(result.steps):
+        step = {
+            "object": item.object,
+            "action": item.action,
+            "start": _pose_json(smap.start[item.object]),
+            "goal": _pose_json(smap.poses[item.object]),
+        }
+        if result.paths is not None:
+            step["approach_path"] = _path_json(result.paths[k].approach_path)
+            step["carry_path"] = _path_json(result.paths[k].carry_path)
+        steps.append(step)
+    doc["steps"] = steps
+    doc["notes"] = list(dict.fromkeys(result.notes))
+    doc["llm"] = {
+        "backend": result.backend,
+        "model": result.model,
+        "attempts": result.attempts,
+        "mode": result.mode,
+    }
+    doc["seed"] = result.seed
+    doc["version"] = PLAN_FORMAT_VERSION
+    if input_hash is not None:
+        doc["input_hash"] = input_hash
+    return doc
+
+
+def plan_input_hash(scene_path: str | Path, instruction: str, llm: str, seed: int, baseline: bool) -> str:
+    """sha256 of everything the plan depends on: scene file bytes, instruction, llm spec, seed,
+    baseline flag (and, for a replay, the replayed file)."""
+    h = hashlib.sha256()
+    h.update(Path(scene_path).read_bytes())
+    kind, _, arg = (llm or "").partition(":")
+    extra = b""
+    if kind.strip().lower() == "replay" and Path(arg.strip()).is_file():
+        extra = Path(arg.strip()).read_bytes()
+    for part in (instruction.strip(), llm.strip(), str(int(seed)), str(bool(baseline))):
+        h.update(b"\0" + part.encode("utf-8"))
+    h.update(b"\0" + extra)
+    return h.hexdigest()
+
+
+def existing_plan_hash(out_dir: str | Path) -> str | None:
+    """input_hash of the plan.json in `out_dir`, or None when there is none (or it is unreadable)."""
+    path = Path(out_dir) / PLAN_FILE
+    try:
+        return json.loads(path.read_text(encoding="utf-8")).get("input_hash")
+    except (OSError, ValueError, AttributeError):
+        return None
+
+
+def plan_scene(
+    scene_path: str | Path,
+    instruction: str,
+    llm: str = "offline",
+    llm_base_url: str | None = None,
+    out_dir: str | Path = ".",
+    baseline: bool = False,
+    seed: int = 0,
+    force: bool = False,
+) -> Path:
+    """Plan `instruction` in the scene file and write out_dir/plan.json and plan.png.
+
+    A plan.json with the same input hash (and its picture) is kept as it is (resume). An existing
+    output with other inputs is only replaced with `force`. On any error nothing is written.
+    Returns the path of plan.json.
+    """
+    from hoigen.planner.llm import make_backend
+    from hoigen.planner.plot import draw_plan
+    from hoigen.scene import load_scene
+
+    out_dir = Path(out_dir)
+    json_path, png_path = out_dir / PLAN_FILE, out_dir / PLAN_PICTURE
+    scene_path = Path(scene_path)
+    if not instruction or not instruction.strip():
+        raise PlanError("The instruction is empty; say what should happen, e.g. --instruction "
+                        "\"set up a workspace\".")
+    scene = load_scene(scene_path)
+    digest = plan_input_hash(scene_path, instruction, llm, seed, baseline)
+    same_inputs = existing_plan_hash(out_dir) == digest
+    if not force and same_inputs and png_path.exists():
+        return json_path
+    # Our own plan of the same inputs (its picture lost) may be redone without --force.
+    for path in (json_path, png_path) if not same_inputs else ():
+        try:
+            check_writable(path, force)
+        except OutputExistsError:
+            raise OutputExistsError(
+                f"{path} already exists (from other inputs); pass --force to overwrite it or "
+                "choose another --out."
+            ) from None
+    backend = make_backend(llm, base_url=llm_base_url)
+    result = make_plan(scene, instruction, backend, baseline=baseline, seed=seed)
+    doc = plan_document(result, input_hash=digest)
+    text = json.dumps(doc, indent=2, ensure_ascii=False) + "\n"
+    with atomic_path(png_path, force=True) as tmp_png:
+        draw_plan(result, tmp_png)
+        with atomic_path(json_path, force=True) as tmp_json:
+            tmp_json.write_text(text, encoding="utf-8")
+    return json_path
+
+
+# --- checking a plan.json -------------------------------------------------------------------------
+
+
+def check_plan_document(doc: dict) -> list[str]:
+    """Problems of a plan.json against DESIGN §3 (empty when it is well formed)."""
+    problems: list[str] = []
+    for key, kind in (("instruction", str), ("scene", str), ("relations", list),
+                      ("scene_map", list), ("steps", list), ("llm", dict)):
+        if not isinstance(doc.get(key), kind):
+            problems.append(f"'{key}' is missing or not a {kind.__name__}")
+    if problems:
+        return problems
+
+    def pose_ok(p) -> bool:
+        return (
+            isinstance(p, dict) and isinstance(p.get("position"), list) and len(p["position"]) == 3
+            and all(isinstance(v, (int, float)) and math.isfinite(v) for v in p["position"])
+            and isinstance(p.get("yaw"), (int, float)) and math.isfinite(p["yaw"])
+        )
+
+    for k, entry in enumerate(doc["scene_map"]):
+        if not isinstance(entry, dict) or not isinstance(entry.get("object"), str) or not pose_ok(entry):
+            problems.append(f"scene_map[{k}] needs object, position [x, y, z] and yaw")
+    for k, step in enumerate(doc["steps"]):
+        if not isinstance(step, dict):
+            problems.append(f"steps[{k}] is not an object")
+            continue
+        for key in ("object", "action"):
+            if not isinstance(step.get(key), str):
+                problems.append(f"steps[{k}].{key} is missing")
+        for key in ("start", "goal"):
+            if not pose_ok(step.get(key)):
+                problems.append(f"steps[{k}].{key} needs position [x, y, z] and yaw")
+        for key in ("approach_path", "carry_path"):
+            path = step.get(key)
+            if not isinstance(path, list) or len(path) < 2 or not all(
+                isinstance(p, list) and len(p) == 2 for p in path
+            ):
+                problems.append(f"steps[{k}].{key} needs at least two [x, y] waypoints")
+    for key in ("backend", "model", "attempts"):
+        if key not in doc["llm"]:
+            problems.append(f"llm.{key} is missing")
+    return problems

@@ -1,0 +1,154 @@
+"""The offline planner on the example scenes: goals and explicit placements give valid programs,
+nonsense is refused with a pointer to --llm, object names do not matter, and the 'placements'
+mode answers like the naive direct-position baseline."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from hoigen.errors import PlanError
+from hoigen.planner.llm import PlannerRequest, ask, make_backend
+from hoigen.planner.llm.offline import naive_placements, parse_clauses, plan_offline
+from hoigen.planner.relations import PlacementProgram, validate_placements, validate_program
+from hoigen.scene import CATEGORIES, load_scene, parse_scene
+
+EXAMPLES = Path(__file__).resolve().parents[2] / "examples"
+
+
+@pytest.fixture(scope="module")
+def scenes():
+    return {
+        name: load_scene(EXAMPLES / f"{name}.json")
+        for name in ("office", "living_room", "dining_room")
+    }
+
+
+def _movers(program):
+    return {r.object for r in program.relations}
+
+
+@pytest.mark.parametrize(
+    "scene_name, instruction",
+    [
+        ("office", "set up a workspace"),
+        ("living_room", "I want to do yoga in front of the TV"),
+        ("dining_room", "set the table for dinner"),
+    ],
+)
+def test_goals_give_valid_programs(scenes, scene_name, instruction):
+    scene = scenes[scene_name]
+    program = plan_offline(scene, instruction)
+    assert validate_program(program, scene) == []
+    static = {o.name for o in scene.objects if o.static}
+    assert _movers(program) and not (_movers(program) & static)
+    assert [item.object for item in program.plan] and {i.object for i in program.plan} == _movers(
+        program
+    )
+    for item in program.plan:
+        assert item.action.startswith("lift the ") and "put down the" in item.action
+
+
+def test_yoga_lays_the_mat_in_front_of_the_tv(scenes):
+    program = plan_offline(scenes["living_room"], "I want to do yoga in front of the TV")
+    described = {r.describe() for r in program.relations}
+    assert "facing(yoga_mat, tv)" in described
+    assert any(d.startswith("adjacent(yoga_mat, tv, front") for d in described)
+
+
+@pytest.mark.parametrize(
+    "scene_name, instruction, expected",
+    [
+        ("office", "put the moving box next to the door", {"adjacent(moving_box, door"}),
+        (
+            "living_room",
+            "place the yoga mat 1 m in front of the tv and face it to the tv",
+            {"adjacent(yoga_mat, tv, front, 1)", "facing(yoga_mat, tv)"},
+        ),
+        (
+            "dining_room",
+            "put the plate box on the sideboard, then move the trash can 50 cm north of "
+            "the sideboard",
+            {"on(plate_box, sideboard)", "adjacent(trash_can, sideboard, north, 0.5)"},
+        ),
+    ],
+)
+def test_explicit_placements(scenes, scene_name, instruction, expected):
+    scene = scenes[scene_name]
+    program = plan_offline(scene, instruction)
+    assert validate_program(program, scene) == []
+    described = {r.describe() for r in program.relations}
+    for want in expected:
+        assert any(d.startswith(want) for d in described), (want, described)
+
+
+def test_clause_grammar():
+    clauses, rest = parse_clauses(
+        "Please put the lamp and the chair next to the sofa, then turn the tv toward the sofa"
+    )
+    assert [(c.relation, c.obj, c.ref) for c in clauses] == [
+        ("adjacent", "the lamp", "the sofa"),
+        ("adjacent", "the chair", "the sofa"),
+        ("facing", "the tv", "the sofa"),
+    ]
+    assert rest == []
+    (c,), _ = parse_clauses("move the chair 2 feet to the north of the table")
+    assert c.direction == "north" and c.distance == pytest.approx(0.6096)
+
+
+def test_static_object_is_refused(scenes):
+    with pytest.raises(PlanError, match="'door' is static"):
+        plan_offline(scenes["office"], "turn the door toward the desk")
+
+
+def test_nonsense_is_refused_with_a_pointer_to_an_llm(scenes):
+    with pytest.raises(PlanError) as err:
+        plan_offline(scenes["office"], "paint the ceiling purple")
+    msg = str(err.value)
+    assert "does not understand" in msg and "--llm openai:MODEL" in msg and "workspace" in msg
+
+
+def test_renamed_objects(scenes):
+    data = json.loads((EXAMPLES / "office.json").read_text())
+    for obj in data["objects"]:
+        if obj["name"] == "desk":
+            obj["name"] = "workbench_7"
+    scene = parse_scene(data)
+    program = plan_offline(scene, "set up a workspace")
+    assert validate_program(program, scene) == []
+    assert any(r.reference == "workbench_7" for r in program.relations)
+    program = plan_offline(scene, "put the moving box next to the workbench")
+    assert program.relations[0].reference == "workbench_7"
+
+
+def test_placements_mode_is_the_naive_baseline(scenes):
+    scene = scenes["dining_room"]
+    backend = make_backend("offline")
+    prog, attempts = ask(backend, PlannerRequest(scene, "set the table for dinner", "placements"))
+    assert isinstance(prog, PlacementProgram) and attempts == 1
+    assert validate_placements(prog, scene) == []
+    for placement in prog.placements:
+        assert placement.yaw % 90.0 == 0.0
+    relations = plan_offline(scene, "set the table for dinner")
+    naive = {p.object: p for p in naive_placements(relations, scene).placements}
+    # "on": the support's default catalog height; "adjacent": centre offset = the gap.
+    assert naive["plate_box"].position[2] == pytest.approx(CATEGORIES["shelf"].support_top.height_m)
+    table = scene.object("table")
+    rel = next(
+        r for r in relations.relations if r.object == "armchair" and r.relation == "adjacent"
+    )
+    offset = abs(naive["armchair"].position[0] - table.position[0]) + abs(
+        naive["armchair"].position[1] - table.position[1]
+    )
+    assert offset == pytest.approx(rel.distance)
+
+
+def test_offline_backend_through_ask(scenes):
+    backend = make_backend("offline")
+    assert backend.name == "offline" and backend.model is None
+    prog, attempts = ask(
+        backend, PlannerRequest(scenes["office"], "put the moving box next to the door")
+    )
+    assert attempts == 1 and prog.plan[0].object == "moving_box"

@@ -1,0 +1,231 @@
+"""Scene-map solver: each relation, their combinations, overlap resolution, room clamping, and the
+layout check on real meshes."""
+
+from __future__ import annotations
+
+import json
+import math
+
+import numpy as np
+import pytest
+
+from hoigen.conventions import facing_vector
+from hoigen.errors import PlanError
+from hoigen.planner.relations import RelationProgram
+from hoigen.planner.solver import (
+    Pose,
+    direction_vector,
+    footprint_gap,
+    layout_errors,
+    room_polygon,
+    scene_bodies,
+    solve_scene_map,
+)
+from hoigen.scene import load_scene
+
+
+def make_scene(tmp_path, objects, room=(6.0, 5.0), human=(0.5, 0.5), name="test"):
+    data = {"name": name, "room": {"size": list(room)},
+            "human": {"position": list(human), "yaw": 0}, "objects": objects}
+    path = tmp_path / f"{name}.json"
+    path.write_text(json.dumps(data))
+    return load_scene(path)
+
+
+def program(relations, plan=None):
+    movers = list(dict.fromkeys(r["object"] for r in relations))
+    plan = plan if plan is not None else movers
+    return RelationProgram.model_validate({
+        "reasoning": "",
+        "relations": relations,
+        "plan": [{"object": n, "action": f"lift the {n}, move the {n}, put down the {n}"} for n in plan],
+    })
+
+
+def on(o, r):
+    return {"relation": "on", "object": o, "reference": r}
+
+
+def adj(o, r, d, g):
+    return {"relation": "adjacent", "object": o, "reference": r, "direction": d, "distance": g}
+
+
+def facing(o, r):
+    return {"relation": "facing", "object": o, "reference": r}
+
+
+def footprint(scene, smap, name):
+    pose = smap.poses[name]
+    return scene_bodies(scene)[name].footprint_at(pose.xy, pose.yaw_rad)
+
+
+def gap(scene, smap, obj, ref, direction):
+    d = direction_vector(direction, smap.poses[ref].yaw_rad)
+    return footprint_gap(footprint(scene, smap, ref), footprint(scene, smap, obj), d)
+
+
+def facing_angle_deg(smap, obj, ref):
+    v = smap.poses[ref].xy - smap.poses[obj].xy
+    f = facing_vector(smap.poses[obj].yaw_rad)
+    return math.degrees(math.acos(np.clip(f @ v / np.linalg.norm(v), -1, 1)))
+
+
+OFFICE = [
+    {"name": "desk", "category": "desk", "size": [1.4, 0.7, 0.75], "position": [1.5, 2.5, 0], "yaw": 0},
+    {"name": "monitor", "category": "monitor", "position": [4.5, 1.0, 0], "yaw": 30},
+    {"name": "chair", "category": "wood_chair", "position": [4.0, 3.5, 0], "yaw": 90},
+    {"name": "box", "category": "small_box", "position": [5.2, 4.2, 0], "yaw": 0},
+]
+
+
+def test_on_puts_object_on_the_top_inside_and_near_the_centre(tmp_path):
+    scene = make_scene(tmp_path, OFFICE)
+    smap = solve_scene_map(scene, program([on("monitor", "desk")]))
+    pose = smap.poses["monitor"]
+    assert pose.z == pytest.approx(0.75, abs=1e-6)
+    top = scene_bodies(scene)["desk"].support_at(smap.poses["desk"])[1]
+    assert top.buffer(1e-6).contains(footprint(scene, smap, "monitor"))
+    assert np.linalg.norm(pose.xy - [1.5, 2.5]) < 0.05
+    assert layout_errors(scene, smap.poses, objects=["monitor"]) == []
+
+
+def test_on_avoids_what_already_stands_there(tmp_path):
+    objects = OFFICE + [
+        {"name": "crate", "category": "small_box", "position": [1.5, 2.5, 0.75], "yaw": 0, "static": True},
+    ]
+    scene = make_scene(tmp_path, objects)
+    smap = solve_scene_map(scene, program([on("monitor", "desk")]))
+    assert not footprint(scene, smap, "monitor").intersection(footprint(scene, smap, "crate")).area > 1e-4
+    assert smap.poses["monitor"].z == pytest.approx(0.75)
+    assert layout_errors(scene, smap.poses, objects=["monitor"]) == []
+
+
+def test_adjacent_chain_keeps_the_gaps_between_footprints(tmp_path):
+    scene = make_scene(tmp_path, OFFICE)
+    smap = solve_scene_map(scene, program([
+        adj("chair", "desk", "south", 0.2), adj("box", "chair", "east", 0.35),
+    ]))
+    assert gap(scene, smap, "chair", "desk", "south") == pytest.approx(0.2, abs=0.01)
+    assert gap(scene, smap, "box", "chair", "east") == pytest.approx(0.35, abs=0.01)
+    # Axis-aligned here, so the gap is also the distance between the footprints.
+    assert footprint(scene, smap, "chair").distance(footprint(scene, smap, "desk")) == pytest.approx(0.2, abs=0.01)
+    # Centred on the reference laterally, yaw aligned with it.
+    assert smap.poses["chair"].xy[0] == pytest.approx(1.5, abs=0.01)
+    assert smap.poses["chair"].yaw_rad == pytest.approx(0.0, abs=1e-6)
+    assert all(p.z == 0.0 for n, p in smap.poses.items())
+    assert layout_errors(scene, smap.poses) == []
+
+
+def test_object_frame_direction_follows_a_rotated_reference(tmp_path):
+    objects = [dict(OFFICE[0], yaw=90, position=[3.0, 2.5, 0])] + OFFICE[1:]
+    scene = make_scene(tmp_path, objects)
+    smap = solve_scene_map(scene, program([adj("chair", "desk", "front", 0.3)]))
+    # The desk faces west (yaw 90): its front is -x.
+    assert smap.poses["chair"].xy[0] < 3.0 - 0.35
+    assert smap.poses["chair"].xy[1] == pytest.approx(2.5, abs=0.01)
+    assert gap(scene, smap, "chair", "desk", "front") == pytest.approx(0.3, abs=0.01)
+    assert math.degrees(smap.poses["chair"].yaw_rad) == pytest.approx(90.0, abs=1e-6)
+
+
+def test_facing_after_moving_points_the_front_at_the_final_reference(tmp_path):
+    scene = make_scene(tmp_path, OFFICE)
+    rels = [
+        on("monitor", "desk"), facing("monitor", "chair"),  # the chair is placed after the monitor
+        adj("chair", "desk", "south", 0.25), facing("chair", "desk"),
+    ]
+    smap = solve_scene_map(scene, program(rels))
+    assert facing_angle_deg(smap, "monitor", "chair") < 1.0
+    assert facing_angle_deg(smap, "chair", "desk") < 1.0
+    assert gap(scene, smap, "chair", "desk", "south") == pytest.approx(0.25, abs=0.01)
+    top = scene_bodies(scene)["desk"].support_at(smap.poses["desk"])[1]
+    assert top.buffer(1e-6).contains(footprint(scene, smap, "monitor"))
+    assert layout_errors(scene, smap.poses, program(rels).relations) == []
+
+
+def test_facing_only_turns_in_place(tmp_path):
+    scene = make_scene(tmp_path, OFFICE)
+    smap = solve_scene_map(scene, program([facing("chair", "desk")]))
+    assert np.allclose(smap.poses["chair"].position, scene.object("chair").position)
+    assert facing_angle_deg(smap, "chair", "desk") < 1.0
+
+
+def test_stacked_move_carries_the_box_onto_the_moved_desk(tmp_path):
+    objects = OFFICE + [{"name": "tv", "category": "tv", "position": [3.0, 4.8, 0], "yaw": 180, "static": True}]
+    objects[3] = dict(objects[3], position=[1.5, 2.5, 0.75])  # the box starts on the desk
+    scene = make_scene(tmp_path, objects)
+    smap = solve_scene_map(scene, program([adj("desk", "tv", "front", 1.0), on("box", "desk")]))
+    desk, box = smap.poses["desk"], smap.poses["box"]
+    assert desk.xy[1] < 4.0
+    assert box.z == pytest.approx(0.75)
+    top = scene_bodies(scene)["desk"].support_at(desk)[1]
+    assert top.buffer(1e-6).contains(footprint(scene, smap, "box"))
+    # Already on the desk: it keeps its spot relative to the new top as best it can.
+    assert layout_errors(scene, smap.poses) == []
+
+
+def test_a_thing_left_on_a_moving_support_is_an_error(tmp_path):
+    objects = list(OFFICE)
+    objects[3] = dict(objects[3], position=[1.5, 2.5, 0.75])
+    scene = make_scene(tmp_path, objects)
+    with pytest.raises(PlanError, match="'box' stands on 'desk'"):
+        solve_scene_map(scene, program([adj("desk", "chair", "west", 0.5)]))
+
+
+def test_overlap_is_resolved_by_a_small_move_that_keeps_the_relation(tmp_path):
+    objects = OFFICE + [
+        {"name": "bin", "category": "trash_can", "position": [1.5, 1.8, 0], "yaw": 0, "static": True},
+    ]
+    scene = make_scene(tmp_path, objects)
+    smap = solve_scene_map(scene, program([adj("chair", "desk", "south", 0.1)]))
+    chair = footprint(scene, smap, "chair")
+    assert chair.intersection(footprint(scene, smap, "bin")).area < 1e-4
+    assert abs(gap(scene, smap, "chair", "desk", "south") - 0.1) <= 0.1 + 1e-6
+    # The smallest move: sideways along the desk, not far away.
+    assert np.linalg.norm(smap.poses["chair"].xy - [1.5, 1.9]) < 0.8
+    assert any("chair" in n and "avoid" in n for n in smap.notes)
+    assert layout_errors(scene, smap.poses) == []
+
+
+def test_targets_stay_inside_the_room(tmp_path):
+    objects = [dict(OFFICE[0], position=[1.2, 2.5, 0])] + OFFICE[1:]
+    scene = make_scene(tmp_path, objects)
+    smap = solve_scene_map(scene, program([adj("box", "desk", "west", 1.0)]))
+    assert room_polygon(scene).buffer(1e-6).contains(footprint(scene, smap, "box"))
+    assert any("inside the room" in n for n in smap.notes)
+    assert layout_errors(scene, smap.poses) == []
+
+
+def test_a_cycle_is_named(tmp_path):
+    scene = make_scene(tmp_path, OFFICE)
+    with pytest.raises(PlanError, match="cycle"):
+        solve_scene_map(scene, program([adj("chair", "box", "north", 0.2), adj("box", "chair", "north", 0.2)]))
+
+
+def test_no_room_on_top_is_an_error_sentence(tmp_path):
+    objects = OFFICE + [{"name": "table", "category": "small_table", "position": [3.0, 1.0, 0], "yaw": 0}]
+    scene = make_scene(tmp_path, objects)
+    with pytest.raises(PlanError, match="does not fit on top of 'table'"):
+        solve_scene_map(scene, program([on("desk", "table")]))
+
+
+def test_same_seed_same_map(tmp_path):
+    scene = make_scene(tmp_path, OFFICE)
+    prog = program([on("monitor", "desk"), on("box", "desk"), adj("chair", "desk", "north", 0.2)])
+    a = solve_scene_map(scene, prog, seed=3)
+    b = solve_scene_map(scene, prog, seed=3)
+    assert a.poses == b.poses
+    assert layout_errors(scene, a.poses) == []
+
+
+def test_layout_errors_find_penetration_floating_and_wrong_facing(tmp_path):
+    scene = make_scene(tmp_path, OFFICE)
+    poses = {o.name: Pose(tuple(o.position), math.radians(o.yaw)) for o in scene.objects}
+    poses["box"] = Pose((1.5, 2.5, 0.0), 0.0)  # inside the desk's legs / top region
+    poses["chair"] = Pose((4.0, 3.5, 0.3), 0.0)  # floating
+    rel = program([facing("monitor", "desk")]).relations
+    errors = layout_errors(scene, poses, rel)
+    kinds = {(e.object, e.kind) for e in errors}
+    assert ("chair", "height") in kinds
+    assert ("monitor", "facing") in kinds
+    poses["box"] = Pose((1.0, 2.5, 0.6), 0.0)  # through the desk top
+    assert ("box", "penetration") in {(e.object, e.kind) for e in layout_errors(scene, poses)}
