@@ -157,7 +157,7 @@ def test_no_overwrite_without_force_and_resume_when_unchanged(tmp_path):
     assert path.stat().st_mtime_ns == stamp
     plan_scene(EXAMPLES / "office.json", "the file box on the desk, please", llm=llm, out_dir=out, force=True)
     assert json.loads(path.read_text())["instruction"] == "the file box on the desk, please"
-    assert sorted(p.name for p in out.iterdir()) == ["plan.json", "plan.png"]
+    assert sorted(p.name for p in out.iterdir()) == ["plan.json", "plan.png", "scene.json"]
 
 
 def test_baseline_writes_direct_placements(tmp_path):

@@ -17,7 +17,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from hoigen.errors import OutputExistsError, PlanError
-from hoigen.io.atomic import atomic_path, check_writable
+from hoigen.io.atomic import atomic_path, check_writable, write_text
 from hoigen.planner.ordering import order_steps, unchanged_error, unchanged_objects
 from hoigen.planner.paths import StepPaths, plan_paths
 from hoigen.planner.solver import (
@@ -247,6 +247,19 @@ def existing_plan_hash(out_dir: str | Path) -> str | None:
         return None
 
 
+SCENE_COPY = "scene.json"
+
+
+def scene_copy_text(scene_path: Path) -> str:
+    """The scene file as JSON text with mesh paths made absolute, so that a plan folder is
+    self-contained for `hoigen synthesize` and the output commands wherever the scene lives."""
+    data = json.loads(Path(scene_path).read_text(encoding="utf-8"))
+    for obj in data.get("objects", []):
+        if isinstance(obj, dict) and obj.get("mesh"):
+            obj["mesh"] = str((Path(scene_path).parent / obj["mesh"]).resolve())
+    return json.dumps(data, indent=2, ensure_ascii=False) + "\n"
+
+
 def plan_scene(
     scene_path: str | Path,
     instruction: str,
@@ -257,7 +270,8 @@ def plan_scene(
     seed: int = 0,
     force: bool = False,
 ) -> Path:
-    """Plan `instruction` in the scene file and write out_dir/plan.json and plan.png.
+    """Plan `instruction` in the scene file and write out_dir/plan.json, plan.png and scene.json
+    (a copy of the scene, which `hoigen synthesize` and the exporters read).
 
     A plan.json with the same input hash (and its picture) is kept as it is (resume). An existing
     output with other inputs is only replaced with `force`. On any error nothing is written.
@@ -269,6 +283,7 @@ def plan_scene(
 
     out_dir = Path(out_dir)
     json_path, png_path = out_dir / PLAN_FILE, out_dir / PLAN_PICTURE
+    scene_copy = out_dir / SCENE_COPY
     scene_path = Path(scene_path)
     if not instruction or not instruction.strip():
         raise PlanError("The instruction is empty; say what should happen, e.g. --instruction "
@@ -276,10 +291,12 @@ def plan_scene(
     scene = load_scene(scene_path)
     digest = plan_input_hash(scene_path, instruction, llm, seed, baseline)
     same_inputs = existing_plan_hash(out_dir) == digest
-    if not force and same_inputs and png_path.exists():
+    copy_needed = not (scene_copy.exists() and scene_copy.resolve() == scene_path.resolve())
+    if not force and same_inputs and png_path.exists() and scene_copy.exists():
         return json_path
     # Our own plan of the same inputs (its picture lost) may be redone without --force.
-    for path in (json_path, png_path) if not same_inputs else ():
+    guarded = (json_path, png_path) + ((scene_copy,) if copy_needed else ())
+    for path in guarded if not same_inputs else ():
         try:
             check_writable(path, force)
         except OutputExistsError:
@@ -291,8 +308,11 @@ def plan_scene(
     result = make_plan(scene, instruction, backend, baseline=baseline, seed=seed)
     doc = plan_document(result, input_hash=digest)
     text = json.dumps(doc, indent=2, ensure_ascii=False) + "\n"
+    scene_text = scene_copy_text(scene_path) if copy_needed else None
     with atomic_path(png_path, force=True) as tmp_png:
         draw_plan(result, tmp_png)
+        if scene_text is not None:
+            write_text(scene_copy, scene_text, force=True)
         with atomic_path(json_path, force=True) as tmp_json:
             tmp_json.write_text(text, encoding="utf-8")
     return json_path
