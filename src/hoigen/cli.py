@@ -2,13 +2,17 @@
 
 from __future__ import annotations
 
+import os
 import sys
 
-import typer
+# Headless rendering by default (MuJoCo reads this when it first loads its GL backend).
+os.environ.setdefault("MUJOCO_GL", "egl")
 
-from hoigen.commands import register_all
-from hoigen.commands.common import console_err
-from hoigen.errors import HoigenError
+import typer  # noqa: E402
+
+from hoigen.commands import register_all  # noqa: E402
+from hoigen.commands.common import console_err  # noqa: E402
+from hoigen.errors import HoigenError  # noqa: E402
 
 app = typer.Typer(
     name="hoigen",

@@ -32,3 +32,12 @@ def test_temp_name_keeps_suffix(tmp_path):
     with atomic_path(tmp_path / "m.npz") as tmp:
         assert tmp.suffix == ".npz"
         tmp.write_bytes(b"x")
+
+
+def test_outputs_get_the_usual_file_mode(tmp_path):
+    import os
+
+    path = write_text(tmp_path / "plan.json", "{}")
+    mask = os.umask(0)
+    os.umask(mask)
+    assert (path.stat().st_mode & 0o777) == (0o666 & ~mask)

@@ -10,6 +10,7 @@ import typer
 _COMMAND_MODULES = (
     "hoigen.commands.scene",
     "hoigen.commands.plan",
+    "hoigen.commands.outputs",
 )
 
 
