@@ -1,0 +1,1 @@
+"""Procedural human-object motion on the default body: the embedded corpus and the kinematic baseline."""
