@@ -25,8 +25,8 @@ $(STAMP_DEV): pyproject.toml | $(BIN)/python
 venv: $(STAMP)
 
 demo: $(STAMP)
-	$(BIN)/hoigen scene check examples/office.json
-	$(BIN)/hoigen scene show examples/office.json -o runs/demo/office.png --force
+	$(BIN)/hoigen run --scene examples/living_room.json \
+	  --instruction "I want to do yoga in front of the TV" --out runs/demo
 
 test: $(STAMP_DEV)
 	$(BIN)/python -m pytest

@@ -10,7 +10,9 @@ import typer
 _COMMAND_MODULES = (
     "hoigen.commands.scene",
     "hoigen.commands.plan",
+    "hoigen.commands.motion",
     "hoigen.commands.outputs",
+    "hoigen.commands.run",
 )
 
 

@@ -1,0 +1,121 @@
+"""`hoigen synthesize` (plan → motion.npz) and `hoigen data synth|stats` (the procedural corpus)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Optional
+
+import typer
+
+from hoigen.commands.common import console
+
+
+def _data_group(app: typer.Typer) -> typer.Typer:
+    """The app's `data` group, created here unless another stage registered it already."""
+    for info in app.registered_groups:
+        if info.name == "data" and info.typer_instance is not None:
+            return info.typer_instance
+    group = typer.Typer(help="Training data: the procedural corpus and its statistics.", no_args_is_help=True)
+    app.add_typer(group, name="data")
+    return group
+
+
+def _progress(label: str):
+    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+
+    return Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console,
+                    transient=True)
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("synthesize")
+    def synthesize_cmd(
+        plan_dir: Path = typer.Argument(..., help="Folder with plan.json and scene.json (or the plan.json)."),
+        generator: str = typer.Option("procedural", "--generator", help="Motion generator: procedural."),
+        out: Optional[Path] = typer.Option(None, "-o", "--out", help="Motion file (default PLAN_DIR/motion.npz)."),  # noqa: UP007
+        scene: Optional[Path] = typer.Option(None, "--scene", help="Scene file (default PLAN_DIR/scene.json)."),  # noqa: UP007
+        seed: int = typer.Option(0, "--seed", help="Seed of the walking style and speed variations."),
+        force: bool = typer.Option(False, "--force", help="Overwrite an existing motion file."),
+    ) -> None:
+        """Turn a plan into human, finger and object motion (motion.npz)."""
+        from hoigen.io.motion import load_motion
+        from hoigen.synthesis import synthesize
+
+        with console.status("synthesizing…"):
+            path = synthesize(plan_dir, generator=generator, out=out, seed=seed, force=force, scene_path=scene)
+        motion = load_motion(path)
+        steps = sum(1 for s in motion.segments if s.get("kind") == "interaction")
+        took = motion.meta.get("timings", {}).get("total_s")
+        console.print(f"wrote {path}: {motion.num_frames} frames ({motion.duration_s:.1f} s), {steps} interaction"
+                      f"{'s' if steps != 1 else ''}, {generator} generator"
+                      + (f", {took:.1f} s" if isinstance(took, (int, float)) else ""), highlight=False)
+
+    data_app = _data_group(app)
+
+    @data_app.command("synth")
+    def synth_cmd(
+        out: Path = typer.Option(..., "--out", help="Corpus folder."),
+        sequences: int = typer.Option(200, "--sequences", help="Number of sequences (interactions and walks)."),
+        seed: int = typer.Option(0, "--seed", help="Base seed; sequence i uses (seed, i)."),
+        workers: int = typer.Option(1, "--workers", help="Worker processes."),
+        force: bool = typer.Option(False, "--force", help="Replace a corpus made with another seed."),
+    ) -> None:
+        """Generate the procedural corpus: interactions, walks and finger clips, plus index.json."""
+        import json
+        import time
+
+        from hoigen.data.synth import synth_corpus
+
+        t0 = time.perf_counter()
+        with _progress("synthesizing") as bar:
+            task = bar.add_task("synth", total=sequences)
+            path = synth_corpus(out, sequences, seed=seed, workers=workers, force=force,
+                                progress=lambda done, total: bar.update(task, completed=done))
+        index = json.loads(path.read_text(encoding="utf-8"))
+        kinds: dict[str, int] = {}
+        for e in index["sequences"]:
+            kinds[e["kind"]] = kinds.get(e["kind"], 0) + 1
+        motion_s = sum(e["duration_s"] for e in index["sequences"] if e["kind"] in ("interaction", "locomotion"))
+        console.print(f"wrote {path}: " + ", ".join(f"{n} {k}" for k, n in sorted(kinds.items()))
+                      + f"; {motion_s / 60:.1f} min of motion in {time.perf_counter() - t0:.1f} s", highlight=False)
+
+    @data_app.command("stats")
+    def stats_cmd(
+        corpus: Path = typer.Argument(..., help="Corpus folder (with index.json)."),
+        sample: int = typer.Option(20, "--sample", help="Check the quality bounds on this many sequences (0: none)."),
+        all_: bool = typer.Option(False, "--all", help="Check the quality bounds on every sequence."),
+        as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
+    ) -> None:
+        """Counts, durations, contact ratios and quality figures (against the bounds) of a corpus."""
+        import json
+
+        from rich.table import Table
+
+        from hoigen.data.stats import corpus_stats
+
+        with _progress("checking quality") as bar:
+            task = bar.add_task("q", total=None)
+            stats = corpus_stats(corpus, quality=all_ or sample > 0, limit=None if all_ else sample,
+                                 progress=lambda d, n: bar.update(task, completed=d, total=n))
+        if as_json:
+            console.print_json(json.dumps(stats))
+            return
+        console.print(f"[bold]{stats['folder']}[/] seed {stats['seed']}: {stats['sequences']} sequences, "
+                      f"{stats['files']} files", highlight=False)
+        t = Table("kind", "files", "total s", "mean s", "min s", "max s")
+        for kind, n in stats["kinds"].items():
+            d = stats["duration_s"][kind]
+            t.add_row(kind, str(n), f"{d['total']:.1f}", f"{d['mean']:.2f}", f"{d['min']:.2f}", f"{d['max']:.2f}")
+        console.print(t)
+        console.print("objects: " + ", ".join(f"{c} {n}" for c, n in stats["categories"].items()), highlight=False)
+        cr = stats["contact_ratio"]
+        console.print(f"contact ratio: hands {cr['hands']:.2f}, feet {cr['feet']:.2f} of frames", highlight=False)
+        if "quality" in stats:
+            q = Table("quality figure", "worst", "mean", "bound", "ok",
+                      title=f"quality over {stats['quality_sequences']} sequences")
+            for name, f in stats["quality"].items():
+                q.add_row(name, f"{f['worst']:.4g}", f"{f['mean']:.4g}", f["bound"],
+                          "[green]yes[/]" if f["ok"] else "[red]no[/]")
+            console.print(q)
+            for bad in stats["failing"]:
+                console.print(f"[red]{bad['id']}[/] breaks {', '.join(bad['bounds'])}", highlight=False)

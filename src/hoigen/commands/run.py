@@ -1,0 +1,69 @@
+"""`hoigen run`: every stage from scene + instruction to motion and previews."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+
+import typer
+from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
+from rich.table import Table
+
+from hoigen.commands.common import console
+
+
+def _parse_size(text: str) -> tuple[int, int]:
+    try:
+        w, h = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise typer.BadParameter(f"size {text!r} must look like 640x360 (width x height in pixels).")
+    if w <= 0 or h <= 0:
+        raise typer.BadParameter(f"size {text!r} must have positive width and height.")
+    return w, h
+
+
+def register(app: typer.Typer) -> None:
+    @app.command("run")
+    def run(
+        scene: Path = typer.Option(..., "--scene", help="scene.json to act in."),
+        instruction: str = typer.Option(..., "--instruction", help="What the person should do."),
+        out: Path = typer.Option(..., "--out", help="Run folder to write (resumes if it exists)."),
+        llm: str = typer.Option("offline", "--llm", help="offline | openai:MODEL | replay:FILE"),
+        llm_base_url: str = typer.Option(None, "--llm-base-url", help="OpenAI-compatible server URL."),
+        generator: str = typer.Option("procedural", "--generator", help="Motion generator."),
+        seed: int = typer.Option(0, "--seed"),
+        render: bool = typer.Option(True, "--render/--no-render", help="Write motion.glb and preview.mp4."),
+        fps: int = typer.Option(15, "--fps", help="Preview frame rate."),
+        size: str = typer.Option("640x360", "--size", help="Preview size WIDTHxHEIGHT."),
+        force: bool = typer.Option(False, "--force", help="Redo every stage."),
+    ) -> None:
+        """Plan, synthesize and export in one go; stages whose inputs did not change are skipped."""
+        from hoigen.run import run_pipeline
+
+        video_size = _parse_size(size)
+        t0 = time.perf_counter()
+        with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
+                      console=console, transient=False) as progress:
+            tasks: dict[str, int] = {}
+
+            def on_stage(name: str, status: str) -> None:
+                if status == "start":
+                    tasks[name] = progress.add_task(f"{name}", total=1)
+                elif status == "done":
+                    progress.update(tasks[name], completed=1, description=f"{name} [green]done[/]")
+                elif status == "skipped":
+                    progress.add_task(f"{name} [dim]skipped (inputs unchanged)[/]", total=1, completed=1)
+
+            result = run_pipeline(
+                scene, instruction, out, llm=llm, llm_base_url=llm_base_url, seed=seed,
+                generator=generator, render=render, video_fps=fps, video_size=video_size,
+                force=force, on_stage=on_stage,
+            )
+        table = Table(title=f"hoigen run → {out}")
+        table.add_column("stage")
+        table.add_column("outputs")
+        table.add_column("seconds", justify="right")
+        for s in result.stages:
+            table.add_row(s.name, ", ".join(s.outputs), "skipped" if s.skipped else f"{s.seconds:.1f}")
+        table.add_row("total", "", f"{time.perf_counter() - t0:.1f}")
+        console.print(table)

@@ -1,0 +1,1 @@
+"""Training data: the embedded procedural HOI corpus (`synth`) and its statistics (`stats`)."""

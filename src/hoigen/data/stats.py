@@ -1,0 +1,178 @@
+"""Statistics of a corpus folder: counts, durations, contact ratios, and the quality figures of
+metrics.motion_quality over its sequences (worst case and mean), with the bounds they must meet.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+
+import numpy as np
+
+from hoigen.errors import HoigenError
+from hoigen.data.synth import INDEX_FILE
+
+# A point further than this outside an object's bounding sphere cannot touch it; its signed
+# distance is then bounded from below instead of computed (penetration and contact-frame gaps,
+# which is all the quality figures use, come out the same).
+FAR_MARGIN_M = 0.05
+POINT_QUANTUM_M = 5e-5  # points are measured on a 50 um grid
+# The issue's bounds on the corpus (metres / degrees).
+BOUNDS = {
+    "foot_slide_m_per_contact_frame": ("<", 0.005),
+    "min_foot_height_m": (">", -0.005),
+    "contact_penetration_max_m": ("<=", 0.005),
+    "contact_gap_max_m": ("<=", 0.01),
+    "resting_error_max_m": ("<=", 0.005),
+    "goal_position_error_max_m": ("<=", 0.05),
+    "goal_yaw_error_max_deg": ("<=", 10.0),
+    "unheld_object_frames": ("<=", 0),
+    "joint_speed_violations": ("<=", 0),
+    "angular_speed_violations": ("<=", 0),
+}
+
+def fast_signed_distance(mesh, points: np.ndarray) -> np.ndarray:
+    """Signed distance (positive outside) like scene.mesh.signed_distance (points snapped to a
+    POINT_QUANTUM_M grid) within FAR_MARGIN_M of the mesh's bounding sphere, and a positive
+    lower bound beyond it."""
+    from hoigen.scene.mesh import signed_distance
+
+    lo, hi = mesh.bounds
+    centre, radius = 0.5 * (lo + hi), 0.5 * float(np.linalg.norm(hi - lo))
+    pts = np.asarray(points, dtype=float)
+    out = np.linalg.norm(pts - centre, axis=-1) - radius
+    near = out < FAR_MARGIN_M
+    if near.any():
+        # A held hand sits still in the object's frame: its points repeat from frame to frame,
+        # so each distinct point (to POINT_QUANTUM_M) is measured once.
+        q = np.round(pts[near] / POINT_QUANTUM_M).astype(np.int64)
+        uniq, inverse = np.unique(q, axis=0, return_inverse=True)
+        out[near] = signed_distance(mesh, uniq * POINT_QUANTUM_M)[inverse.reshape(-1)]
+    return out
+
+
+def load_index(corpus_dir: str | os.PathLike) -> dict:
+    path = Path(corpus_dir) / INDEX_FILE
+    if not path.is_file():
+        raise HoigenError(f"{path} not found; make a corpus with `hoigen data synth --out {corpus_dir}` first.")
+    try:
+        return json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, json.JSONDecodeError) as err:
+        raise HoigenError(f"{path} could not be read ({err}); re-run `hoigen data synth`.") from None
+
+
+def sequence_quality(motion, body=None):
+    """metrics.motion_quality of one corpus motion, with its objects and goals from its meta;
+    plus the penetration over the frames a hand is labelled in contact (the bound's figure)."""
+    from hoigen.io.rundir import body_for_motion
+    from hoigen.metrics.contact import hand_object_distances, motion_quality
+    from hoigen.scene import object_geometry, parse_scene
+
+    body = body or body_for_motion(motion)
+    meta = motion.meta
+    geoms = {}
+    if meta.get("scene") and motion.object_names:
+        scene = parse_scene(meta["scene"], check_geometry=False)
+        geoms = {n: object_geometry(scene, n) for n in motion.object_names}
+    goals = {n: (np.asarray(g["position"], float), math.radians(g["yaw"]))
+             for n, g in (meta.get("goals") or {}).items() if n in motion.object_names}
+    q = motion_quality(motion, body, geoms, goals=goals, signed_distance_fn=fast_signed_distance)
+    pen = 0.0
+    held = motion.contacts[:, :2] > 0.5
+    if held.any() and geoms:
+        from hoigen.body.hand import hand_points, hand_points_world
+
+        joints, G = body.fk(motion.trans.astype(float), motion.root_orient.astype(float),
+                            motion.pose_body.astype(float), motion.pose_hand.astype(float))
+        for c, side in enumerate(("left", "right")):
+            frames = np.flatnonzero(held[:, c])
+            if not len(frames):
+                continue
+            hp = hand_points(body, side)
+            pts = hand_points_world(hp, joints[frames], G[frames])
+            for n, g in geoms.items():
+                i = motion.object_names.index(n)
+                p, _ = hand_object_distances(pts, hp.palm.cpu().numpy(), g.mesh, motion.object_trans[i, frames].astype(float),
+                                             motion.object_rot[i, frames].astype(float), fast_signed_distance)
+                pen = max(pen, float(p.max()))
+    return q, pen
+
+
+def corpus_stats(corpus_dir: str | os.PathLike, quality: bool = True, limit: int | None = None,
+                 progress=None) -> dict:
+    """Counts per kind and category, durations, contact ratios and (quality=True) the quality
+    figures over the first `limit` interaction / locomotion sequences (all by default)."""
+    from hoigen.io.motion import load_motion
+
+    corpus_dir = Path(corpus_dir)
+    index = load_index(corpus_dir)
+    entries = index.get("sequences", [])
+    kinds: dict[str, int] = {}
+    cats: dict[str, int] = {}
+    dur: dict[str, list[float]] = {}
+    for e in entries:
+        kinds[e["kind"]] = kinds.get(e["kind"], 0) + 1
+        dur.setdefault(e["kind"], []).append(float(e["duration_s"]))
+        if e["kind"] == "interaction":
+            cats[e["category"]] = cats.get(e["category"], 0) + 1
+    out: dict = {
+        "folder": str(corpus_dir), "seed": index.get("seed"), "sequences": index.get("num_sequences"),
+        "files": len(entries), "kinds": kinds, "categories": dict(sorted(cats.items())),
+        "duration_s": {k: {"total": round(sum(v), 1), "mean": round(float(np.mean(v)), 2),
+                           "min": round(min(v), 2), "max": round(max(v), 2)} for k, v in dur.items()},
+    }
+    main = [e for e in entries if e["kind"] in ("interaction", "locomotion")]
+    if limit is not None:
+        main = main[:limit]
+    hand_frames = foot_frames = frames = 0
+    figures: dict[str, list[float]] = {k: [] for k in BOUNDS}
+    failing = []
+    for k, e in enumerate(main):
+        motion = load_motion(corpus_dir / e["file"])
+        c = motion.contacts > 0.5
+        frames += len(c)
+        hand_frames += int(c[:, :2].any(axis=1).sum())
+        foot_frames += int(c[:, 2:].any(axis=1).sum())
+        if quality:
+            q, pen = sequence_quality(motion)
+            f = {
+                "foot_slide_m_per_contact_frame": q.foot_slide_m_per_contact_frame,
+                "min_foot_height_m": q.min_foot_height_m,
+                "contact_penetration_max_m": pen,
+                "contact_gap_max_m": q.contact_gap_max_m,
+                "resting_error_max_m": q.resting_error_max_m,
+                "goal_position_error_max_m": max([v[0] for v in q.goal_errors.values()], default=float("nan")),
+                "goal_yaw_error_max_deg": max([v[1] for v in q.goal_errors.values()], default=float("nan")),
+                "unheld_object_frames": sum(len(v) for v in q.unheld_object_motion.values()),
+                "joint_speed_violations": len(q.joint_speed_violations),
+                "angular_speed_violations": len(q.angular_speed_violations),
+            }
+            bad = [name for name, v in f.items() if not _meets(name, v)]
+            if bad:
+                failing.append({"id": e["id"], "bounds": bad})
+            for name, v in f.items():
+                figures[name].append(float(v))
+        if progress:
+            progress(k + 1, len(main))
+    out["contact_ratio"] = {"hands": round(hand_frames / max(frames, 1), 3),
+                            "feet": round(foot_frames / max(frames, 1), 3)}
+    if quality:
+        out["quality"] = {}
+        for name, vals in figures.items():
+            v = np.asarray([x for x in vals if math.isfinite(x)])
+            op, bound = BOUNDS[name]
+            worst = (float(v.min()) if op == ">" else float(v.max())) if len(v) else float("nan")
+            out["quality"][name] = {"worst": worst, "mean": float(v.mean()) if len(v) else float("nan"),
+                                    "bound": f"{op} {bound}", "ok": bool(len(v) == 0 or _meets(name, worst))}
+        out["quality_sequences"] = len(main)
+        out["failing"] = failing
+    return out
+
+
+def _meets(name: str, value: float) -> bool:
+    if value is None or (isinstance(value, float) and math.isnan(value)):
+        return True
+    op, bound = BOUNDS[name]
+    return {"<": value < bound, "<=": value <= bound, ">": value > bound}[op]

@@ -1,0 +1,1015 @@
+"""Interaction blocks of the procedural generator: where to stand and where to put the hands on an
+object (grasp planning per category and size), and the body motion of reaching, grasping,
+lifting, putting down and releasing it, the object held rigidly in the grasp.
+
+Everything about a grasp is in the object frame (`Grasp`), so the same grasp serves the pick-up,
+the carry and the put-down: the object lands exactly at its goal because the wrists are solved to
+the goal pose composed with the grasp. Low objects are reached by bending the knees and the spine
+with the feet planted (analytic leg IK), high ones by the arms alone (damped least squares IK).
+"""
+
+from __future__ import annotations
+
+import weakref
+from dataclasses import dataclass, field, replace
+
+import numpy as np
+import trimesh
+
+from hoigen.body.ik import solve_ik
+from hoigen.body.skeleton import BodyModel
+from hoigen.conventions import FPS, JOINT_INDEX, NUM_BODY_JOINTS, WRIST, facing_vector
+from hoigen.geometry.interpolation import minimum_jerk
+from hoigen.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, rot_z
+from hoigen.procedural.clip import Clip
+from hoigen.procedural.fingers import (
+    HAND_REACH_M,
+    MeshSDF,
+    close_fingers,
+    finger_track,
+    grasp_clearance,
+    hand_model,
+    hand_points_from_angles,
+    palm_contact_point,
+)
+from hoigen.procedural.posture import (
+    ARM_JOINTS,
+    SIDES,
+    clip_fk,
+    heading_of,
+    leg_geometry,
+    place_feet,
+    relaxed_pose_body,
+    rx,
+    standing_state,
+)
+
+# --- grasp choice ------------------------------------------------------------------------------
+# Held with one hand: tall, thin things (a pole to hold). Unknown kinds are judged by shape.
+ONE_HAND_CATEGORIES = frozenset({"floor_lamp", "clothes_stand", "tripod"})
+TALL_THIN_RATIO = 2.5  # height / largest footprint side above which an object is held one-handed
+# Two hands on opposite faces at most this far apart (fraction of stature; ~0.95 m at 1.70 m).
+MAX_TWO_HAND_SPAN_OF_STATURE = 0.56
+# Grasp line: this far in from the object's near face (clipped to a fraction of its depth).
+GRASP_INSET_M = (0.07, 0.14)
+GRASP_INSET_OF_DEPTH = 0.3
+# Box-like objects: hands this far below the top (a fraction of the height, clipped), where
+# people hold a box or bin; the corpus varies it as a fraction of the height.
+BELOW_TOP_OF_HEIGHT = 0.25
+BELOW_TOP_RANGE_M = (0.06, 0.15)
+BELOW_TOP_M = 0.02  # objects with a top (tables, chairs): hands just below it, on the edge
+MIN_FACE_ALIGNMENT = np.cos(np.radians(35.0))  # a hit face's normal vs. the grasp axis
+TOP_GRASP_SPREAD_M = 0.4  # hands this far apart on the top of a flat thing
+# One-handed pole grasp: the palm faces the pole from the side, turned this far from the body's
+# forward direction toward the midline (a hammer grip with the thumb up).
+POLE_PALM_TURN_DEG = 62.0
+POLE_HAND_HEIGHT_OF_STATURE = 0.55
+POLE_HEIGHT_RANGE = (0.3, 0.75)  # of the object's height
+ONE_HAND_LATERAL_M = 0.17  # the pelvis stands this far to the side of a one-handed grasp
+# Palm placement: the closest hand point sits this far outside the surface.
+PALM_CLEARANCE_M = 0.0015
+MAX_PLACEMENT_GAP_M = 0.005  # a placement whose palm stays further than this is rejected
+MAX_PLACEMENT_PENETRATION_M = 0.0025
+# Fingers of a two-handed grasp point forward, pitched down by this (more for low grasps).
+FINGER_PITCH_DEG = (15.0, 55.0)
+
+# --- standing and reaching ---------------------------------------------------------------------
+# Where to stand: the wrists within COMFORT_REACH_OF_ARM of the shoulders (never beyond
+# MAX_REACH_OF_ARM), the knees (low objects) or the belly clear of the object's near face.
+COMFORT_REACH_OF_ARM = 0.86
+MAX_REACH_OF_ARM = 0.96
+KNEE_CLEARANCE_M = 0.03
+KNEE_HEIGHT_OF_STATURE = 0.3  # wrists below this (world): the knees are what comes close
+MIN_STAND_DISTANCE_OF_STATURE = 0.1
+BODY_RADIUS_OF_STATURE = 0.15  # keep-out clearance of the standing body, hands at its sides (~25 cm at 1.70 m)
+KEEP_OUT_SEARCH_M = 1.5
+# A knee/trunk bend s in [0, 1]: the trunk pitches forward by up to TRUNK_PITCH_MAX_DEG (pelvis
+# and spine share it), the pelvis drops by up to KNEE_DROP_OF_LEG of the leg length (knees bend,
+# feet stay planted) and moves back to keep the balance.
+TRUNK_PITCH_MAX_DEG = 85.0
+PELVIS_PITCH_SHARE = 0.55
+NECK_COUNTER_SHARE = 0.3
+KNEE_DROP_OF_LEG = 0.62
+KNEE_DROP_EXPONENT = 1.2  # the knees bend mostly in deep reaches
+HIP_BACK_OF_STATURE = 0.07
+# Bends beyond 1 squat deeper (the trunk pitch stays at its maximum): for things on the floor.
+BEND_CANDIDATES = np.round(np.arange(0.0, 1.31, 0.1), 6)
+# Hands at or above this fraction of stature need no bend; at the floor the full bend.
+NO_BEND_HAND_HEIGHT_OF_STATURE = 0.47
+BEND_SMOOTH_FRAMES = 4.0  # Gaussian smoothing (frames) of the bend that follows the hands
+IK_TOL_M = 5e-4
+IK_TOL_RAD = np.radians(0.5)
+IK_ITERS = 60
+IK_MAX_STEP_RAD = 0.2  # an arm joint turning more than this in one frame (6 rad/s) is a jump
+IK_CHUNK_FRAMES = 3
+REACH_OK_M = 0.004  # a reach whose IK ends further than this from the target is not taken
+PRE_GRASP_OFFSET_M = 0.14  # the hand comes in along the surface normal from this far out
+RELEASE_OFFSET_M = 0.10  # ... and leaves along it this far, then draws back toward the body
+RETRACT_FORWARD_OF_STATURE = 0.12  # wrists this far in front of the shoulders before the arms relax
+
+# --- carrying ----------------------------------------------------------------------------------
+CARRY_HAND_HEIGHTS_OF_STATURE = (0.54, 0.57, 0.51, 0.60, 0.64, 0.68, 0.72)
+BELLY_CLEARANCE_OF_STATURE = 0.11  # the object's near face stays this far in front of the pelvis
+CARRY_MIN_FORWARD_OF_STATURE = 0.15
+MIN_LIFT_M = 0.06
+ONE_HAND_CARRY_FORWARD_OF_STATURE = 0.2  # a lifted object clears its support by at least this
+
+# --- timing (seconds at speed 1) ---------------------------------------------------------------
+REACH_S = (0.75, 0.55)  # base + per unit of bend
+FINAL_APPROACH_S = 0.5
+GRASP_HOLD_S = 0.2
+LIFT_S = (0.8, 0.5)
+PUT_DOWN_S = (0.9, 0.5)
+RELEASE_S = 0.4
+RETRACT_S = 0.4
+STAND_UP_S = (0.6, 0.5)
+
+
+def _unit(v: np.ndarray) -> np.ndarray:
+    v = np.asarray(v, dtype=float)
+    return v / max(float(np.linalg.norm(v)), 1e-12)
+
+
+def _frames(seconds: float, speed: float) -> int:
+    return max(2, int(round(seconds * FPS / max(speed, 1e-3))))
+
+
+def wrist_rotation(side: str, palm_in: np.ndarray, finger_dir: np.ndarray) -> np.ndarray:
+    """Global wrist rotation (3, 3) whose palm faces `palm_in` and whose fingers point along
+    `finger_dir` (made orthogonal to it). Hand frames at rest (body.hand): palms -y, left
+    fingers +x, right fingers -x, thumbs +z."""
+    n = _unit(palm_in)
+    d = _unit(finger_dir - np.dot(finger_dir, n) * n)
+    ex = d if side == "left" else -d
+    ey = -n
+    return np.stack([ex, ey, np.cross(ex, ey)], axis=1)
+
+
+def wrist_rotation_thumb(side: str, palm_in: np.ndarray, thumb_dir: np.ndarray) -> np.ndarray:
+    """Global wrist rotation (3, 3) with the palm facing `palm_in` and the thumb along `thumb_dir`."""
+    n = _unit(palm_in)
+    t = _unit(thumb_dir - np.dot(thumb_dir, n) * n)
+    finger = np.cross(-n, t) if side == "left" else np.cross(n, t)
+    return wrist_rotation(side, n, finger)
+
+
+# --- grasps ------------------------------------------------------------------------------------
+
+
+@dataclass
+class HandGrasp:
+    """One hand on the object, object frame: wrist global rotation (3, 3) and position (3,),
+    finger pose (45,), outward surface normal (3,) at the palm, and how well the hand sits
+    (penetration and palm gap, metres)."""
+
+    side: str
+    wrist_R: np.ndarray
+    wrist_t: np.ndarray
+    pose: np.ndarray
+    normal: np.ndarray
+    penetration_m: float
+    gap_m: float
+
+
+@dataclass
+class Grasp:
+    """Where the hands go and how the person stands to them, in the object frame.
+
+    facing_rad: body heading (scene yaw) in the object frame; lateral_m: the pelvis' offset to
+    its left from the wrists' midpoint (0 for two hands, to the side for one); near_face_m: how
+    far the object reaches back from the wrists toward the body (metres, along the heading);
+    style "two_hand" or "one_hand".
+    """
+
+    hands: tuple[HandGrasp, ...]
+    facing_rad: float
+    lateral_m: float
+    near_face_m: float
+    style: str
+
+    @property
+    def sides(self) -> tuple[str, ...]:
+        return tuple(h.side for h in self.hands)
+
+    def hand(self, side: str) -> HandGrasp:
+        return next(h for h in self.hands if h.side == side)
+
+    def wrists_world(self, obj_t: np.ndarray, obj_R: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+        """Wrist targets per side: (position (..., 3), rotation (..., 3, 3)) for object poses
+        obj_t (..., 3), obj_R (..., 3, 3)."""
+        obj_t = np.asarray(obj_t, float)
+        obj_R = np.asarray(obj_R, float)
+        return {h.side: (obj_t + obj_R @ h.wrist_t, obj_R @ h.wrist_R) for h in self.hands}
+
+    def standing_pose(self, body: BodyModel, obj_t: np.ndarray, obj_yaw: float, keep_out=None
+                      ) -> tuple[np.ndarray, float, float]:
+        """Pelvis xy (2,), heading (scene yaw) and planned knee/trunk bend of the person who
+        holds the object at this upright pose: the hands within comfortable reach, the legs
+        clear of the object, and the body (radius BODY_RADIUS_OF_STATURE) outside `keep_out`
+        (a shapely geometry, world: the table the object goes on, other furniture) if given."""
+        obj_t = np.asarray(obj_t, float)
+        facing = facing_vector(self.facing_rad)
+        left = np.array([-facing[1], facing[0]])
+        mid = np.mean([h.wrist_t for h in self.hands], axis=0)
+        hands = [(h.side, float((h.wrist_t[:2] - mid[:2]) @ left) - self.lateral_m, float(obj_t[2] + h.wrist_t[2]))
+                 for h in self.hands]
+        low = obj_t[2] + min(float(h.wrist_t[2]) for h in self.hands) < KNEE_HEIGHT_OF_STATURE * body.height_m
+        R = rot_z(float(obj_yaw))[:2, :2]
+
+        def world(distance: float) -> np.ndarray:
+            return obj_t[:2] + R @ (mid[:2] - facing * distance + left * self.lateral_m)
+
+        outside = 0.0
+        if keep_out is not None and not keep_out.is_empty:
+            from shapely.geometry import Point
+
+            zone = keep_out.buffer(BODY_RADIUS_OF_STATURE * body.height_m)
+            for d in np.arange(0.0, KEEP_OUT_SEARCH_M, 0.01):
+                if not zone.contains(Point(*world(float(d)))):
+                    outside = float(d)
+                    break
+        distance, bend = stand_distance(body, hands, self.near_face_m, low, outside)
+        return world(distance), float(obj_yaw + self.facing_rad), bend
+
+
+@dataclass(frozen=True)
+class ReachTable:
+    """Shoulders of a body bent by each BEND_CANDIDATES value, standing at the origin facing +y:
+    forward (B,), height (B,), lateral to the left (2, B) for left/right; knee forward (B,)."""
+
+    forward: np.ndarray
+    height: np.ndarray
+    lateral: np.ndarray
+    knee_forward: np.ndarray
+    arm_length: float
+
+
+_REACH_TABLES: "weakref.WeakKeyDictionary[BodyModel, ReachTable]" = weakref.WeakKeyDictionary()
+
+
+def reach_table(body: BodyModel) -> ReachTable:
+    """The body's ReachTable (cached per body)."""
+    tab = _REACH_TABLES.get(body)
+    if tab is not None:
+        return tab
+    stance = Stance.of(body, standing_state(body, np.zeros(2), 0.0))
+    tr, ro, pb = bent_body(body, stance, BEND_CANDIDATES)
+    joints, _ = body.fk(tr, ro, pb, None)
+    sh = [JOINT_INDEX["left_shoulder"], JOINT_INDEX["right_shoulder"]]
+    knee = joints[:, [JOINT_INDEX["left_knee"], JOINT_INDEX["right_knee"]], 1].max(axis=1)
+    off = body.rest_offsets.detach().cpu().double().numpy()
+    arm = float(np.linalg.norm(off[JOINT_INDEX["left_elbow"]]) + np.linalg.norm(off[JOINT_INDEX["left_wrist"]]))
+    tab = ReachTable(joints[:, sh, 1].mean(axis=1), joints[:, sh, 2].mean(axis=1), -joints[:, sh, 0].T,
+                     knee, arm)
+    _REACH_TABLES[body] = tab
+    return tab
+
+
+def stand_distance(body: BodyModel, hands: list[tuple[str, float, float]], near_face_m: float,
+                   low: bool, min_distance_m: float = 0.0) -> tuple[float, float]:
+    """(distance from the pelvis to the wrists along the heading, planned bend) for wrists at
+    (side, lateral offset to the pelvis' left, world height). The least bend (at least the
+    natural one for the height) at which the wrists are within reach while the knees (`low`
+    objects) or the belly stay clear of the object's near face; the wrists then sit at a
+    comfortable reach. min_distance_m: stand at least this far back (something is in the way)."""
+    tab = reach_table(body)
+    s_min = _bend_for_height(body, min(z for _, _, z in hands))
+    best = None
+    for i, s in enumerate(BEND_CANDIDATES):
+        if s < s_min - 1e-9:
+            continue
+        d_max, d_comf = np.inf, np.inf
+        for side, lat, z in hands:
+            k = SIDES.index(side)
+            rest = (lat - tab.lateral[k, i]) ** 2 + (z - tab.height[i]) ** 2
+            r_max = (MAX_REACH_OF_ARM * tab.arm_length) ** 2 - rest
+            r_comf = (COMFORT_REACH_OF_ARM * tab.arm_length) ** 2 - rest
+            d_max = min(d_max, tab.forward[i] + np.sqrt(max(r_max, 0.0)) if r_max > 0 else -np.inf)
+            d_comf = min(d_comf, tab.forward[i] + np.sqrt(max(r_comf, 0.0)))
+        clear = (tab.knee_forward[i] + KNEE_CLEARANCE_M) if low else BELLY_CLEARANCE_OF_STATURE * body.height_m
+        need = max(near_face_m + clear, MIN_STAND_DISTANCE_OF_STATURE * body.height_m, min_distance_m)
+        if d_max >= need:
+            return float(np.clip(d_comf, need, d_max)), float(s)
+        if best is None or d_max > best[0]:
+            best = (d_max, float(s))
+    return float(max(best[0], MIN_STAND_DISTANCE_OF_STATURE * body.height_m)), best[1]
+
+
+def grasp_style(category: str, size: np.ndarray) -> str:
+    """"one_hand" for poles (lamps, coat stands, tripods, anything tall and thin), else "two_hand"."""
+    size = np.asarray(size, float)
+    if category in ONE_HAND_CATEGORIES or size[2] > TALL_THIN_RATIO * max(size[0], size[1]):
+        return "one_hand"
+    return "two_hand"
+
+
+def _ray_hit(mesh: trimesh.Trimesh, origin: np.ndarray, direction: np.ndarray):
+    loc, _, tri = mesh.ray.intersects_location(origin[None], direction[None], multiple_hits=False)
+    if len(loc) == 0:
+        return None
+    return loc[0], np.asarray(mesh.face_normals[tri[0]], dtype=float)
+
+
+def _place_hand(body: BodyModel, side: str, R: np.ndarray, point: np.ndarray, normal_out: np.ndarray,
+                mesh: trimesh.Trimesh, full_sdf: MeshSDF, where: str = "centre") -> HandGrasp:
+    """Put the palm of a hand with rotation R onto `point` (its middle, or its knuckle line for a
+    pole: fingers.palm_contact_point), then close the fingers on the mesh."""
+    model = hand_model(body, side)
+    sdf = full_sdf.restricted(point, HAND_REACH_M)  # the triangles the hand can touch
+    open_angles = np.zeros(15)
+    t = point - R @ palm_contact_point(model, where) + normal_out * PALM_CLEARANCE_M
+    for _ in range(3):
+        d = sdf(hand_points_from_angles(model, open_angles, R, t))
+        t = t + normal_out * (PALM_CLEARANCE_M - d.min())
+    pose = close_fingers(body, side, R, t, mesh, sdf=sdf)
+    pen, gap = grasp_clearance(body, side, pose, R, t, sdf)
+    for _ in range(2):
+        if pen <= MAX_PLACEMENT_PENETRATION_M / 2:
+            break
+        t = t + normal_out * (pen - PALM_CLEARANCE_M / 2)
+        pose = close_fingers(body, side, R, t, mesh, sdf=sdf)
+        pen, gap = grasp_clearance(body, side, pose, R, t, sdf)
+    return HandGrasp(side, R, t, pose, normal_out, pen, gap)
+
+
+def _bend_for_height(body: BodyModel, hand_z_world: float) -> float:
+    """The least knee/trunk bend s in [0, 1] that looks natural for hands at this height."""
+    top = NO_BEND_HAND_HEIGHT_OF_STATURE * body.height_m
+    return float(np.clip((top - hand_z_world) / top, 0.0, 1.0))
+
+
+def _near_face(mesh: trimesh.Trimesh, wrists_mid: np.ndarray, facing2: np.ndarray) -> float:
+    """How far (metres, >= 0) the object reaches back from the wrists toward a body facing
+    `facing2` (2,) (object frame)."""
+    back = float((np.asarray(mesh.vertices)[:, :2] @ facing2).min())
+    return max(float(wrists_mid[:2] @ facing2) - back, 0.0)
+
+
+def plan_grasp(body: BodyModel, mesh: trimesh.Trimesh, size, category: str, toward_local_xy,
+               *, object_z_m: float = 0.0, support_z_m: float | None = None, style: str | None = None,
+               side: str | None = None, height_frac: float | None = None,
+               finger_pitch_deg: float | None = None, sdf: MeshSDF | None = None) -> Grasp:
+    """Choose where the hands go on an object and where the person stands, object frame.
+
+    mesh: object-frame mesh; size (3,) its bbox; toward_local_xy (2,): direction from the object
+    to where the person comes from (object frame), which picks the side to stand on;
+    object_z_m: the object's bottom height in the world (a box on a table is reached higher);
+    support_z_m: height of the object's own top if it has one (hands go just below it).
+    style "one_hand"/"two_hand" (default grasp_style); side: the hand of a one-handed grasp
+    (default right); height_frac, finger_pitch_deg: variations for the corpus.
+    Raises ValueError if no face of the object can be grasped.
+    """
+    size = np.asarray(size, dtype=float)
+    toward = _unit(np.asarray(toward_local_xy, dtype=float)[:2]) if np.linalg.norm(toward_local_xy) > 1e-9 \
+        else np.array([0.0, -1.0])
+    style = style or grasp_style(category, size)
+    sdf = sdf or MeshSDF(mesh)
+    if style == "one_hand":
+        return _plan_pole_grasp(body, mesh, size, toward, object_z_m, side or "right", sdf)
+    return _plan_two_hand_grasp(body, mesh, size, toward, object_z_m, support_z_m, height_frac,
+                                finger_pitch_deg, sdf)
+
+
+def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_frac, pitch_deg, sdf) -> Grasp:
+    h = float(size[2])
+    span_max = MAX_TWO_HAND_SPAN_OF_STATURE * body.height_m
+    options = []
+    for a in (0, 1):
+        b = 1 - a
+        for sgn in (1.0, -1.0):
+            e_b = np.zeros(2)
+            e_b[b] = sgn
+            options.append((size[a] > span_max, -float(toward @ e_b), a, sgn))
+    options.sort(key=lambda o: (o[0], o[1]))
+    z_box = h - float(np.clip(BELOW_TOP_OF_HEIGHT * h, *BELOW_TOP_RANGE_M))
+    z_list = [z_box if height_frac is None else float(height_frac) * h]
+    if support_z is not None and support_z > 0.15:
+        z_list.insert(0 if support_z < 0.97 * h else 1, support_z - BELOW_TOP_M)
+    z_list += [0.6 * h, 0.5 * h, 0.75 * h, 0.35 * h, 0.9 * h, h - BELOW_TOP_M]
+    for _, _, a, sgn in options:
+        b = 1 - a
+        depth = float(size[b])
+        inset = float(np.clip(GRASP_INSET_OF_DEPTH * depth, *GRASP_INSET_M))
+        inset = min(inset, depth / 2)
+        near = sgn * depth / 2
+        b_list = [near - sgn * inset, near - sgn * inset * 0.5, near - sgn * min(1.8 * inset, depth / 2), 0.0]
+        facing2 = np.zeros(2)
+        facing2[b] = -sgn  # the body faces the object
+        facing3 = np.array([facing2[0], facing2[1], 0.0])
+        left2 = np.array([-facing2[1], facing2[0]])
+        for z in z_list:
+            if not 0.01 < z < h:
+                continue
+            bend = _bend_for_height(body, object_z + z)
+            lo, hi = FINGER_PITCH_DEG
+            pitch = np.radians(lo + (hi - lo) * bend if pitch_deg is None else pitch_deg)
+            finger_dir = np.cos(pitch) * facing3 - np.sin(pitch) * np.array([0.0, 0.0, 1.0])
+            for bb in b_list:
+                hits = {}
+                for s_a in (1.0, -1.0):
+                    origin = np.zeros(3)
+                    origin[a] = s_a * (size[a] / 2 + 0.5)
+                    origin[b] = bb
+                    origin[2] = z
+                    direction = np.zeros(3)
+                    direction[a] = -s_a
+                    hit = _ray_hit(mesh, origin, direction)
+                    if hit is None or hit[1][a] * s_a < MIN_FACE_ALIGNMENT:
+                        break
+                    hits[s_a] = hit
+                if len(hits) < 2:
+                    continue
+                hands = []
+                for s_a, (p, n) in hits.items():
+                    e_a2 = np.zeros(2)
+                    e_a2[a] = s_a
+                    hand_side = "left" if float(e_a2 @ left2) > 0 else "right"
+                    R = wrist_rotation(hand_side, -n, finger_dir)
+                    hands.append(_place_hand(body, hand_side, R, p, n, mesh, sdf))
+                if any(hg.gap_m > MAX_PLACEMENT_GAP_M or hg.penetration_m > MAX_PLACEMENT_PENETRATION_M
+                       for hg in hands):
+                    continue
+                hands.sort(key=lambda hg: SIDES.index(hg.side))
+                mid = np.mean([hg.wrist_t for hg in hands], axis=0)
+                return Grasp(tuple(hands), float(np.arctan2(-facing2[0], facing2[1])), 0.0,
+                             _near_face(mesh, mid, facing2), "two_hand")
+    return _plan_top_grasp(body, mesh, size, options, sdf)
+
+
+def _plan_top_grasp(body, mesh, size, options, sdf) -> Grasp:
+    """Palms down on the top near the person's end, fingers forward: for flat things (a mat)
+    that have no faces to hold from the sides."""
+    up = np.array([0.0, 0.0, 1.0])
+    for _, _, a, sgn in options:
+        b = 1 - a
+        depth = float(size[b])
+        facing2 = np.zeros(2)
+        facing2[b] = -sgn
+        facing3 = np.array([facing2[0], facing2[1], 0.0])
+        left2 = np.array([-facing2[1], facing2[0]])
+        half = min(TOP_GRASP_SPREAD_M / 2, 0.35 * float(size[a]))
+        bb = sgn * (depth / 2 - float(np.clip(GRASP_INSET_OF_DEPTH * depth, *GRASP_INSET_M)))
+        hands = []
+        for s_a in (1.0, -1.0):
+            origin = np.zeros(3)
+            origin[a] = s_a * half
+            origin[b] = bb
+            origin[2] = float(size[2]) + 0.5
+            hit = _ray_hit(mesh, origin, -up)
+            if hit is None or hit[1][2] < MIN_FACE_ALIGNMENT:
+                break
+            e_a2 = np.zeros(2)
+            e_a2[a] = s_a
+            side = "left" if float(e_a2 @ left2) > 0 else "right"
+            R = wrist_rotation(side, -up, facing3)
+            hands.append(_place_hand(body, side, R, hit[0], hit[1], mesh, sdf))
+        if len(hands) < 2 or any(h.penetration_m > MAX_PLACEMENT_PENETRATION_M for h in hands):
+            continue
+        hands.sort(key=lambda hg: SIDES.index(hg.side))
+        mid = np.mean([hg.wrist_t for hg in hands], axis=0)
+        return Grasp(tuple(hands), float(np.arctan2(-facing2[0], facing2[1])), 0.0, _near_face(mesh, mid, facing2),
+                     "two_hand")
+    raise ValueError("no pair of opposite faces of the object, nor its top, can be grasped")
+
+
+def _plan_pole_grasp(body, mesh, size, toward, object_z, side, sdf) -> Grasp:
+    h = float(size[2])
+    facing2 = -toward
+    left2 = np.array([-facing2[1], facing2[0]])
+    turn = np.radians(POLE_PALM_TURN_DEG)
+    medial = left2 if side == "right" else -left2
+    palm2 = np.cos(turn) * facing2 + np.sin(turn) * medial
+    palm3 = np.array([palm2[0], palm2[1], 0.0])
+    z_pref = np.clip(POLE_HAND_HEIGHT_OF_STATURE * body.height_m - object_z,
+                     POLE_HEIGHT_RANGE[0] * h, POLE_HEIGHT_RANGE[1] * h)
+    up = np.array([0.0, 0.0, 1.0])
+    for z in (z_pref, z_pref + 0.1, z_pref - 0.1, z_pref + 0.2, z_pref - 0.2):
+        if not 0.05 < z < h:
+            continue
+        hit = _ray_hit(mesh, np.array([0.0, 0.0, z]) - palm3 * (max(size[0], size[1]) + 0.5), palm3)
+        if hit is None:
+            continue
+        p, n = hit
+        n_h = np.array([n[0], n[1], 0.0])
+        if np.linalg.norm(n_h) < 0.5:
+            continue
+        n = _unit(n_h)
+        R = wrist_rotation_thumb(side, -n, up)
+        hg = _place_hand(body, side, R, p, n, mesh, sdf, "knuckles")
+        if hg.gap_m > MAX_PLACEMENT_GAP_M or hg.penetration_m > MAX_PLACEMENT_PENETRATION_M:
+            continue
+        lateral = ONE_HAND_LATERAL_M * body.height_m / 1.7
+        return Grasp((hg,), float(np.arctan2(-facing2[0], facing2[1])), lateral if side == "right" else -lateral,
+                     0.0, "one_hand")
+    raise ValueError("the object has no pole to hold at a reachable height")
+
+
+# --- the body: bending with the feet planted, arms by IK ---------------------------------------
+
+SPINE_JOINTS = tuple(JOINT_INDEX[n] for n in ("spine1", "spine2", "spine3"))
+NECK_JOINT = JOINT_INDEX["neck"]
+
+
+@dataclass
+class Stance:
+    """A standing base to bend from: one start frame (trans (3,), root (3, 3), pose_body (63,))
+    and its planted ankles (world positions (2, 3) and rotations (2, 3, 3), left then right)."""
+
+    trans: np.ndarray
+    root_R: np.ndarray
+    pose_body: np.ndarray
+    ankles: np.ndarray
+    ankle_R: np.ndarray
+
+    @classmethod
+    def of(cls, body: BodyModel, frame: Clip) -> "Stance":
+        joints, G = clip_fk(body, frame.frame(-1))
+        ids = [JOINT_INDEX["left_ankle"], JOINT_INDEX["right_ankle"]]
+        return cls(frame.trans[-1].copy(), axis_angle_to_matrix(frame.root_orient[-1]),
+                   frame.pose_body[-1].copy(), joints[0, ids], G[0, ids])
+
+    @property
+    def yaw(self) -> float:
+        return float(heading_of(self.root_R))
+
+
+def bent_body(body: BodyModel, stance: Stance, bend: np.ndarray, pose_hand: np.ndarray | None = None
+              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Body parameters (trans (T, 3), root_orient (T, 3), pose_body (T, 63)) of the stance bent by
+    `bend` (T,) in [0, 1]: trunk pitched forward, knees bent, feet exactly where they were.
+    Arms keep the stance's local rotations. bend 0 gives the stance itself (legs re-solved)."""
+    bend = np.atleast_1d(np.asarray(bend, dtype=float))
+    T = len(bend)
+    H = body.height_m
+    pitch = np.radians(TRUNK_PITCH_MAX_DEG) * np.minimum(bend, 1.0)
+    drop = KNEE_DROP_OF_LEG * leg_geometry(body).leg_length * bend ** KNEE_DROP_EXPONENT
+    back = HIP_BACK_OF_STATURE * H * bend
+    fwd = facing_vector(stance.yaw)
+    trans = np.repeat(stance.trans[None], T, axis=0)
+    trans[:, :2] -= back[:, None] * fwd[None]
+    trans[:, 2] -= drop
+    root_R = stance.root_R[None] @ rx(PELVIS_PITCH_SHARE * pitch)
+    pose = np.repeat(stance.pose_body.reshape(1, NUM_BODY_JOINTS, 3), T, axis=0)
+    spine = rx((1.0 - PELVIS_PITCH_SHARE) * pitch / len(SPINE_JOINTS))
+    for j in SPINE_JOINTS:
+        pose[:, j - 1] = matrix_to_axis_angle(axis_angle_to_matrix(stance.pose_body.reshape(-1, 3)[j - 1]) @ spine)
+    neck = rx(-NECK_COUNTER_SHARE * pitch)
+    pose[:, NECK_JOINT - 1] = matrix_to_axis_angle(
+        axis_angle_to_matrix(stance.pose_body.reshape(-1, 3)[NECK_JOINT - 1]) @ neck)
+    hand = np.zeros((T, 90)) if pose_hand is None else np.broadcast_to(pose_hand, (T, 90))
+    clip = Clip(trans, matrix_to_axis_angle(root_R), pose.reshape(T, -1), np.array(hand),
+                np.zeros((T, 4)))
+    clip = place_feet(body, clip, stance.ankles[0], stance.ankles[1],
+                      np.broadcast_to(stance.ankle_R[0], (T, 3, 3)), np.broadcast_to(stance.ankle_R[1], (T, 3, 3)))
+    return clip.trans, clip.root_orient, clip.pose_body
+
+
+def arm_joints(sides) -> list[int]:
+    """IK-free joints for the given hands: shoulder, elbow and wrist of each."""
+    return sorted(j for s in sides for j in ARM_JOINTS[s][1:])
+
+
+def solve_arms(body: BodyModel, trans, root_orient, pose_body, pose_hand,
+               targets: dict[str, tuple[np.ndarray, np.ndarray]]):
+    """Arm IK: pose_body (T, 63) with the arms of `targets` (side -> wrist position (T, 3),
+    rotation (T, 3, 3)) reaching them from the given pose; and the worst error (T,) (metres,
+    plus 0.1 m per radian of orientation error).
+
+    Frames are solved in one batch; if the solution jumps between consecutive frames (the arm
+    flipping to another IK branch), the frames from the jump on are re-solved in short chunks,
+    each starting from the frame before it."""
+    joints = arm_joints(targets)
+    tg = {WRIST[s]: (np.array(p, dtype=float), np.array(R, dtype=float)) for s, (p, R) in targets.items()}
+    trans, root_orient, pose_body, pose_hand = (np.array(x, dtype=float) for x in (trans, root_orient, pose_body,
+                                                                                     pose_hand))
+
+    def run(tr, ro, pb, ph, tg_):
+        res = solve_ik(body, tr, ro, pb, ph, tg_, free_joints=joints, max_iters=IK_ITERS, tol_m=IK_TOL_M,
+                       tol_rad=IK_TOL_RAD)
+        return res.pose_body, res.position_error_m.max(axis=-1) + 0.1 * res.rotation_error_rad.max(axis=-1)
+
+    pose, err = run(trans, root_orient, pose_body, pose_hand, tg)
+    T = len(pose)
+    if T < 2:
+        return pose, err
+    jump = _first_jump(pose, joints)
+    while jump is not None:
+        k = jump
+        for a in range(k, T, IK_CHUNK_FRAMES):
+            b = min(T, a + IK_CHUNK_FRAMES)
+            init = _splice(np.asarray(pose_body[a:b], float), np.broadcast_to(pose[a - 1], (b - a, 63)), joints)
+            sub = {j: (np.asarray(p)[a:b], np.asarray(R)[a:b]) for j, (p, R) in tg.items()}
+            pose[a:b], err[a:b] = run(trans[a:b], root_orient[a:b], init, pose_hand[a:b], sub)
+        nxt = _first_jump(pose, joints)
+        jump = nxt if nxt is not None and nxt > k else None
+    return pose, err
+
+
+def _first_jump(pose: np.ndarray, joints) -> int | None:
+    """First frame whose arm joints turn more than IK_MAX_STEP_RAD from the frame before."""
+    R = axis_angle_to_matrix(pose.reshape(len(pose), NUM_BODY_JOINTS, 3)[:, [j - 1 for j in joints]])
+    rel = np.einsum("tjba,tjbc->tjac", R[:-1], R[1:])
+    ang = np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)).max(axis=1)
+    bad = np.flatnonzero(ang > IK_MAX_STEP_RAD)
+    return int(bad[0]) + 1 if len(bad) else None
+
+
+def _slerp_pose(pose_a: np.ndarray, pose_b: np.ndarray, w: np.ndarray, joints) -> np.ndarray:
+    """pose_body (T, 63): pose_a with the local rotations of `joints` slerped toward pose_b by w (T,)."""
+    from hoigen.geometry.interpolation import slerp_matrices
+
+    T = len(w)
+    out = np.broadcast_to(np.asarray(pose_a, float).reshape(-1, NUM_BODY_JOINTS, 3), (T, NUM_BODY_JOINTS, 3)).copy()
+    A = axis_angle_to_matrix(np.broadcast_to(np.asarray(pose_a, float).reshape(-1, NUM_BODY_JOINTS, 3),
+                                             (T, NUM_BODY_JOINTS, 3)))
+    B = axis_angle_to_matrix(np.broadcast_to(np.asarray(pose_b, float).reshape(-1, NUM_BODY_JOINTS, 3),
+                                             (T, NUM_BODY_JOINTS, 3)))
+    for j in joints:
+        out[:, j - 1] = matrix_to_axis_angle(slerp_matrices(A[:, j - 1], B[:, j - 1], w))
+    return out.reshape(T, -1)
+
+
+def _splice(base_pose: np.ndarray, arm_pose: np.ndarray, joints) -> np.ndarray:
+    """base_pose (T, 63) with the local rotations of `joints` taken from arm_pose (T, 63)."""
+    out = base_pose.reshape(len(base_pose), NUM_BODY_JOINTS, 3).copy()
+    src = np.broadcast_to(arm_pose.reshape(-1, NUM_BODY_JOINTS, 3), out.shape)
+    for j in joints:
+        out[:, j - 1] = src[:, j - 1]
+    return out.reshape(len(out), -1)
+
+
+# --- one object's manipulation, block by block ------------------------------------------------
+
+
+@dataclass
+class Manipulation:
+    """The interaction with one object: each block takes the previous clip's last frame and
+    returns a clip that starts exactly there (procedural.clip.concat joins them).
+
+    obj_t (3,), obj_R (3, 3): the object's current pose (updated by the blocks); hold: the
+    object's pose in the lead wrist's frame while carried (set by `lift`); bend: the current
+    knee/trunk bend; stance: the planted feet it bends over.
+    """
+
+    body: BodyModel
+    name: str
+    mesh: trimesh.Trimesh
+    grasp: Grasp
+    obj_t: np.ndarray
+    obj_R: np.ndarray
+    speed: float = 1.0
+    bend: float = 0.0
+    stance: Stance | None = None
+    hold: tuple[np.ndarray, np.ndarray] | None = None
+    arm_rest: np.ndarray = field(default_factory=relaxed_pose_body)
+
+    @property
+    def lead(self) -> str:
+        return "right" if "right" in self.grasp.sides else self.grasp.sides[0]
+
+    @property
+    def arm_ids(self) -> list[int]:
+        return arm_joints(self.grasp.sides)
+
+    def _hand_poses(self, rest_hand: np.ndarray) -> np.ndarray:
+        """pose_hand (90,) with the grasping hands in their grasp pose."""
+        out = np.asarray(rest_hand, float).copy()
+        for h in self.grasp.hands:
+            k = SIDES.index(h.side)
+            out[45 * k:45 * (k + 1)] = h.pose
+        return out
+
+    def _fingers(self, start_hand: np.ndarray, T: int, grasp_frame: int | None, release_frame: int | None,
+                 closed_from_start: bool = False) -> np.ndarray:
+        out = np.repeat(np.asarray(start_hand, float)[None], T, axis=0)
+        for h in self.grasp.hands:
+            k = SIDES.index(h.side)
+            rest = np.asarray(start_hand, float)[45 * k:45 * (k + 1)]
+            if closed_from_start:
+                rest = hand_model(self.body, h.side).rest_pose
+            g = -1 if closed_from_start else grasp_frame
+            out[:, 45 * k:45 * (k + 1)] = finger_track(T, rest, h.pose, g if g is not None else -1, release_frame)
+            if closed_from_start and release_frame is None:
+                out[:, 45 * k:45 * (k + 1)] = h.pose
+        return out
+
+    def _search_bend(self, targets_list: list[dict[str, tuple[np.ndarray, np.ndarray]]], stance: Stance,
+                     arm_init: np.ndarray, hand_pose: np.ndarray) -> tuple[float, list[np.ndarray]]:
+        """The least bend (at least the natural one for the hand height) at which every target
+        set is reached, and the arm solutions (63,) for each set. The shoulders of the bent
+        candidates say which bends can reach at all; IK then tries the first few of those."""
+        body = self.body
+        z = min(float(p[2]) for tg in targets_list for p, _ in tg.values())
+        s_min = _bend_for_height(body, z)
+        cands = BEND_CANDIDATES[BEND_CANDIDATES >= s_min - 1e-9]
+        if len(cands) == 0:
+            cands = BEND_CANDIDATES[-1:]
+        tr, ro, pb = bent_body(body, stance, cands)
+        joints, _ = body.fk(tr, ro, pb, None)
+        arm = reach_table(body).arm_length
+        reach = np.zeros(len(cands))
+        for tg in targets_list:
+            for side, (p, _) in tg.items():
+                sh = joints[:, ARM_JOINTS[side][1]]
+                reach = np.maximum(reach, np.linalg.norm(sh - p[None], axis=-1))
+        ok = np.flatnonzero(reach <= MAX_REACH_OF_ARM * arm)
+        first = int(ok[0]) if len(ok) else int(np.argmin(reach))
+        pick = sorted({first, min(first + 1, len(cands) - 1), min(first + 2, len(cands) - 1)})
+        tr, ro, pb = tr[pick], ro[pick], pb[pick]
+        cands = cands[pick]
+        n = len(cands)
+        pb = _splice(pb, np.broadcast_to(arm_init, pb.shape), self.arm_ids)
+        errs, sols = [], []
+        for tg in targets_list:
+            batch = {s: (np.broadcast_to(p, (n, 3)), np.broadcast_to(R, (n, 3, 3))) for s, (p, R) in tg.items()}
+            sol, err = solve_arms(body, tr, ro, pb, np.broadcast_to(hand_pose, (n, 90)), batch)
+            errs.append(err)
+            sols.append(sol)
+        worst = np.max(errs, axis=0)
+        good = np.flatnonzero(worst < REACH_OK_M)
+        i = int(good[0]) if len(good) else int(np.argmin(worst))
+        return float(cands[i]), [s[i] for s in sols]
+
+    def _bend_profile(self, stance: Stance, targets: dict[str, tuple[np.ndarray, np.ndarray]], s_from: float,
+                      s_to: float) -> np.ndarray:
+        """Bend (T,) from s_from to s_to that follows what the moving wrist targets (T, 3) need:
+        the natural bend for their height, or more where the shoulders could not reach them.
+        Bending ahead of the hands would fold the arms (and flip the elbows); lagging behind
+        would stretch them."""
+        body = self.body
+        T = len(next(iter(targets.values()))[0])
+        lo, hi = min(s_from, s_to), max(s_from, s_to)
+        cands = BEND_CANDIDATES[(BEND_CANDIDATES >= lo - 1e-9) & (BEND_CANDIDATES <= hi + 1e-9)]
+        cands = np.unique(np.concatenate([cands, [lo, hi]]))
+        tr, ro, pb = bent_body(body, stance, cands)
+        joints, _ = body.fk(tr, ro, pb, None)
+        arm = reach_table(body).arm_length
+        dist = np.zeros((T, len(cands)))
+        z = np.full(T, np.inf)
+        for side, (p, _) in targets.items():
+            sh = joints[:, ARM_JOINTS[side][1]]  # (C, 3)
+            dist = np.maximum(dist, np.linalg.norm(p[:, None] - sh[None], axis=-1))
+            z = np.minimum(z, p[:, 2])
+        reach_ok = dist <= COMFORT_REACH_OF_ARM * arm
+        first_ok = np.where(reach_ok.any(axis=1), np.argmax(reach_ok, axis=1), len(cands) - 1)
+        need = np.maximum(cands[first_ok], [_bend_for_height(body, float(h)) for h in z])
+        need = np.clip(need, lo, hi)
+        # monotone from s_from to s_to, smooth, pinned at both ends
+        prof = np.maximum.accumulate(need) if s_to >= s_from else np.maximum.accumulate(need[::-1])[::-1]
+        from scipy.ndimage import gaussian_filter1d
+
+        prof = gaussian_filter1d(prof, BEND_SMOOTH_FRAMES, mode="nearest")
+        w = minimum_jerk(np.linspace(0.0, 1.0, T))
+        prof = prof + (1.0 - w) * (s_from - prof[0]) + w * (s_to - prof[-1])
+        return np.clip(prof, lo, hi)
+
+    # --- blocks -------------------------------------------------------------------------------
+
+    def reach(self, start: Clip) -> Clip:
+        """Bend (if the hands go low), bring the hands to the object from outside along the
+        surface normals, closing the fingers; the last frame is the grasp (hands in contact)."""
+        body = self.body
+        s0 = start.frame(-1)
+        self.stance = Stance.of(body, s0)
+        grasp_tg = self.grasp.wrists_world(self.obj_t, self.obj_R)
+        pre_tg = {s: (p + self.obj_R @ self.grasp.hand(s).normal * PRE_GRASP_OFFSET_M, R)
+                  for s, (p, R) in grasp_tg.items()}
+        hand_grasp = self._hand_poses(s0.pose_hand[0])
+        bend, (pre_arm, grasp_arm) = self._search_bend([pre_tg, grasp_tg], self.stance, s0.pose_body[0],
+                                                       s0.pose_hand[0])
+        n1 = _frames(REACH_S[0] + REACH_S[1] * bend, self.speed)
+        n2 = _frames(FINAL_APPROACH_S, self.speed)
+        T = n1 + n2 + 1
+        # frames 0..n1: bend and swing the arms (local slerp) to the pre-grasp pose
+        u1 = minimum_jerk(np.linspace(0.0, 1.0, n1 + 1))
+        bend_t = np.concatenate([bend * u1, np.full(n2, bend)])
+        tr, ro, pb = bent_body(body, self.stance, bend_t)
+        arms = _slerp_pose(s0.pose_body[0], pre_arm, u1, self.arm_ids)
+        pb[: n1 + 1] = _splice(pb[: n1 + 1], arms, self.arm_ids)
+        hands = self._fingers(s0.pose_hand[0], T, T - 1, None)
+        # frames n1..end: the hands move in along the normals (per-frame IK)
+        u2 = minimum_jerk(np.linspace(0.0, 1.0, n2 + 1))
+        tg = {s: (pre_tg[s][0][None] + (grasp_tg[s][0] - pre_tg[s][0])[None] * u2[:, None],
+                  np.broadcast_to(grasp_tg[s][1], (n2 + 1, 3, 3))) for s in grasp_tg}
+        init = _splice(pb[n1:], _slerp_pose(pre_arm, grasp_arm, u2, self.arm_ids), self.arm_ids)
+        sol, _ = solve_arms(body, tr[n1:], ro[n1:], init, hands[n1:], tg)
+        pb[n1:] = sol
+        tr[0], ro[0], pb[0], hands[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0], s0.pose_hand[0]
+        contacts = np.zeros((T, 4))
+        contacts[:, 2:] = 1.0
+        for s in self.grasp.sides:
+            contacts[-1, SIDES.index(s)] = 1.0
+        self.bend = bend
+        del hand_grasp
+        return Clip(tr, ro, pb, hands, contacts, {self.name: (np.repeat(self.obj_t[None], T, 0),
+                                                              np.repeat(self.obj_R[None], T, 0))},
+                    [{"name": "reach", "start": 0, "end": T - 1}, {"name": "grasp", "start": T - 1, "end": T}])
+
+    def _carry_targets(self, stance: Stance) -> list[tuple[np.ndarray, dict]]:
+        """Candidate carry poses (object translation (3,), wrist targets) in preference order."""
+        body = self.body
+        H = body.height_m
+        fwd = facing_vector(stance.yaw)
+        tg0 = self.grasp.wrists_world(self.obj_t, self.obj_R)
+        hands_mid = np.mean([p for p, _ in tg0.values()], axis=0)
+        forward0 = max(CARRY_MIN_FORWARD_OF_STATURE * H, self.grasp.near_face_m + BELLY_CLEARANCE_OF_STATURE * H)
+        if self.grasp.style == "one_hand":
+            forward0 = max(forward0, ONE_HAND_CARRY_FORWARD_OF_STATURE * H)
+        lift_z = float(hands_mid[2]) + MIN_LIFT_M
+        out = []
+        pel = stance.trans[:2]
+        cur_fwd = float((hands_mid[:2] - pel) @ fwd)
+        for hz in CARRY_HAND_HEIGHTS_OF_STATURE:
+            for df in (0.0, 0.04, 0.08, -0.03):
+                z = max(hz * H, lift_z)
+                delta = np.zeros(3)
+                delta[:2] = fwd * (forward0 + df - cur_fwd)
+                delta[2] = z - hands_mid[2]
+                t = self.obj_t + delta
+                out.append((t, self.grasp.wrists_world(t, self.obj_R)))
+        return out
+
+    def lift(self, start: Clip) -> Clip:
+        """Hold a moment, then lift the object to the carry pose while standing up; the object
+        follows the hands. Sets `hold` (object in the lead wrist's frame) for carrying."""
+        body = self.body
+        s0 = start.frame(-1)
+        stance = self.stance or Stance.of(body, s0)
+        cands = self._carry_targets(stance)
+        tr1, ro1, pb1 = bent_body(body, stance, np.zeros(1))
+        joints, _ = body.fk(tr1, ro1, pb1, None)
+        arm = reach_table(body).arm_length
+        reach = np.array([max(float(np.linalg.norm(joints[0, ARM_JOINTS[sd][1]] - c[1][sd][0])) for sd in c[1])
+                          for c in cands])
+        feasible = np.flatnonzero(reach <= COMFORT_REACH_OF_ARM * arm)
+        order = list(feasible[:2]) if len(feasible) else [int(np.argmin(reach))]
+        cands = [cands[k] for k in order]
+        n = len(cands)
+        hand = s0.pose_hand[0]
+        pb1 = _splice(np.repeat(pb1, n, 0), np.broadcast_to(s0.pose_body[0], (n, 63)), self.arm_ids)
+        batch = {sd: (np.stack([c[1][sd][0] for c in cands]), np.stack([c[1][sd][1] for c in cands]))
+                 for sd in self.grasp.sides}
+        sol, err = solve_arms(body, np.repeat(tr1, n, 0), np.repeat(ro1, n, 0), pb1, np.broadcast_to(hand, (n, 90)),
+                              batch)
+        ok = np.flatnonzero(err < REACH_OK_M)
+        i = int(ok[0]) if len(ok) else int(np.argmin(err))
+        carry_t, carry_arm = cands[i][0], sol[i]
+        nh = _frames(GRASP_HOLD_S, self.speed)
+        nl = _frames(LIFT_S[0] + LIFT_S[1] * self.bend, self.speed)
+        T = nh + nl + 1
+        u = np.concatenate([np.zeros(nh), np.linspace(0.0, 1.0, nl + 1)])
+        w_z = minimum_jerk(np.clip(u / 0.7, 0.0, 1.0))
+        w_xy = minimum_jerk(np.clip((u - 0.2) / 0.8, 0.0, 1.0))
+        w = minimum_jerk(u)
+        obj_t = np.repeat(self.obj_t[None], T, 0)
+        obj_t[:, :2] += w_xy[:, None] * (carry_t - self.obj_t)[None, :2]
+        obj_t[:, 2] += w_z * (carry_t - self.obj_t)[2]
+        obj_R = np.repeat(self.obj_R[None], T, 0)
+        tr, ro, pb = bent_body(body, stance, self._bend_profile(stance, self.grasp.wrists_world(obj_t, obj_R),
+                                                                  self.bend, 0.0))
+        init = _splice(pb, _slerp_pose(s0.pose_body[0], carry_arm, w, self.arm_ids), self.arm_ids)
+        hands = np.repeat(hand[None], T, 0)
+        tg = self.grasp.wrists_world(obj_t, obj_R)
+        sol, _ = solve_arms(body, tr, ro, init, hands, tg)
+        pb = sol
+        tr[0], ro[0], pb[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0]
+        contacts = np.ones((T, 4))
+        contacts[:, :2] = 0.0
+        for s in self.grasp.sides:
+            contacts[:, SIDES.index(s)] = 1.0
+        # the carried object rides on the lead wrist from now on: its pose in that wrist's frame
+        joints, G = body.fk(tr[-1:], ro[-1:], pb[-1:], hands[-1:])
+        Wr, Wt = G[0, WRIST[self.lead]], joints[0, WRIST[self.lead]]
+        self.hold = (Wr.T @ obj_R[-1], Wr.T @ (obj_t[-1] - Wt))
+        self.obj_t, self.obj_R = obj_t[-1].copy(), obj_R[-1].copy()
+        self.bend = 0.0
+        self.stance = None
+        return Clip(tr, ro, pb, hands, contacts, {self.name: (obj_t, obj_R)},
+                    [{"name": "hold", "start": 0, "end": nh + 1}, {"name": "lift", "start": nh, "end": T}])
+
+    def attached_object(self, clip: Clip) -> tuple[np.ndarray, np.ndarray]:
+        """The held object's poses (T, 3), (T, 3, 3) riding on the lead wrist of `clip`."""
+        joints, G = clip_fk(self.body, clip)
+        Wr, Wt = G[:, WRIST[self.lead]], joints[:, WRIST[self.lead]]
+        hR, ht = self.hold
+        return Wt + Wr @ ht, Wr @ hR
+
+    def carry(self, walk_clip: Clip) -> Clip:
+        """A walk made with upper_body_hold, with the object riding on the wrists and the hands
+        labelled in contact."""
+        obj_t, obj_R = self.attached_object(walk_clip)
+        contacts = walk_clip.contacts.copy()
+        contacts[:, :2] = 0.0
+        for s in self.grasp.sides:
+            contacts[:, SIDES.index(s)] = 1.0
+        self.obj_t, self.obj_R = obj_t[-1].copy(), obj_R[-1].copy()
+        objects = dict(walk_clip.objects)
+        objects[self.name] = (obj_t, obj_R)
+        return replace(walk_clip, contacts=contacts, objects=objects,
+                       phases=[{"name": "carry", "start": 0, "end": walk_clip.num_frames}])
+
+    def put_down(self, start: Clip, goal_t: np.ndarray, goal_R: np.ndarray) -> Clip:
+        """Bring the object from the carry pose to exactly the goal pose (over first, then down),
+        bending as needed with the feet planted; the last frame is the release."""
+        body = self.body
+        s0 = start.frame(-1)
+        self.stance = Stance.of(body, s0)
+        goal_t = np.asarray(goal_t, float)
+        goal_R = np.asarray(goal_R, float)
+        if self.hold is not None:
+            t_now, R_now = self.attached_object(s0)
+            t_now, R_now = t_now[0], R_now[0]
+        else:
+            t_now, R_now = self.obj_t, self.obj_R
+        goal_tg = self.grasp.wrists_world(goal_t, goal_R)
+        hand = s0.pose_hand[0]
+        bend, (goal_arm,) = self._search_bend([goal_tg], self.stance, s0.pose_body[0], hand)
+        n = _frames(PUT_DOWN_S[0] + PUT_DOWN_S[1] * bend, self.speed)
+        T = n + 1
+        u = np.linspace(0.0, 1.0, T)
+        w_xy = minimum_jerk(np.clip(u / 0.75, 0.0, 1.0))
+        w_z = minimum_jerk(np.clip((u - 0.2) / 0.8, 0.0, 1.0))
+        w = minimum_jerk(u)
+        from hoigen.geometry.interpolation import slerp_matrices
+
+        obj_t = np.repeat(t_now[None], T, 0)
+        obj_t[:, :2] += w_xy[:, None] * (goal_t - t_now)[None, :2]
+        obj_t[:, 2] += w_z * (goal_t - t_now)[2]
+        obj_R = slerp_matrices(np.broadcast_to(R_now, (T, 3, 3)), np.broadcast_to(goal_R, (T, 3, 3)), w_xy)
+        obj_t[-1], obj_R[-1] = goal_t, goal_R
+        tr, ro, pb = bent_body(body, self.stance, self._bend_profile(self.stance, self.grasp.wrists_world(obj_t, obj_R),
+                                                                       0.0, bend))
+        init = _splice(pb, _slerp_pose(s0.pose_body[0], goal_arm, w, self.arm_ids), self.arm_ids)
+        hands = np.repeat(hand[None], T, 0)
+        sol, _ = solve_arms(body, tr, ro, init, hands, self.grasp.wrists_world(obj_t, obj_R))
+        pb = sol
+        tr[0], ro[0], pb[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0]
+        obj_t[0], obj_R[0] = t_now, R_now
+        contacts = np.ones((T, 4))
+        contacts[:, :2] = 0.0
+        for s in self.grasp.sides:
+            contacts[:, SIDES.index(s)] = 1.0
+        self.bend = bend
+        self.hold = None
+        self.obj_t, self.obj_R = goal_t.copy(), goal_R.copy()
+        return Clip(tr, ro, pb, hands, contacts, {self.name: (obj_t, obj_R)},
+                    [{"name": "put_down", "start": 0, "end": T}])
+
+    def release(self, start: Clip) -> Clip:
+        """Open the fingers and take the hands off along the surface normals, then stand up with
+        the arms relaxed; the object stays where it is."""
+        body = self.body
+        s0 = start.frame(-1)
+        stance = self.stance or Stance.of(body, s0)
+        tg = self.grasp.wrists_world(self.obj_t, self.obj_R)
+        no = _frames(RELEASE_S, self.speed)
+        nu = _frames(STAND_UP_S[0] + STAND_UP_S[1] * self.bend, self.speed)
+        T = no + nu + 1
+        hand0 = s0.pose_hand[0]
+        rest_hand = hand0.copy()
+        for h in self.grasp.hands:
+            k = SIDES.index(h.side)
+            rest_hand[45 * k:45 * (k + 1)] = hand_model(body, h.side).rest_pose
+        hands = np.repeat(rest_hand[None], T, 0)
+        for h in self.grasp.hands:
+            k = SIDES.index(h.side)
+            hands[:, 45 * k:45 * (k + 1)] = finger_track(T, rest_hand[45 * k:45 * (k + 1)], hand0[45 * k:45 * (k + 1)],
+                                                         -1, 0, blend_frames=no)
+            hands[0, 45 * k:45 * (k + 1)] = hand0[45 * k:45 * (k + 1)]
+        # The wrists leave along the surface normals, then draw back toward the body (so they do
+        # not sweep through a table the object stands on), then the arms relax while standing up.
+        nr = _frames(RETRACT_S, self.speed)
+        n_ik = no + nr + 1
+        u1 = minimum_jerk(np.clip(np.arange(n_ik) / no, 0.0, 1.0))
+        u2 = minimum_jerk(np.clip((np.arange(n_ik) - no) / nr, 0.0, 1.0))
+        fwd = np.append(facing_vector(stance.yaw), 0.0)
+        away = {}
+        for sd, (p, R) in tg.items():
+            p1 = p + (self.obj_R @ self.grasp.hand(sd).normal) * RELEASE_OFFSET_M + np.array([0.0, 0.0, 0.02])
+            # ... to RETRACT_FORWARD_OF_STATURE in front of the shoulders (which a bent trunk
+            # carries forward), never closer: an arm folded up to the shoulder flips its elbow.
+            tab = reach_table(body)
+            shoulder_fwd = float(np.interp(self.bend, BEND_CANDIDATES, tab.forward))
+            ahead = float((p1 - stance.trans) @ fwd)
+            p2 = p1 - fwd * max(0.0, ahead - shoulder_fwd - RETRACT_FORWARD_OF_STATURE * body.height_m)
+            away[sd] = (p[None] + (p1 - p)[None] * u1[:, None] + (p2 - p1)[None] * u2[:, None],
+                        np.broadcast_to(R, (n_ik, 3, 3)))
+        u3 = minimum_jerk(np.linspace(0.0, 1.0, nu + 1))
+        T = n_ik + nu
+        hands = np.concatenate([hands, np.repeat(hands[-1:], T - len(hands), 0)])
+        bend_t = np.concatenate([np.full(n_ik, self.bend), self.bend * (1.0 - u3[1:])])
+        tr, ro, pb = bent_body(body, stance, bend_t)
+        init = _splice(pb[:n_ik], np.broadcast_to(s0.pose_body[0], (n_ik, 63)), self.arm_ids)
+        sol, _ = solve_arms(body, tr[:n_ik], ro[:n_ik], init, hands[:n_ik], away)
+        pb[:n_ik] = sol
+        arms = _slerp_pose(sol[-1], self.arm_rest, u3, self.arm_ids)
+        pb[n_ik - 1:] = _splice(pb[n_ik - 1:], arms, self.arm_ids)
+        tr[0], ro[0], pb[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0]
+        contacts = np.zeros((T, 4))
+        contacts[:, 2:] = 1.0
+        contacts[0, :2] = s0.contacts[0, :2]
+        self.bend = 0.0
+        self.stance = None
+        return Clip(tr, ro, pb, hands, contacts, {self.name: (np.repeat(self.obj_t[None], T, 0),
+                                                              np.repeat(self.obj_R[None], T, 0))},
+                    [{"name": "release", "start": 0, "end": n_ik}, {"name": "stand_up", "start": n_ik - 1, "end": T}])

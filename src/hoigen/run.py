@@ -1,0 +1,162 @@
+"""`hoigen run`: plan → synthesize → exports, each stage resumable from its recorded input hash.
+
+The run folder holds `run.json`, a manifest with, per stage, the hash of its inputs, its output
+files and its wall time. A stage is skipped when its outputs exist and its input hash is
+unchanged; `force=True` redoes every stage. Each stage writes its own outputs atomically.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import time
+from collections.abc import Callable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+from hoigen import __version__
+from hoigen.errors import HoigenError
+from hoigen.io.atomic import write_text
+
+MANIFEST = "run.json"
+
+
+@dataclass
+class StageResult:
+    name: str
+    outputs: list[str]
+    seconds: float
+    skipped: bool
+
+
+@dataclass
+class RunResult:
+    out_dir: Path
+    stages: list[StageResult] = field(default_factory=list)
+
+
+def _sha256_bytes(*parts: bytes) -> str:
+    h = hashlib.sha256()
+    for p in parts:
+        h.update(hashlib.sha256(p).digest())
+    return h.hexdigest()
+
+
+def file_hash(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def _load_manifest(out_dir: Path) -> dict:
+    path = out_dir / MANIFEST
+    if not path.exists():
+        return {"version": __version__, "stages": {}}
+    try:
+        data = json.loads(path.read_text())
+    except json.JSONDecodeError:
+        return {"version": __version__, "stages": {}}
+    data.setdefault("stages", {})
+    return data
+
+
+def _save_manifest(out_dir: Path, manifest: dict) -> None:
+    write_text(out_dir / MANIFEST, json.dumps(manifest, indent=2) + "\n", force=True)
+
+
+def run_pipeline(
+    scene_path: str | Path,
+    instruction: str,
+    out_dir: str | Path,
+    *,
+    llm: str = "offline",
+    llm_base_url: str | None = None,
+    seed: int = 0,
+    generator: str = "procedural",
+    render: bool = True,
+    video_fps: int = 15,
+    video_size: tuple[int, int] = (640, 360),
+    force: bool = False,
+    on_stage: Callable[[str, str], None] | None = None,
+) -> RunResult:
+    """Run every stage into `out_dir`; `on_stage(name, status)` reports 'start'/'done'/'skipped'."""
+    scene_path = Path(scene_path)
+    out_dir = Path(out_dir)
+    if not scene_path.exists():
+        raise HoigenError(f"scene file {scene_path} does not exist; pass --scene PATH to a scene.json.")
+    if not instruction.strip():
+        raise HoigenError("the instruction is empty; pass --instruction \"…\" with what the person should do.")
+    from hoigen.scene import load_scene
+
+    load_scene(scene_path)  # a bad scene fails here, before the run folder is made
+    if out_dir.exists() and not (out_dir / MANIFEST).exists() and any(out_dir.iterdir()) and not force:
+        raise HoigenError(
+            f"{out_dir} holds files that are not a hoigen run; choose an empty --out folder or pass --force."
+        )
+    out_dir.mkdir(parents=True, exist_ok=True)
+    manifest = _load_manifest(out_dir)
+    result = RunResult(out_dir)
+    notify = on_stage or (lambda name, status: None)
+
+    def stage(name: str, inputs_hash: str, outputs: list[str], work: Callable[[], None]) -> None:
+        recorded = manifest["stages"].get(name, {})
+        have = all((out_dir / o).exists() for o in outputs)
+        if not force and have and recorded.get("input_hash") == inputs_hash:
+            result.stages.append(StageResult(name, outputs, recorded.get("seconds", 0.0), True))
+            notify(name, "skipped")
+            return
+        notify(name, "start")
+        t0 = time.perf_counter()
+        work()
+        seconds = time.perf_counter() - t0
+        manifest["stages"][name] = {"input_hash": inputs_hash, "outputs": outputs, "seconds": round(seconds, 3)}
+        _save_manifest(out_dir, manifest)
+        result.stages.append(StageResult(name, outputs, seconds, False))
+        notify(name, "done")
+
+    # --- plan ---
+    from hoigen.planner.pipeline import plan_scene
+
+    plan_hash = _sha256_bytes(
+        scene_path.read_bytes(), instruction.encode(), llm.encode(), str(seed).encode(), b"relations"
+    )
+
+    def do_plan() -> None:
+        plan_scene(
+            scene_path, instruction, llm=llm, llm_base_url=llm_base_url,
+            out_dir=out_dir, baseline=False, seed=seed, force=True,
+        )
+
+    stage("plan", plan_hash, ["plan.json", "plan.png", "scene.json"], do_plan)
+
+    # --- synthesize ---
+    from hoigen.synthesis import synthesize
+
+    synth_hash = _sha256_bytes((out_dir / "plan.json").read_bytes(), generator.encode(), str(seed).encode())
+
+    def do_synth() -> None:
+        synthesize(out_dir, generator=generator, out=out_dir / "motion.npz", seed=seed, force=True)
+
+    stage("synthesize", synth_hash, ["motion.npz"], do_synth)
+
+    # --- exports ---
+    if render:
+        from hoigen.io.rundir import load_run
+
+        motion_hash = _sha256_bytes((out_dir / "motion.npz").read_bytes())
+
+        def do_glb() -> None:
+            from hoigen.io.gltf import export_glb
+
+            run = load_run(out_dir)
+            export_glb(run.motion, run.body, run.scene, out_dir / "motion.glb", force=True)
+
+        def do_video() -> None:
+            from hoigen.io.video import render_video
+
+            run = load_run(out_dir)
+            render_video(run.motion, run.body, run.scene, out_dir / "preview.mp4",
+                         fps=video_fps, size=video_size, force=True)
+
+        stage("export", motion_hash, ["motion.glb"], do_glb)
+        video_hash = _sha256_bytes(motion_hash.encode(), f"{video_fps}:{video_size}".encode())
+        stage("render", video_hash, ["preview.mp4"], do_video)
+    return result
