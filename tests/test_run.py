@@ -74,3 +74,26 @@ def test_run_cli_bad_scene_writes_nothing(tmp_path):
     assert res.returncode == 2
     assert "Traceback" not in res.stderr and "JSON" in res.stderr
     assert not out.exists() or not any(out.iterdir())
+
+
+def test_eval_motion_passes_a_good_run_and_flags_sliding_feet(tmp_path):
+    from hoigen.io.motion import load_motion, save_motion
+    from hoigen.run import run_pipeline
+
+    scene, program = _inputs(tmp_path)
+    out = tmp_path / "run"
+    run_pipeline(scene, "put the box next to the shelf", out, llm=f"replay:{program}", render=False)
+    cmd = [sys.executable, "-m", "hoigen.cli", "eval", "motion", str(out)]
+    res = subprocess.run(cmd, capture_output=True, text=True, env={"COLUMNS": "200", "PATH": "/usr/bin:/bin"})
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert "foot_slide_m_per_contact_frame" in res.stdout
+
+    # Drag the whole body 2 cm per frame while the feet are labelled planted: sliding feet.
+    motion = load_motion(out / "motion.npz")
+    motion.trans = motion.trans + np.arange(motion.num_frames)[:, None] * np.array([0.02, 0.0, 0.0])
+    motion.joints = motion.joints + np.arange(motion.num_frames)[:, None, None] * np.array([0.02, 0.0, 0.0])
+    save_motion(out / "motion.npz", motion, force=True)
+    res = subprocess.run(cmd, capture_output=True, text=True, env={"COLUMNS": "200", "PATH": "/usr/bin:/bin"})
+    assert res.returncode == 1
+    line = next(ln for ln in res.stdout.splitlines() if "foot_slide_m_per_contact_frame" in ln)
+    assert "no" in line

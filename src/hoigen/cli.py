@@ -27,7 +27,9 @@ register_all(app)
 def main() -> None:
     """Entry point: run the app; a user-fixable error is one red sentence and exit code 2."""
     try:
-        app(standalone_mode=False)
+        code = app(standalone_mode=False)  # non-standalone click returns typer.Exit's code
+        if isinstance(code, int) and code:
+            sys.exit(code)
     except HoigenError as err:
         console_err.print(f"[bold red]error:[/] {err}", highlight=False)
         sys.exit(2)

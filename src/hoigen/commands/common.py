@@ -6,3 +6,15 @@ from rich.console import Console
 
 console = Console()
 console_err = Console(stderr=True)
+
+
+def subgroup(app, name: str, help: str):
+    """The app's command group `name`, created (with `help`) unless another stage registered it."""
+    import typer
+
+    for info in app.registered_groups:
+        if info.name == name and info.typer_instance is not None:
+            return info.typer_instance
+    group = typer.Typer(help=help, no_args_is_help=True)
+    app.add_typer(group, name=name)
+    return group

@@ -7,17 +7,11 @@ from typing import Optional
 
 import typer
 
-from hoigen.commands.common import console
+from hoigen.commands.common import console, subgroup
 
 
 def _data_group(app: typer.Typer) -> typer.Typer:
-    """The app's `data` group, created here unless another stage registered it already."""
-    for info in app.registered_groups:
-        if info.name == "data" and info.typer_instance is not None:
-            return info.typer_instance
-    group = typer.Typer(help="Training data: the procedural corpus and its statistics.", no_args_is_help=True)
-    app.add_typer(group, name="data")
-    return group
+    return subgroup(app, "data", "Training data: the procedural corpus and its statistics.")
 
 
 def _progress(label: str):
@@ -27,7 +21,38 @@ def _progress(label: str):
                     transient=True)
 
 
+def _quality_table(quality: dict, title: str):
+    from rich.table import Table
+
+    q = Table("quality figure", "worst", "mean", "bound", "ok", title=title)
+    for name, f in quality.items():
+        q.add_row(name, f"{f['worst']:.4g}", f"{f['mean']:.4g}", f["bound"],
+                  "[green]yes[/]" if f["ok"] else "[red]no[/]")
+    return q
+
+
 def register(app: typer.Typer) -> None:
+    eval_app = subgroup(app, "eval", "Evaluate a stage against the paper's metrics.")
+
+    @eval_app.command("motion")
+    def eval_motion(
+        run_dir: Path = typer.Argument(..., help="Run folder (or a motion.npz beside plan.json and scene.json)."),
+        tracked: bool = typer.Option(False, "--tracked", help="Check tracked.npz instead of motion.npz."),
+    ) -> None:
+        """Check a run's motion against the quality bounds (foot sliding, contact, goals, speeds)."""
+        from hoigen.data.stats import BOUNDS, meets_bound, quality_figures, sequence_quality
+        from hoigen.io.rundir import load_run
+
+        run = load_run(run_dir)
+        motion = run.pick(tracked)
+        goals = {s["object"]: s["goal"] for s in (run.plan or {}).get("steps", [])}  # last step wins
+        figures = quality_figures(*sequence_quality(motion, run.body, run.scene, goals))
+        quality = {name: {"worst": float(v), "mean": float(v), "bound": " ".join(map(str, BOUNDS[name])),
+                          "ok": meets_bound(name, v)} for name, v in figures.items()}
+        console.print(_quality_table(quality, f"motion quality of {run_dir} ({motion.num_frames} frames)"))
+        if not all(f["ok"] for f in quality.values()):
+            raise typer.Exit(1)
+
     @app.command("synthesize")
     def synthesize_cmd(
         plan_dir: Path = typer.Argument(..., help="Folder with plan.json and scene.json (or the plan.json)."),
@@ -111,11 +136,6 @@ def register(app: typer.Typer) -> None:
         cr = stats["contact_ratio"]
         console.print(f"contact ratio: hands {cr['hands']:.2f}, feet {cr['feet']:.2f} of frames", highlight=False)
         if "quality" in stats:
-            q = Table("quality figure", "worst", "mean", "bound", "ok",
-                      title=f"quality over {stats['quality_sequences']} sequences")
-            for name, f in stats["quality"].items():
-                q.add_row(name, f"{f['worst']:.4g}", f"{f['mean']:.4g}", f["bound"],
-                          "[green]yes[/]" if f["ok"] else "[red]no[/]")
-            console.print(q)
+            console.print(_quality_table(stats["quality"], f"quality over {stats['quality_sequences']} sequences"))
             for bad in stats["failing"]:
                 console.print(f"[red]{bad['id']}[/] breaks {', '.join(bad['bounds'])}", highlight=False)

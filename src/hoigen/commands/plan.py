@@ -8,17 +8,11 @@ from typing import Optional
 
 import typer
 
-from hoigen.commands.common import console
+from hoigen.commands.common import console, subgroup
 
 
 def _eval_group(app: typer.Typer) -> typer.Typer:
-    """The app's `eval` group, created here unless another stage registered it already."""
-    for info in app.registered_groups:
-        if info.name == "eval" and info.typer_instance is not None:
-            return info.typer_instance
-    group = typer.Typer(help="Evaluate a stage against the paper's metrics.", no_args_is_help=True)
-    app.add_typer(group, name="eval")
-    return group
+    return subgroup(app, "eval", "Evaluate a stage against the paper's metrics.")
 
 
 def register(app: typer.Typer) -> None:

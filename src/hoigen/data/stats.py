@@ -63,9 +63,10 @@ def load_index(corpus_dir: str | os.PathLike) -> dict:
         raise HoigenError(f"{path} could not be read ({err}); re-run `hoigen data synth`.") from None
 
 
-def sequence_quality(motion, body=None):
-    """metrics.motion_quality of one corpus motion, with its objects and goals from its meta;
-    plus the penetration over the frames a hand is labelled in contact (the bound's figure)."""
+def sequence_quality(motion, body=None, scene=None, goals=None):
+    """metrics.motion_quality of one motion plus the penetration over the frames a hand is
+    labelled in contact (the bound's figure). scene / goals ({name: {"position", "yaw" deg}})
+    default to those a corpus motion carries in its meta."""
     from hoigen.io.rundir import body_for_motion
     from hoigen.metrics.contact import hand_object_distances, motion_quality
     from hoigen.scene import object_geometry, parse_scene
@@ -73,11 +74,13 @@ def sequence_quality(motion, body=None):
     body = body or body_for_motion(motion)
     meta = motion.meta
     geoms = {}
-    if meta.get("scene") and motion.object_names:
+    if scene is None and meta.get("scene") and motion.object_names:
         scene = parse_scene(meta["scene"], check_geometry=False)
+    if scene is not None and motion.object_names:
         geoms = {n: object_geometry(scene, n) for n in motion.object_names}
+    goals = meta.get("goals") if goals is None else goals
     goals = {n: (np.asarray(g["position"], float), math.radians(g["yaw"]))
-             for n, g in (meta.get("goals") or {}).items() if n in motion.object_names}
+             for n, g in (goals or {}).items() if n in motion.object_names}
     q = motion_quality(motion, body, geoms, goals=goals, signed_distance_fn=fast_signed_distance)
     pen = 0.0
     held = motion.contacts[:, :2] > 0.5
@@ -86,18 +89,42 @@ def sequence_quality(motion, body=None):
 
         joints, G = body.fk(motion.trans.astype(float), motion.root_orient.astype(float),
                             motion.pose_body.astype(float), motion.pose_hand.astype(float))
+        # The bound is about the object in hand: take each frame's object from the interaction
+        # segments (a motion without them is checked against every object).
+        held_object = np.full(len(held), "", dtype=object)
+        for seg in motion.segments or []:
+            if seg.get("kind") == "interaction" and seg.get("object") in geoms:
+                held_object[seg["frames"][0]:seg["frames"][1]] = seg["object"]
+        checked = set(held_object) - {""}
         for c, side in enumerate(("left", "right")):
-            frames = np.flatnonzero(held[:, c])
-            if not len(frames):
-                continue
             hp = hand_points(body, side)
-            pts = hand_points_world(hp, joints[frames], G[frames])
             for n, g in geoms.items():
+                mask = held[:, c] & ((held_object == n) if checked else True)
+                frames = np.flatnonzero(mask)
+                if not len(frames):
+                    continue
+                pts = hand_points_world(hp, joints[frames], G[frames])
                 i = motion.object_names.index(n)
                 p, _ = hand_object_distances(pts, hp.palm.cpu().numpy(), g.mesh, motion.object_trans[i, frames].astype(float),
                                              motion.object_rot[i, frames].astype(float), fast_signed_distance)
                 pen = max(pen, float(p.max()))
     return q, pen
+
+
+def quality_figures(q, contact_penetration_m: float) -> dict[str, float]:
+    """The issue's bound figures (BOUNDS keys) from a MotionQuality and the in-contact penetration."""
+    return {
+        "foot_slide_m_per_contact_frame": q.foot_slide_m_per_contact_frame,
+        "min_foot_height_m": q.min_foot_height_m,
+        "contact_penetration_max_m": contact_penetration_m,
+        "contact_gap_max_m": q.contact_gap_max_m,
+        "resting_error_max_m": q.resting_error_max_m,
+        "goal_position_error_max_m": max([v[0] for v in q.goal_errors.values()], default=float("nan")),
+        "goal_yaw_error_max_deg": max([v[1] for v in q.goal_errors.values()], default=float("nan")),
+        "unheld_object_frames": sum(len(v) for v in q.unheld_object_motion.values()),
+        "joint_speed_violations": len(q.joint_speed_violations),
+        "angular_speed_violations": len(q.angular_speed_violations),
+    }
 
 
 def corpus_stats(corpus_dir: str | os.PathLike, quality: bool = True, limit: int | None = None,
@@ -136,20 +163,8 @@ def corpus_stats(corpus_dir: str | os.PathLike, quality: bool = True, limit: int
         hand_frames += int(c[:, :2].any(axis=1).sum())
         foot_frames += int(c[:, 2:].any(axis=1).sum())
         if quality:
-            q, pen = sequence_quality(motion)
-            f = {
-                "foot_slide_m_per_contact_frame": q.foot_slide_m_per_contact_frame,
-                "min_foot_height_m": q.min_foot_height_m,
-                "contact_penetration_max_m": pen,
-                "contact_gap_max_m": q.contact_gap_max_m,
-                "resting_error_max_m": q.resting_error_max_m,
-                "goal_position_error_max_m": max([v[0] for v in q.goal_errors.values()], default=float("nan")),
-                "goal_yaw_error_max_deg": max([v[1] for v in q.goal_errors.values()], default=float("nan")),
-                "unheld_object_frames": sum(len(v) for v in q.unheld_object_motion.values()),
-                "joint_speed_violations": len(q.joint_speed_violations),
-                "angular_speed_violations": len(q.angular_speed_violations),
-            }
-            bad = [name for name, v in f.items() if not _meets(name, v)]
+            f = quality_figures(*sequence_quality(motion))
+            bad = [name for name, v in f.items() if not meets_bound(name, v)]
             if bad:
                 failing.append({"id": e["id"], "bounds": bad})
             for name, v in f.items():
@@ -165,13 +180,13 @@ def corpus_stats(corpus_dir: str | os.PathLike, quality: bool = True, limit: int
             op, bound = BOUNDS[name]
             worst = (float(v.min()) if op == ">" else float(v.max())) if len(v) else float("nan")
             out["quality"][name] = {"worst": worst, "mean": float(v.mean()) if len(v) else float("nan"),
-                                    "bound": f"{op} {bound}", "ok": bool(len(v) == 0 or _meets(name, worst))}
+                                    "bound": f"{op} {bound}", "ok": bool(len(v) == 0 or meets_bound(name, worst))}
         out["quality_sequences"] = len(main)
         out["failing"] = failing
     return out
 
 
-def _meets(name: str, value: float) -> bool:
+def meets_bound(name: str, value: float) -> bool:
     if value is None or (isinstance(value, float) and math.isnan(value)):
         return True
     op, bound = BOUNDS[name]

@@ -103,7 +103,8 @@ def _dense_signed_distance(mesh: trimesh.Trimesh, pts: np.ndarray) -> np.ndarray
                       np.where((te >= 1.0)[:, None], vert_pn[edges[ei, 1]], edge_pn[ei]))
         edge_sign = np.sign(((P - closest) * pn).sum(1))
         use_face = face_best <= edge_best
-        out[s:s + step] = np.where(use_face, face_best * face_sign, edge_best * edge_sign)
+        with np.errstate(invalid="ignore"):  # inf * 0 where no face is nearest; not selected
+            out[s:s + step] = np.where(use_face, face_best * face_sign, edge_best * edge_sign)
     return out
 
 
