@@ -146,9 +146,8 @@ def _furniture(scene, poses: dict, exclude: str):
 def synthesize_procedural(plan: dict, scene, seed: int = 0, body=None):
     """(Motion, stage timings) for a parsed plan in a loaded Scene with the procedural generator."""
     from hoigen.body.skeleton import default_body
-    from hoigen.geometry.rotations import rot_z
     from hoigen.io.motion import motion_from_params
-    from hoigen.procedural.clip import concat
+    from hoigen.procedural.clip import concat, scene_object_tracks
     from hoigen.procedural.posture import standing_state
     from hoigen.procedural.sequence import ObjectInfo, hand_contact_phases, interaction_sequence
     from hoigen.scene import object_geometry
@@ -199,15 +198,7 @@ def synthesize_procedural(plan: dict, scene, seed: int = 0, body=None):
         length += res.clip.num_frames - 1
         poses[name] = (goal_t, goal_yaw)
     clip = concat(parts)
-    T = clip.num_frames
-    obj_t = np.zeros((len(names), T, 3))
-    obj_R = np.zeros((len(names), T, 3, 3))
-    for i, o in enumerate(scene.objects):
-        if o.name in clip.objects:
-            obj_t[i], obj_R[i] = clip.objects[o.name]
-        else:
-            obj_t[i] = np.asarray(o.position, float)
-            obj_R[i] = rot_z(math.radians(o.yaw))
+    obj_t, obj_R = scene_object_tracks(clip, scene.objects)
     meta = {"body": {"name": body.name, "proportions": dict(body.proportions)}}
     motion = motion_from_params(body, clip.trans, clip.root_orient, clip.pose_body, clip.pose_hand, clip.contacts,
                                 names, obj_t, obj_R, segments=segments, meta=meta)

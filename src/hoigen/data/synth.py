@@ -107,8 +107,8 @@ def _place_support(rng, centre_xy: np.ndarray, obj_size: np.ndarray):
 
 
 def _interaction(index: int, seed: int, rng: np.random.Generator):
-    from hoigen.geometry.rotations import rot_z
     from hoigen.io.motion import motion_from_params
+    from hoigen.procedural.clip import scene_object_tracks
     from hoigen.procedural.posture import standing_state
     from hoigen.procedural.sequence import (
         GraspVariation,
@@ -187,14 +187,7 @@ def _interaction(index: int, seed: int, rng: np.random.Generator):
     clip = res.clip
     names = [o["name"] for o in objects]
     T = clip.num_frames
-    obj_t = np.zeros((len(names), T, 3))
-    obj_R = np.zeros((len(names), T, 3, 3))
-    for i, o in enumerate(scene.objects):
-        if o.name in clip.objects:
-            obj_t[i], obj_R[i] = clip.objects[o.name]
-        else:
-            obj_t[i] = np.asarray(o.position, float)
-            obj_R[i] = rot_z(o.yaw_rad)
+    obj_t, obj_R = scene_object_tracks(clip, scene.objects)
     action = action_text(cat)
     segments = [
         {"kind": "navigation", "frames": list(res.navigation), "object": "object"},

@@ -93,3 +93,20 @@ def concat(clips: list[Clip], drop_first_frame: bool = True) -> Clip:
         np.concatenate([c.pose_body for c in parts]), np.concatenate([c.pose_hand for c in parts]),
         np.concatenate([c.contacts for c in parts]), objects, phases,
     )
+
+
+def scene_object_tracks(clip: Clip, scene_objects) -> tuple[np.ndarray, np.ndarray]:
+    """Per-frame poses of every scene object, in scene order: (object_trans (K,T,3),
+    object_rot (K,T,3,3)). Objects the clip moves follow it; the rest stay at their scene pose."""
+    from hoigen.geometry.rotations import rot_z
+
+    T = clip.num_frames
+    obj_t = np.zeros((len(scene_objects), T, 3))
+    obj_R = np.zeros((len(scene_objects), T, 3, 3))
+    for i, o in enumerate(scene_objects):
+        if o.name in clip.objects:
+            obj_t[i], obj_R[i] = clip.objects[o.name]
+        else:
+            obj_t[i] = np.asarray(o.position, float)
+            obj_R[i] = rot_z(np.radians(float(o.yaw)))
+    return obj_t, obj_R
