@@ -42,10 +42,6 @@ def _sha256_bytes(*parts: bytes) -> str:
     return h.hexdigest()
 
 
-def file_hash(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
 def _load_manifest(out_dir: Path) -> dict:
     path = out_dir / MANIFEST
     if not path.exists():
@@ -113,11 +109,9 @@ def run_pipeline(
         notify(name, "done")
 
     # --- plan ---
-    from hoigen.planner.pipeline import plan_scene
+    from hoigen.planner.pipeline import plan_input_hash, plan_scene
 
-    plan_hash = _sha256_bytes(
-        scene_path.read_bytes(), instruction.encode(), llm.encode(), str(seed).encode(), b"relations"
-    )
+    plan_hash = plan_input_hash(scene_path, instruction, llm, seed, baseline=False)
 
     def do_plan() -> None:
         plan_scene(
@@ -142,17 +136,23 @@ def run_pipeline(
         from hoigen.io.rundir import load_run
 
         motion_hash = _sha256_bytes((out_dir / "motion.npz").read_bytes())
+        loaded: list = []  # the run folder, loaded once for both exports and only if one runs
+
+        def run_dir():
+            if not loaded:
+                loaded.append(load_run(out_dir))
+            return loaded[0]
 
         def do_glb() -> None:
             from hoigen.io.gltf import export_glb
 
-            run = load_run(out_dir)
+            run = run_dir()
             export_glb(run.motion, run.body, run.scene, out_dir / "motion.glb", force=True)
 
         def do_video() -> None:
             from hoigen.io.video import render_video
 
-            run = load_run(out_dir)
+            run = run_dir()
             render_video(run.motion, run.body, run.scene, out_dir / "preview.mp4",
                          fps=video_fps, size=video_size, force=True)
 

@@ -3,8 +3,6 @@ reproduces the motion's forward kinematics."""
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
 
 import numpy as np
 import pygltflib
@@ -17,13 +15,11 @@ from hoigen.geometry.rotations import quaternion_to_matrix
 from hoigen.io.gltf import FIRST_JOINT_NODE, GLTF_FROM_WORLD, WORLD_NODE, export_glb
 from hoigen.io.rundir import load_run
 
-sys.path.insert(0, str(Path(__file__).parent))  # the shared run-folder builder beside this file
-from outputs_fixture import make_run  # noqa: E402
 
 
 @pytest.fixture(scope="module")
-def exported(tmp_path_factory):
-    run = load_run(make_run(tmp_path_factory.mktemp("run")))
+def exported(tmp_path_factory, run_builder):
+    run = load_run(run_builder(tmp_path_factory.mktemp("run")))
     path = export_glb(run.motion, run.body, run.scene, run.path / "motion.glb")
     return run, path, pygltflib.GLTF2().load(str(path))
 

@@ -2,8 +2,6 @@
 
 from __future__ import annotations
 
-import sys
-from pathlib import Path
 
 import imageio.v3 as iio
 import numpy as np
@@ -13,15 +11,13 @@ from hoigen.errors import HoigenError, OutputExistsError
 from hoigen.io.rundir import contact_capsule_masks, load_run
 from hoigen.io.video import render_video, sample_frames
 
-sys.path.insert(0, str(Path(__file__).parent))  # the shared run-folder builder beside this file
-from outputs_fixture import make_run  # noqa: E402
 
 MIN_PIXEL_STD = 10.0  # a uniform (blank) frame has ~0
 
 
 @pytest.fixture(scope="module")
-def run(tmp_path_factory):
-    return load_run(make_run(tmp_path_factory.mktemp("run"), seconds=2.0))
+def run(tmp_path_factory, run_builder):
+    return load_run(run_builder(tmp_path_factory.mktemp("run"), seconds=2.0))
 
 
 def test_two_seconds_at_15_fps_is_30_frames(run):

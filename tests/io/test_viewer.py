@@ -10,7 +10,6 @@ import os
 import shutil
 import signal
 import subprocess
-import sys
 import time
 import urllib.request
 from collections.abc import Iterator
@@ -22,8 +21,6 @@ import pytest
 
 from hoigen.io.viewer import build_viewer
 
-sys.path.insert(0, str(Path(__file__).parent))  # the shared run-folder builder beside this file
-from outputs_fixture import make_run  # noqa: E402
 
 WINDOW = (1280, 720)
 # The 3D view without viser's GUI panel (right) and notifications (top-left), in pixels.
@@ -35,8 +32,8 @@ POLL_S = 1.0
 
 
 @pytest.fixture(scope="module")
-def app(tmp_path_factory):
-    run_dir = make_run(tmp_path_factory.mktemp("run"), seconds=2.0, tracked=True)
+def app(tmp_path_factory, run_builder):
+    run_dir = run_builder(tmp_path_factory.mktemp("run"), seconds=2.0, tracked=True)
     viewer = build_viewer(run_dir, port=0, host="127.0.0.1")
     viewer.playing = False  # a still scene for the screenshot
     yield viewer

@@ -574,6 +574,11 @@ class Goal:
 _SIDE_WORDS = {"front": "front", "behind": "back", "left": "left", "right": "right"}
 
 
+def _already_done(state: str) -> PlanError:
+    """The error for an instruction whose goal already holds: `state` says what is in place."""
+    return PlanError(f"{state}, so nothing needs to move for this instruction.")
+
+
 def _missing(what: str, goal: str) -> PlanError:
     return PlanError(
         f"The offline planner cannot {goal} here: the scene has no {what}; add one to the scene or "
@@ -646,10 +651,7 @@ def goal_workspace(ctx: GoalContext) -> str:
             parts.append(f"'{lamp.name}' lights the {surface.word} from beside it")
         break
     if not b.movers:
-        raise PlanError(
-            f"The workspace at '{surface.name}' is already set up, so nothing needs to move for "
-            "this instruction."
-        )
+        raise _already_done(f"The workspace at '{surface.name}' is already set up")
     return "; ".join(parts) + "."
 
 
@@ -682,10 +684,7 @@ def goal_exercise_space(ctx: GoalContext) -> str:
         ):
             parts.append(f"'{mat.name}' is laid out there facing '{screen.name}'")
     if not b.movers:
-        raise PlanError(
-            f"The floor in front of '{screen.name}' is already free, so nothing needs to move for "
-            "this instruction."
-        )
+        raise _already_done(f"The floor in front of '{screen.name}' is already free")
     return "; ".join(parts) + "."
 
 
@@ -719,10 +718,7 @@ def goal_reading_corner(ctx: GoalContext) -> str:
             parts.append(f"'{item.name}' stands at its {_SIDE_WORDS[side]}")
     if not b.movers:
         if already:
-            raise PlanError(
-                f"The reading corner at '{seat.name}' is already set up, so nothing needs to move "
-                "for this instruction."
-            )
+            raise _already_done(f"The reading corner at '{seat.name}' is already set up")
         raise PlanError(
             f"The offline planner found no free floor beside '{seat.name}' for a reading corner; "
             "clear some space or use --llm openai:MODEL."
@@ -825,10 +821,7 @@ def goal_dining(ctx: GoalContext) -> str:
                 f"The offline planner found no movable chair with a free side of '{table.name}' to "
                 "stand at; clear some floor around it or use --llm openai:MODEL."
             )
-        raise PlanError(
-            f"'{table.name}' is already set with chairs around it, so nothing needs to move for "
-            "this instruction."
-        )
+        raise _already_done(f"'{table.name}' is already set with chairs around it")
     return "; ".join(parts) + "."
 
 
@@ -848,10 +841,7 @@ def goal_clear_path(ctx: GoalContext) -> str:
     corridor = LineString([tuple(ctx.index.human_xy), tuple(end)]).buffer(PATH_HALF_WIDTH_M)
     moved = b.clear_zone(corridor, keep=[target.name], why="off the path")
     if not moved:
-        raise PlanError(
-            f"The way from the human to '{target.name}' is already clear, so nothing needs to move "
-            "for this instruction."
-        )
+        raise _already_done(f"The way from the human to '{target.name}' is already clear")
     return (
         f"The straight way from the human to '{target.name}' must be free; "
         + ", ".join(f"'{n}'" for n in moved)
@@ -965,10 +955,7 @@ def goal_watch_tv(ctx: GoalContext) -> str:
     if moved:
         parts.append(", ".join(f"'{n}'" for n in moved) + " move out of the view")
     if not b.movers:
-        raise PlanError(
-            f"'{seat.name}' already faces '{tv.name}' with a free view, so nothing needs to move for "
-            "this instruction."
-        )
+        raise _already_done(f"'{seat.name}' already faces '{tv.name}' with a free view")
     return "; ".join(parts) + "."
 
 

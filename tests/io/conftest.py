@@ -1,5 +1,6 @@
-"""A small run folder for the output tests (export, render, view): the default body walking a
-short way with swinging limbs and curling fingers, a box it carries, contacts that toggle."""
+"""Fixtures of the output tests (export, render, view): `run_builder` makes a small run folder:
+the default body walking a short way with swinging limbs and curling fingers, a box it carries,
+contacts that toggle."""
 
 from __future__ import annotations
 
@@ -7,6 +8,7 @@ import json
 from pathlib import Path
 
 import numpy as np
+import pytest
 
 from hoigen.body.skeleton import default_body, standing_root_orient, standing_trans
 from hoigen.conventions import FPS, JOINT_INDEX
@@ -88,3 +90,9 @@ def make_run(folder: Path, seconds: float = 2.0, tracked: bool = False) -> Path:
     }
     (folder / "plan.json").write_text(json.dumps(plan))
     return folder
+
+
+@pytest.fixture(scope="session")
+def run_builder():
+    """`make_run(folder, seconds=2.0, tracked=False) -> Path` for module-scoped fixtures."""
+    return make_run
