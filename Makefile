@@ -8,7 +8,7 @@ export MUJOCO_GL ?= egl
 export HF_HUB_OFFLINE := 1
 export TRANSFORMERS_OFFLINE := 1
 
-.PHONY: demo test venv clean bench
+.PHONY: demo test venv clean bench system-deps
 
 $(BIN)/python:
 	$(PY) -m venv $(VENV)
@@ -28,7 +28,11 @@ demo: $(STAMP)
 	$(BIN)/hoigen run --scene examples/living_room.json \
 	  --instruction "I want to do yoga in front of the TV" --out runs/demo
 
-test: $(STAMP_DEV)
+# Chromium (viewer test) and Mesa EGL (MuJoCo renderer): installed with apt when missing.
+system-deps:
+	@tools/system-deps
+
+test: $(STAMP_DEV) system-deps
 	$(BIN)/python -m pytest
 
 bench: $(STAMP_DEV)

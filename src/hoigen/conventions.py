@@ -56,6 +56,9 @@ WAYPOINT_EVERY_FRAMES = 30  # the motion models take one waypoint every 30 frame
 MAX_WAYPOINT_SPACING_M = 1.0
 
 # --- body ---------------------------------------------------------------------------------------
+# Distances the procedural blocks are tuned for are given for a body of this stature and scale
+# with body.height_m / REFERENCE_HEIGHT_M.
+REFERENCE_HEIGHT_M = 1.70
 # The body's rest frame is SMPL-X's canonical frame: y up, facing +z, the body's left on +x.
 # `root_orient` in motion files therefore includes the turn from that frame into the z-up world;
 # BODY_TO_WORLD is the root rotation of a person standing upright facing +y (scene yaw 0).
@@ -113,6 +116,16 @@ FINGER_CHAINS: dict[str, dict[str, tuple[int, int, int]]] = {
     for side, first in (("left", 25), ("right", 40))
 }
 
+SIDES = ("left", "right")  # hand and foot sides, in the order of pose_hand and contacts
+HAND_POSE_SIZE = 3 * NUM_HAND_JOINTS  # 45 axis-angle numbers per hand in `pose_hand`
+
+
+def hand_slice(side: str) -> slice:
+    """The columns of one hand in `pose_hand` (..., 90): left then right."""
+    k = SIDES.index(side)
+    return slice(HAND_POSE_SIZE * k, HAND_POSE_SIZE * (k + 1))
+
+
 WRIST = {"left": JOINT_INDEX["left_wrist"], "right": JOINT_INDEX["right_wrist"]}
 ANKLE = {"left": JOINT_INDEX["left_ankle"], "right": JOINT_INDEX["right_ankle"]}
 FOOT = {"left": JOINT_INDEX["left_foot"], "right": JOINT_INDEX["right_foot"]}  # toe-ball joint
@@ -140,5 +153,36 @@ HAND_CONTACT_DISTANCE_M = 0.05  # CHOIS: hand-object contact under 5 cm
 FOOT_CONTACT_HEIGHT_ANKLE_M = 0.08  # foot-sliding thresholds (REFERENCE.md)
 FOOT_CONTACT_HEIGHT_TOE_M = 0.04
 
-# --- motion file --------------------------------------------------------------------------------
+# --- action texts -----------------------------------------------------------------------------
+# The noun of each catalog category in action texts, in the FullBodyManipulation style
+# ("lift the box, move the box, put down the box"); other categories read as their id.
+CATEGORY_NOUNS: dict[str, str] = {
+    "large_box": "box", "small_box": "box", "plastic_box": "box", "box": "box",
+    "wood_chair": "chair", "white_chair": "chair", "large_table": "table", "small_table": "table",
+    "desk": "desk", "monitor": "monitor", "floor_lamp": "lamp", "clothes_stand": "clothes stand",
+    "tripod": "tripod", "trash_can": "trash can", "suitcase": "suitcase", "tv": "tv",
+    "yoga_mat": "yoga mat",
+}
+
+
+def object_noun(category: str) -> str:
+    """The noun an action text uses for an object of `category`."""
+    return CATEGORY_NOUNS.get(category, category.replace("_", " "))
+
+
+def action_text(noun: str) -> str:
+    """The dataset-style action text of moving one object: "lift the box, move the box, put down the box"."""
+    return f"lift the {noun}, move the {noun}, put down the {noun}"
+
+
+# --- files -------------------------------------------------------------------------------------
 MOTION_FILE_VERSION = 1
+# The files of a plan / run folder (DESIGN §3); every stage and reader takes the names from here.
+PLAN_FILE = "plan.json"
+PLAN_PICTURE = "plan.png"
+SCENE_FILE = "scene.json"  # the copy of the input scene that `plan` writes beside plan.json
+MOTION_FILE = "motion.npz"
+TRACKED_FILE = "tracked.npz"
+GLB_FILE = "motion.glb"
+PREVIEW_FILE = "preview.mp4"
+RUN_MANIFEST = "run.json"

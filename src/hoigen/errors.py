@@ -25,3 +25,12 @@ class PlanError(HoigenError):
 
 class OutputExistsError(HoigenError):
     """An output file exists and --force was not given."""
+
+
+class SynthesisError(HoigenError):
+    """A plan step the generator cannot turn into motion for a reason the user can change (an
+    object no hand can hold, no room to stand beside it). Bugs inside a generator are not this."""
+
+
+class NoGraspError(SynthesisError):
+    """No grasp of an object can be found (no graspable faces, nothing within reach)."""

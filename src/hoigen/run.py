@@ -15,10 +15,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hoigen import __version__
+from hoigen.conventions import GLB_FILE, MOTION_FILE, PLAN_FILE, PLAN_PICTURE, PREVIEW_FILE, RUN_MANIFEST, SCENE_FILE
 from hoigen.errors import HoigenError
 from hoigen.io.atomic import write_text
-
-MANIFEST = "run.json"
 
 
 @dataclass
@@ -43,7 +42,7 @@ def _sha256_bytes(*parts: bytes) -> str:
 
 
 def _load_manifest(out_dir: Path) -> dict:
-    path = out_dir / MANIFEST
+    path = out_dir / RUN_MANIFEST
     if not path.exists():
         return {"version": __version__, "stages": {}}
     try:
@@ -55,7 +54,7 @@ def _load_manifest(out_dir: Path) -> dict:
 
 
 def _save_manifest(out_dir: Path, manifest: dict) -> None:
-    write_text(out_dir / MANIFEST, json.dumps(manifest, indent=2) + "\n", force=True)
+    write_text(out_dir / RUN_MANIFEST, json.dumps(manifest, indent=2) + "\n", force=True)
 
 
 def run_pipeline(
@@ -83,7 +82,7 @@ def run_pipeline(
     from hoigen.scene import load_scene
 
     load_scene(scene_path)  # a bad scene fails here, before the run folder is made
-    if out_dir.exists() and not (out_dir / MANIFEST).exists() and any(out_dir.iterdir()) and not force:
+    if out_dir.exists() and not (out_dir / RUN_MANIFEST).exists() and any(out_dir.iterdir()) and not force:
         raise HoigenError(
             f"{out_dir} holds files that are not a hoigen run; choose an empty --out folder or pass --force."
         )
@@ -119,23 +118,23 @@ def run_pipeline(
             out_dir=out_dir, baseline=False, seed=seed, force=True,
         )
 
-    stage("plan", plan_hash, ["plan.json", "plan.png", "scene.json"], do_plan)
+    stage("plan", plan_hash, [PLAN_FILE, PLAN_PICTURE, SCENE_FILE], do_plan)
 
     # --- synthesize ---
     from hoigen.synthesis import synthesize
 
-    synth_hash = _sha256_bytes((out_dir / "plan.json").read_bytes(), generator.encode(), str(seed).encode())
+    synth_hash = _sha256_bytes((out_dir / PLAN_FILE).read_bytes(), generator.encode(), str(seed).encode())
 
     def do_synth() -> None:
-        synthesize(out_dir, generator=generator, out=out_dir / "motion.npz", seed=seed, force=True)
+        synthesize(out_dir, generator=generator, out=out_dir / MOTION_FILE, seed=seed, force=True)
 
-    stage("synthesize", synth_hash, ["motion.npz"], do_synth)
+    stage("synthesize", synth_hash, [MOTION_FILE], do_synth)
 
     # --- exports ---
     if render:
         from hoigen.io.rundir import load_run
 
-        motion_hash = _sha256_bytes((out_dir / "motion.npz").read_bytes())
+        motion_hash = _sha256_bytes((out_dir / MOTION_FILE).read_bytes())
         loaded: list = []  # the run folder, loaded once for both exports and only if one runs
 
         def run_dir():
@@ -147,16 +146,16 @@ def run_pipeline(
             from hoigen.io.gltf import export_glb
 
             run = run_dir()
-            export_glb(run.motion, run.body, run.scene, out_dir / "motion.glb", force=True)
+            export_glb(run.motion, run.body, run.scene, out_dir / GLB_FILE, force=True)
 
         def do_video() -> None:
             from hoigen.io.video import render_video
 
             run = run_dir()
-            render_video(run.motion, run.body, run.scene, out_dir / "preview.mp4",
+            render_video(run.motion, run.body, run.scene, out_dir / PREVIEW_FILE,
                          fps=video_fps, size=video_size, force=True)
 
-        stage("export", motion_hash, ["motion.glb"], do_glb)
+        stage("export", motion_hash, [GLB_FILE], do_glb)
         video_hash = _sha256_bytes(motion_hash.encode(), f"{video_fps}:{video_size}".encode())
-        stage("render", video_hash, ["preview.mp4"], do_video)
+        stage("render", video_hash, [PREVIEW_FILE], do_video)
     return result

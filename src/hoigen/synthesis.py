@@ -1,130 +1,120 @@
-"""The `synthesize` stage: plan.json + scene → motion.npz (DESIGN §3), alternating navigation and
-interaction over the plan's steps.
+"""The `synthesize` stage: plan.json + scene → motion.npz (DESIGN §3).
 
-The "procedural" generator follows each step with the procedural blocks: walk along the step's
-approach_path to a standing point facing the object, grasp and lift it, carry it along the
-carry_path and put it down exactly at the goal pose, release, step away. Objects that a step
-does not move stay exactly where the last step left them.
+Generators sit behind one interface (`Generator`) and a registry that `--generator` selects
+(`make_generator`). The step loop lives here, outside any generator: for every plan step it
+asks the generator for the grasp choice, the navigation to the object and the interaction with
+it, joins the pieces, writes the segments (navigation / interaction, contact phases per hand)
+and carries each object's pose from step to step, so that objects a step does not move stay
+exactly where the last step left them.
 """
 
 from __future__ import annotations
 
 import hashlib
-import json
-import math
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
+from typing import TYPE_CHECKING, Any, Protocol
 
 import numpy as np
 
 from hoigen import __version__
-from hoigen.errors import HoigenError, PlanError, SceneError
+from hoigen.clip import Clip, concat, scene_object_tracks
+from hoigen.conventions import MOTION_FILE, PLAN_FILE, SCENE_FILE
+from hoigen.errors import HoigenError, NoGraspError, PlanError, SceneError, SynthesisError
 from hoigen.io.atomic import check_writable
+from hoigen.io.plan import Plan, PlanStep, load_plan
+from hoigen.registry import Registry
+from hoigen.segments import interaction_segment, navigation_segment
 
-PLAN_FILE = "plan.json"
-SCENE_FILE = "scene.json"
-MOTION_FILE = "motion.npz"
-GENERATORS = ("procedural",)
-
-
-def _sha256(path: Path) -> str:
-    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
-
-
-def _load_plan(path: Path) -> dict:
-    if not path.is_file():
-        raise PlanError(f"{path} not found; run `hoigen plan --out {path.parent}` first or pass the "
-                        "folder that holds plan.json.")
-    try:
-        doc = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise PlanError(f"plan file {path} could not be read ({err}); re-run `hoigen plan`.") from None
-    if not isinstance(doc, dict) or not isinstance(doc.get("steps"), list):
-        raise PlanError(f"plan file {path} has no list of steps; re-run `hoigen plan`.")
-    return doc
-
-
-def _pose(entry, where: str) -> tuple[np.ndarray, float]:
-    try:
-        pos = np.asarray(entry["position"], dtype=float)
-        yaw = math.radians(float(entry["yaw"]))
-    except (KeyError, TypeError, ValueError):
-        raise PlanError(f"{where} needs a position [x, y, z] and a yaw in degrees; re-run `hoigen plan`.") from None
-    if pos.shape != (3,) or not np.isfinite(pos).all() or not math.isfinite(yaw):
-        raise PlanError(f"{where} needs a position [x, y, z] and a yaw in degrees; re-run `hoigen plan`.")
-    return pos, yaw
-
-
-def _path(step: dict, key: str, where: str) -> np.ndarray | None:
-    pts = step.get(key)
-    if pts is None:
-        return None
-    arr = np.asarray(pts, dtype=float)
-    if arr.ndim != 2 or arr.shape[1] != 2 or len(arr) < 1 or not np.isfinite(arr).all():
-        raise PlanError(f"{where}.{key} must be a list of [x, y] points; re-run `hoigen plan`.")
-    return arr
-
-
-def find_scene_file(plan_dir: Path, scene_path=None) -> Path:
-    """The scene of a plan folder: `scene_path` if given, else PLAN_DIR/scene.json."""
-    path = Path(scene_path) if scene_path is not None else plan_dir / SCENE_FILE
-    if not path.is_file():
-        raise SceneError(f"no scene file {path}; copy the scene the plan was made in there as "
-                         f"{SCENE_FILE} or pass --scene.")
-    return path
-
-
-def synthesize(plan_dir: str | os.PathLike, generator: str = "procedural", out: str | os.PathLike | None = None,
-               seed: int = 0, force: bool = False, *, scene_path: str | os.PathLike | None = None,
-               body=None) -> Path:
-    """Turn PLAN_DIR/plan.json (and the scene beside it) into a motion file; returns its path.
-
-    out: motion file (default PLAN_DIR/motion.npz); an existing file is only replaced with
-    `force`. seed: varies walking style and speeds. scene_path: the scene (default
-    PLAN_DIR/scene.json). body: a BodyModel (default: the default body).
-    """
-    plan_dir = Path(plan_dir)
-    if plan_dir.is_file():
-        plan_path, plan_dir = plan_dir, plan_dir.parent
-    else:
-        plan_path = plan_dir / PLAN_FILE
-    out = Path(out) if out is not None else plan_dir / MOTION_FILE
-    check_writable(out, force)
-    if generator not in GENERATORS:
-        raise HoigenError(f"generator {generator!r} is not available; choose one of {', '.join(GENERATORS)}.")
-    t0 = time.perf_counter()
-    plan = _load_plan(plan_path)
-    scene_file = find_scene_file(plan_dir, scene_path)
-    from hoigen.scene import load_scene
-
-    scene = load_scene(scene_file)
-    motion, timings = synthesize_procedural(plan, scene, seed=seed, body=body)
-    timings["total_s"] = round(time.perf_counter() - t0, 3)
-    try:
-        scene_ref = os.path.relpath(scene_file.resolve(), out.resolve().parent)
-    except ValueError:  # another drive
-        scene_ref = str(scene_file.resolve())
-    motion.meta.update({
-        "generator": generator,
-        "seed": int(seed),
-        "hoigen_version": __version__,
-        "planner": plan.get("llm", {}),
-        "instruction": plan.get("instruction"),
-        "timings": timings,
-        "input_hashes": {"plan.json": _sha256(plan_path), "scene.json": _sha256(scene_file)},
-        "scene_path": scene_ref,
-    })
-    from hoigen.io.motion import save_motion
-
-    return save_motion(out, motion, force=force)
-
+if TYPE_CHECKING:
+    from hoigen.body.skeleton import BodyModel
+    from hoigen.io.motion import Motion
+    from hoigen.scene import ObjectGeometry, Scene
 
 # Objects flatter than this (a yoga mat) can be stood on; they are not in the way.
 STEP_ON_HEIGHT_M = 0.05
 
 
-def _furniture(scene, poses: dict, exclude: str):
+# --- the generator interface -------------------------------------------------------------------
+
+
+@dataclass
+class StepTask:
+    """One plan step as a generator sees it: the object (its geometry), its pose now and its
+    goal (bottom-centre (3,) metres, scene yaw radians), the planned paths ((N, 2) metres or
+    None), `keep_out` (shapely, world: the footprints of every other object where it stands
+    now, which the body must not stand in) and the room's floor polygon."""
+
+    index: int
+    object: str
+    action: str
+    geometry: ObjectGeometry
+    start_t: np.ndarray
+    start_yaw: float
+    goal_t: np.ndarray
+    goal_yaw: float
+    approach_path: np.ndarray | None
+    carry_path: np.ndarray | None
+    keep_out: Any
+    room: Any
+
+
+class InteractionMotion(Protocol):
+    """What `Generator.interact` returns: the clip (starting at the navigation's last frame),
+    per grasping hand its contact frames [first, end) in that clip, and the grasp's style."""
+
+    clip: Clip
+
+    @property
+    def contact(self) -> dict[str, tuple[int, int]]: ...
+
+    @property
+    def grasp_style(self) -> str: ...
+
+
+class Generator(Protocol):
+    """A low-level motion generator for one scene, body and seed. The step loop calls, per step,
+    `approach` (the grasp choice), `navigate` (walk from the state's last frame to where the
+    interaction begins) and `interact` (the interaction, from the navigation's last frame);
+    each returned clip starts exactly at the frame it was given."""
+
+    name: str
+
+    def start(self) -> Clip:
+        """The first frame: the person at the scene's human start."""
+        ...
+
+    def approach(self, state: Clip, task: StepTask) -> Any: ...
+
+    def navigate(self, state: Clip, task: StepTask, approach: Any) -> Clip: ...
+
+    def interact(self, state: Clip, task: StepTask, approach: Any) -> InteractionMotion: ...
+
+    def meta(self) -> dict:
+        """What the motion's meta records about the generator (checkpoints, providers)."""
+        ...
+
+
+# name -> factory(scene, body, seed) -> Generator
+GENERATOR_REGISTRY: Registry[Generator] = Registry(
+    "generator", {"procedural": "hoigen.procedural.generator:ProceduralGenerator"})
+GENERATORS = GENERATOR_REGISTRY.factories
+register_generator = GENERATOR_REGISTRY.register
+generator_names = GENERATOR_REGISTRY.names
+
+
+def make_generator(name: str, scene: Scene, body: BodyModel, seed: int = 0) -> Generator:
+    """The generator registered as `name` for this scene, body and seed; HoigenError naming the
+    available ones otherwise."""
+    return GENERATOR_REGISTRY.make(name, scene, body, seed)
+
+
+# --- the step loop -----------------------------------------------------------------------------
+
+
+def _furniture(scene: Scene, poses: dict, exclude: str):
     """Union (shapely, world) of the floor footprints of every object but `exclude` at its
     current pose: where the person cannot stand."""
     import shapely
@@ -143,63 +133,130 @@ def _furniture(scene, poses: dict, exclude: str):
     return shapely.union_all(parts) if parts else None
 
 
-def synthesize_procedural(plan: dict, scene, seed: int = 0, body=None):
-    """(Motion, stage timings) for a parsed plan in a loaded Scene with the procedural generator."""
-    from hoigen.body.skeleton import default_body
-    from hoigen.io.motion import motion_from_params
-    from hoigen.procedural.clip import concat, scene_object_tracks
-    from hoigen.procedural.posture import standing_state
-    from hoigen.procedural.sequence import ObjectInfo, hand_contact_phases, interaction_sequence
+def _task(scene: Scene, step: PlanStep, k: int, poses: dict, room) -> StepTask:
     from hoigen.scene import object_geometry
 
-    body = body or default_body()
-    rng = np.random.default_rng(seed)
-    names = scene.object_names
-    poses = {o.name: (np.asarray(o.position, float), math.radians(o.yaw)) for o in scene.objects}
-    start = standing_state(body, np.asarray(scene.human.position, float), scene.human.yaw_rad)
+    where = f"plan step {k}"
+    name = step.object
+    if name not in poses:
+        raise PlanError(f"{where} moves {name!r}, which is not in the scene {scene.label}; plan in the "
+                        "same scene.")
+    geom = object_geometry(scene, name)
+    if geom.static:
+        raise PlanError(f"{where} moves {name!r}, which the scene marks static; re-plan without it.")
+    cur_t, cur_yaw = poses[name]
+    return StepTask(k, name, step.action, geom, cur_t, cur_yaw, step.goal.t, step.goal.yaw_rad,
+                    step.path("approach"), step.path("carry"), _furniture(scene, poses, exclude=name), room)
+
+
+def generate(plan: Plan, scene: Scene, body: BodyModel, seed: int = 0,
+             generator: str = "procedural") -> tuple[Motion, dict]:
+    """(Motion, stage timings) of a plan in a loaded Scene with the named generator.
+
+    Segments (motion.npz `segments`): per step a navigation segment and an interaction segment
+    (frames [start, end), tiling the motion), the interaction with its action text, grasp style,
+    contact phases per hand and the named phases of its clip."""
+    from hoigen.io.motion import motion_from_params
+
+    gen = make_generator(generator, scene, body, seed)
+    poses = {o.name: (np.asarray(o.position, float), o.yaw_rad) for o in scene.objects}
     room = scene.room.outline()
-    parts, segments, timings = [start], [], {"steps_s": []}
-    length = 1
-    for k, step in enumerate(plan["steps"]):
-        where = f"plan step {k}"
-        if not isinstance(step, dict) or not isinstance(step.get("object"), str):
-            raise PlanError(f"{where} has no object name; re-run `hoigen plan`.")
-        name = step["object"]
-        if name not in poses:
-            raise PlanError(f"{where} moves {name!r}, which is not in the scene {scene.label}; plan in the "
-                            "same scene.")
-        geom = object_geometry(scene, name)
-        if geom.static:
-            raise PlanError(f"{where} moves {name!r}, which the scene marks static; re-plan without it.")
-        goal_t, goal_yaw = _pose(step.get("goal"), f"{where}.goal")
-        cur_t, cur_yaw = poses[name]
-        keep_out = _furniture(scene, poses, exclude=name)
+    parts: list[Clip] = [gen.start()]
+    segments, timings = [], {"steps_s": []}
+    length = 1  # frames of the motion so far
+    for k, step in enumerate(plan.steps):
+        task = _task(scene, step, k, poses, room)
         t_step = time.perf_counter()
         try:
-            res = interaction_sequence(body, parts[-1], ObjectInfo.from_geometry(geom), cur_t, cur_yaw, goal_t,
-                                       goal_yaw, approach_path=_path(step, "approach_path", where),
-                                       carry_path=_path(step, "carry_path", where), rng=rng,
-                                       start_keep_out=keep_out, goal_keep_out=keep_out, room=room)
-        except ValueError as err:
-            raise PlanError(f"{where}: the {name} cannot be handled ({err}).") from None
+            approach = gen.approach(parts[-1], task)
+            nav = gen.navigate(parts[-1], task, approach)
+            inter = gen.interact(nav, task, approach)
+        except NoGraspError as err:
+            raise SynthesisError(f"plan step {k}: the {task.object} cannot be picked up ({err}); move it "
+                                 "with another plan or give it a shape that hands can hold.") from None
         timings["steps_s"].append(round(time.perf_counter() - t_step, 3))
-        offset = length - 1
-        a, b = res.navigation
-        c, d = res.interaction
-        segments.append({"kind": "navigation", "frames": [length if k else 0, offset + b], "object": name,
-                         "step": k})
-        segments.append({
-            "kind": "interaction", "frames": [offset + c, offset + d], "object": name, "step": k,
-            "action": step.get("action", ""), "grasp": res.grasp.style,
-            "contact_phases": hand_contact_phases(res, offset),
-            "phases": [{"name": p["name"], "frames": [offset + p["start"], offset + p["end"]]} for p in res.phases],
-        })
-        parts.append(res.clip)
-        length += res.clip.num_frames - 1
-        poses[name] = (goal_t, goal_yaw)
+        # Each clip starts at the previous one's last frame, which concat drops.
+        shared = length - 1 + nav.num_frames - 1  # the frame where the navigation hands over
+        end = shared + inter.clip.num_frames
+        segments.append(navigation_segment(length if k else 0, shared + 1, task.object, step=k))
+        contact = {s: (shared + g, shared + r) for s, (g, r) in inter.contact.items()}
+        # Frame 0 of the clip is the navigation's; its phases start on the next frame.
+        phases = [{"name": p["name"], "frames": [shared + max(p["start"], 1), shared + max(p["end"], 1)]}
+                  for p in inter.clip.phases]
+        segments.append(interaction_segment(shared + 1, end, task.object, task.action, inter.grasp_style, contact,
+                                            phases, step=k))
+        parts += [nav, inter.clip]
+        length = end
+        poses[task.object] = (task.goal_t, task.goal_yaw)
     clip = concat(parts)
     obj_t, obj_R = scene_object_tracks(clip, scene.objects)
-    meta = {"body": {"name": body.name, "proportions": dict(body.proportions)}}
+    meta = {"body": {"name": body.name, "proportions": dict(body.proportions)}, **gen.meta()}
     motion = motion_from_params(body, clip.trans, clip.root_orient, clip.pose_body, clip.pose_hand, clip.contacts,
-                                names, obj_t, obj_R, segments=segments, meta=meta)
+                                scene.object_names, obj_t, obj_R, segments=segments, meta=meta)
     return motion, timings
+
+
+# --- the stage ---------------------------------------------------------------------------------
+
+
+def _sha256(path: Path) -> str:
+    return hashlib.sha256(Path(path).read_bytes()).hexdigest()
+
+
+def find_scene_file(plan_dir: Path, scene_path=None) -> Path:
+    """The scene of a plan folder: `scene_path` if given, else PLAN_DIR/scene.json."""
+    path = Path(scene_path) if scene_path is not None else plan_dir / SCENE_FILE
+    if not path.is_file():
+        raise SceneError(f"no scene file {path}; copy the scene the plan was made in there as "
+                         f"{SCENE_FILE} or pass --scene.")
+    return path
+
+
+def synthesize(plan_dir: str | os.PathLike, generator: str = "procedural", out: str | os.PathLike | None = None,
+               seed: int = 0, force: bool = False, *, scene_path: str | os.PathLike | None = None,
+               body=None) -> Path:
+    """Turn PLAN_DIR/plan.json (and the scene beside it) into a motion file; returns its path.
+
+    out: motion file (default PLAN_DIR/motion.npz); an existing file is only replaced with
+    `force`. seed: varies walking style and speeds. scene_path: the scene (default
+    PLAN_DIR/scene.json). body: a BodyModel (default: SMPL-X when HOIGEN_SMPLX_DIR is set, else
+    the default body; body.smplx_body.load_body).
+    """
+    plan_dir = Path(plan_dir)
+    if plan_dir.is_file():
+        plan_path, plan_dir = plan_dir, plan_dir.parent
+    else:
+        plan_path = plan_dir / PLAN_FILE
+    out = Path(out) if out is not None else plan_dir / MOTION_FILE
+    check_writable(out, force)
+    if generator not in generator_names():
+        raise HoigenError(f"generator {generator!r} is not available; choose one of {', '.join(generator_names())}.")
+    t0 = time.perf_counter()
+    plan = load_plan(plan_path)
+    scene_file = find_scene_file(plan_dir, scene_path)
+    from hoigen.scene import load_scene
+
+    scene = load_scene(scene_file)
+    if body is None:
+        from hoigen.body.smplx_body import load_body
+
+        body = load_body()
+    motion, timings = generate(plan, scene, body, seed=seed, generator=generator)
+    timings["total_s"] = round(time.perf_counter() - t0, 3)
+    try:
+        scene_ref = os.path.relpath(scene_file.resolve(), out.resolve().parent)
+    except ValueError:  # another drive
+        scene_ref = str(scene_file.resolve())
+    motion.meta.update({
+        "generator": generator,
+        "seed": int(seed),
+        "hoigen_version": __version__,
+        "planner": plan.llm.model_dump(exclude_none=False),
+        "instruction": plan.instruction,
+        "timings": timings,
+        "input_hashes": {PLAN_FILE: _sha256(plan_path), SCENE_FILE: _sha256(scene_file)},
+        "scene_path": scene_ref,
+    })
+    from hoigen.io.motion import save_motion
+
+    return save_motion(out, motion, force=force)

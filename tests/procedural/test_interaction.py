@@ -12,8 +12,8 @@ from hoigen.body.skeleton import default_body
 from hoigen.geometry.rotations import rot_z
 from hoigen.io.motion import motion_from_params
 from hoigen.metrics.contact import hand_object_distances, motion_quality, object_moves_only_in_contact
-from hoigen.procedural.clip import concat
-from hoigen.procedural.interaction import Manipulation, grasp_style, plan_grasp
+from hoigen.clip import concat
+from hoigen.procedural.interaction import Manipulation, grasp_style, plan_grasp, standing_pose
 from hoigen.procedural.posture import clip_fk, standing_state
 from hoigen.scene.catalog import CATEGORIES, catalog_mesh, support_top
 
@@ -54,15 +54,15 @@ def test_boxes_take_two_hands_on_opposite_faces_poles_one(body):
 
 def test_low_objects_are_reached_by_bending_high_ones_by_the_arms(body):
     g = _grasp(body, "small_box")
-    _, _, bend_floor = g.standing_pose(body, np.zeros(3), 0.0)
-    _, _, bend_table = g.standing_pose(body, np.array([0.0, 0.0, 0.75]), 0.0)
+    _, _, bend_floor = standing_pose(g, body, np.zeros(3), 0.0)
+    _, _, bend_table = standing_pose(g, body, np.array([0.0, 0.0, 0.75]), 0.0)
     assert bend_floor >= 0.7 and bend_table <= 0.1
 
 
 def _run(body, category, start_t, goal_t, goal_yaw):
     mesh = catalog_mesh(category)
     g = _grasp(body, category)
-    xy, yaw, _ = g.standing_pose(body, start_t, 0.0)
+    xy, yaw, _ = standing_pose(g, body, start_t, 0.0)
     start = standing_state(body, xy, yaw)
     m = Manipulation(body, category, mesh, g, np.asarray(start_t, float), np.eye(3))
     c1 = m.reach(start)

@@ -8,24 +8,21 @@ import pytest
 
 from hoigen.body.skeleton import default_body, params_to_local_rotmats
 from hoigen.conventions import ANKLE, WRIST, facing_vector
-from hoigen.geometry.rotations import axis_angle_to_matrix
+from hoigen.geometry.rotations import axis_angle_to_matrix, heading_rotation, heading_yaw_from_root, wrap_angle
 from hoigen.metrics.motion import (
     angular_speed_violations,
     foot_slide_per_contact_frame,
     joint_speed_violations,
 )
-from hoigen.procedural.clip import Clip, concat
+from hoigen.clip import Clip, concat
 from hoigen.procedural.locomotion import gait_params, stand_still, turn_in_place, walk
 from hoigen.procedural.posture import (
     clip_fk,
     flat_ankle_position,
     foot_world_points,
-    heading_of,
-    heading_rotation,
     leg_geometry,
     place_feet,
     standing_state,
-    wrap_angle,
 )
 
 END_POSITION_TOL_M = 0.10
@@ -40,7 +37,7 @@ def body():
 
 
 def final_yaw(clip: Clip) -> float:
-    return float(heading_of(axis_angle_to_matrix(clip.root_orient[-1])))
+    return float(heading_yaw_from_root(axis_angle_to_matrix(clip.root_orient[-1])))
 
 
 def swing_onsets(contacts: np.ndarray) -> list[tuple[int, str]]:
@@ -105,7 +102,7 @@ def test_walk_reaches_the_end_with_good_feet(body, name):
     assert abs(wrap_angle(final_yaw(clip) - end_yaw)) < END_YAW_TOL_RAD
     assert_quality(body, clip, start)
     if name.endswith("_step"):  # a short sideways / backward move keeps facing forward
-        yaws = heading_of(axis_angle_to_matrix(clip.root_orient))
+        yaws = heading_yaw_from_root(axis_angle_to_matrix(clip.root_orient))
         assert np.abs(wrap_angle(yaws)).max() < np.radians(10.0)
 
 

@@ -25,10 +25,11 @@ from hoigen.conventions import (
     NUM_HAND_JOINTS,
     NUM_JOINTS,
     PARENTS,
+    REFERENCE_HEIGHT_M,
 )
 from hoigen.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, rot_z
 
-REFERENCE_STATURE_M = 1.70  # the adult the tables below describe
+# The tables below describe an adult of conventions.REFERENCE_HEIGHT_M.
 
 # Joint-centre heights, lengths and widths as fractions of stature for a standing adult, after
 # the segment-length ratios of Drillis & Contini (1966) as tabulated by Winter ("Biomechanics and
@@ -532,7 +533,7 @@ def _check_range(name: str, value: float) -> None:
 
 
 def default_body(
-    height_m: float = REFERENCE_STATURE_M,
+    height_m: float = REFERENCE_HEIGHT_M,
     shoulder_width: float | None = None,
     leg_ratio: float | None = None,
     arm_ratio: float | None = None,
@@ -613,7 +614,7 @@ def default_body(
     off[J["left_wrist"]] = (arm * H - upper, 0.0, z("left_wrist"))
 
     # Left hand (the fingertips and palm base are dressed on below).
-    hs = H / REFERENCE_STATURE_M * hand_scale
+    hs = H / REFERENCE_HEIGHT_M * hand_scale
     for f in HAND_FINGERS:
         d = np.asarray(HAND_DIRECTIONS[f]) / np.linalg.norm(HAND_DIRECTIONS[f])
         lengths = PHALANX_LENGTHS_M[f]

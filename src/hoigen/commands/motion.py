@@ -40,14 +40,15 @@ def register(app: typer.Typer) -> None:
         tracked: bool = typer.Option(False, "--tracked", help="Check tracked.npz instead of motion.npz."),
     ) -> None:
         """Check a run's motion against the quality bounds (foot sliding, contact, goals, speeds)."""
-        from hoigen.data.stats import BOUNDS, meets_bound, quality_figures, sequence_quality
+        from hoigen.data.stats import quality_figures, sequence_quality
+        from hoigen.metrics.bounds import QUALITY_BOUNDS, meets_bound
         from hoigen.io.rundir import load_run
 
         run = load_run(run_dir)
         motion = run.pick(tracked)
-        goals = {s["object"]: s["goal"] for s in (run.plan or {}).get("steps", [])}  # last step wins
+        goals = {n: g.model_dump() for n, g in run.plan.goals().items()} if run.plan is not None else {}
         figures = quality_figures(*sequence_quality(motion, run.body, run.scene, goals))
-        quality = {name: {"worst": float(v), "mean": float(v), "bound": " ".join(map(str, BOUNDS[name])),
+        quality = {name: {"worst": float(v), "mean": float(v), "bound": " ".join(map(str, QUALITY_BOUNDS[name])),
                           "ok": meets_bound(name, v)} for name, v in figures.items()}
         console.print(_quality_table(quality, f"motion quality of {run_dir} ({motion.num_frames} frames)"))
         if not all(f["ok"] for f in quality.values()):
@@ -56,7 +57,7 @@ def register(app: typer.Typer) -> None:
     @app.command("synthesize")
     def synthesize_cmd(
         plan_dir: Path = typer.Argument(..., help="Folder with plan.json and scene.json (or the plan.json)."),
-        generator: str = typer.Option("procedural", "--generator", help="Motion generator: procedural."),
+        generator: str = typer.Option("procedural", "--generator", help="Motion generator (hoigen.synthesis registry)."),
         out: Optional[Path] = typer.Option(None, "-o", "--out", help="Motion file (default PLAN_DIR/motion.npz)."),  # noqa: UP007
         scene: Optional[Path] = typer.Option(None, "--scene", help="Scene file (default PLAN_DIR/scene.json)."),  # noqa: UP007
         seed: int = typer.Option(0, "--seed", help="Seed of the walking style and speed variations."),

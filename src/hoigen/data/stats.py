@@ -11,28 +11,15 @@ from pathlib import Path
 
 import numpy as np
 
-from hoigen.errors import HoigenError
 from hoigen.data.synth import INDEX_FILE
+from hoigen.errors import HoigenError
+from hoigen.metrics.bounds import QUALITY_BOUNDS, meets_bound
 
 # A point further than this outside an object's bounding sphere cannot touch it; its signed
 # distance is then bounded from below instead of computed (penetration and contact-frame gaps,
 # which is all the quality figures use, come out the same).
 FAR_MARGIN_M = 0.05
 POINT_QUANTUM_M = 5e-5  # points are measured on a 50 um grid
-# The issue's bounds on the corpus (metres / degrees).
-BOUNDS = {
-    "foot_slide_m_per_contact_frame": ("<", 0.005),
-    "min_foot_height_m": (">", -0.005),
-    "contact_penetration_max_m": ("<=", 0.005),
-    "contact_gap_max_m": ("<=", 0.01),
-    "resting_error_max_m": ("<=", 0.005),
-    "goal_position_error_max_m": ("<=", 0.05),
-    "goal_yaw_error_max_deg": ("<=", 10.0),
-    "unheld_object_frames": ("<=", 0),
-    "joint_speed_violations": ("<=", 0),
-    "angular_speed_violations": ("<=", 0),
-}
-
 def fast_signed_distance(mesh, points: np.ndarray) -> np.ndarray:
     """Signed distance (positive outside) like scene.mesh.signed_distance (points snapped to a
     POINT_QUANTUM_M grid) within FAR_MARGIN_M of the mesh's bounding sphere, and a positive
@@ -112,7 +99,7 @@ def sequence_quality(motion, body=None, scene=None, goals=None):
 
 
 def quality_figures(q, contact_penetration_m: float) -> dict[str, float]:
-    """The issue's bound figures (BOUNDS keys) from a MotionQuality and the in-contact penetration."""
+    """The issue's bound figures (QUALITY_BOUNDS keys) from a MotionQuality and the in-contact penetration."""
     return {
         "foot_slide_m_per_contact_frame": q.foot_slide_m_per_contact_frame,
         "min_foot_height_m": q.min_foot_height_m,
@@ -154,7 +141,7 @@ def corpus_stats(corpus_dir: str | os.PathLike, quality: bool = True, limit: int
     if limit is not None:
         main = main[:limit]
     hand_frames = foot_frames = frames = 0
-    figures: dict[str, list[float]] = {k: [] for k in BOUNDS}
+    figures: dict[str, list[float]] = {k: [] for k in QUALITY_BOUNDS}
     failing = []
     for k, e in enumerate(main):
         motion = load_motion(corpus_dir / e["file"])
@@ -177,17 +164,10 @@ def corpus_stats(corpus_dir: str | os.PathLike, quality: bool = True, limit: int
         out["quality"] = {}
         for name, vals in figures.items():
             v = np.asarray([x for x in vals if math.isfinite(x)])
-            op, bound = BOUNDS[name]
+            op, bound = QUALITY_BOUNDS[name]
             worst = (float(v.min()) if op == ">" else float(v.max())) if len(v) else float("nan")
             out["quality"][name] = {"worst": worst, "mean": float(v.mean()) if len(v) else float("nan"),
                                     "bound": f"{op} {bound}", "ok": bool(len(v) == 0 or meets_bound(name, worst))}
         out["quality_sequences"] = len(main)
         out["failing"] = failing
     return out
-
-
-def meets_bound(name: str, value: float) -> bool:
-    if value is None or (isinstance(value, float) and math.isnan(value)):
-        return True
-    op, bound = BOUNDS[name]
-    return {"<": value < bound, "<=": value <= bound, ">": value > bound}[op]

@@ -19,7 +19,8 @@ from pathlib import Path
 
 import numpy as np
 
-from hoigen.conventions import FPS, MOTION_FILE_VERSION
+from hoigen.conventions import FPS, MOTION_FILE_VERSION, action_text, object_noun
+from hoigen.segments import interaction_segment, navigation_segment
 from hoigen.errors import HoigenError, OutputExistsError
 from hoigen.io.atomic import write_text
 
@@ -108,13 +109,11 @@ def _place_support(rng, centre_xy: np.ndarray, obj_size: np.ndarray):
 
 def _interaction(index: int, seed: int, rng: np.random.Generator):
     from hoigen.io.motion import motion_from_params
-    from hoigen.procedural.clip import scene_object_tracks
+    from hoigen.clip import scene_object_tracks
     from hoigen.procedural.posture import standing_state
     from hoigen.procedural.sequence import (
         GraspVariation,
         ObjectInfo,
-        action_text,
-        hand_contact_phases,
         interaction_sequence,
     )
     from hoigen.scene import object_geometry, parse_scene
@@ -188,12 +187,11 @@ def _interaction(index: int, seed: int, rng: np.random.Generator):
     names = [o["name"] for o in objects]
     T = clip.num_frames
     obj_t, obj_R = scene_object_tracks(clip, scene.objects)
-    action = action_text(cat)
+    action = action_text(object_noun(cat))
     segments = [
-        {"kind": "navigation", "frames": list(res.navigation), "object": "object"},
-        {"kind": "interaction", "frames": list(res.interaction), "object": "object", "action": action,
-         "grasp": res.grasp.style, "contact_phases": hand_contact_phases(res),
-         "phases": [{"name": p["name"], "frames": [p["start"], p["end"]]} for p in res.phases]},
+        navigation_segment(*res.navigation, "object"),
+        interaction_segment(*res.interaction, "object", action, res.grasp.style, res.contact,
+                            [{"name": p["name"], "frames": [p["start"], p["end"]]} for p in res.phases]),
     ]
     goals = {"object": {"position": [float(v) for v in goal_t], "yaw": math.degrees(goal_yaw)}}
     meta = {"generator": "procedural-corpus", "body": _body_meta(body), "scene": scene_dict, "goals": goals}
@@ -237,7 +235,7 @@ def _slice_motion(motion, a: int, b: int, kind: str, action: str):
 def _locomotion(index: int, seed: int, rng: np.random.Generator):
     from hoigen.io.motion import motion_from_params
     from hoigen.planner.paths import resample
-    from hoigen.procedural.clip import concat
+    from hoigen.clip import concat
     from hoigen.procedural.locomotion import turn_in_place, walk
     from hoigen.procedural.posture import standing_state
 
@@ -270,8 +268,8 @@ def _locomotion(index: int, seed: int, rng: np.random.Generator):
                   "human": {"position": [round(float(v), 4) for v in xy], "yaw": round(math.degrees(yaw), 3)},
                   "objects": []}
     meta = {"generator": "procedural-corpus", "body": _body_meta(body), "scene": scene_dict, "goals": {}}
-    segments = [{"kind": "navigation", "frames": [0, T], "object": None, "action": action,
-                 "path": [[round(float(a), 4), round(float(b), 4)] for a, b in path]}]
+    segments = [navigation_segment(0, T, None, action=action,
+                                   path=[[round(float(a), 4), round(float(b), 4)] for a, b in path])]
     motion = motion_from_params(body, clip.trans, clip.root_orient, clip.pose_body, clip.pose_hand, clip.contacts,
                                 [], None, None, segments=segments, meta=meta)
     entry = {"kind": "locomotion", "action": action, "object": None, "category": None, "frames": T,

@@ -12,7 +12,7 @@ from typing import TypeVar
 import numpy as np
 import torch
 
-from hoigen.conventions import yaw_of_vector
+from hoigen.conventions import BODY_TO_WORLD, yaw_of_vector
 
 Array = np.ndarray | torch.Tensor
 ArrayT = TypeVar("ArrayT", np.ndarray, torch.Tensor)
@@ -369,6 +369,19 @@ def heading_yaw_from_root(root_matrix: ArrayT) -> ArrayT:
     """
     m = _as_array(root_matrix)
     return _yaw_of_xy(m[..., :2, 2])
+
+
+def heading_rotation(yaw_rad) -> np.ndarray:
+    """Root rotation (..., 3, 3) of an upright body part facing scene yaw `yaw_rad` (...):
+    rot_z(yaw) @ BODY_TO_WORLD (numpy); heading_yaw_from_root inverts it."""
+    return np.asarray(rot_z(np.asarray(yaw_rad, dtype=float))) @ BODY_TO_WORLD
+
+
+def wrap_angle(angle):
+    """Angles (radians) wrapped to (-pi, pi]: a float for a scalar, else an array."""
+    w = np.mod(np.asarray(angle, dtype=float) + np.pi, 2 * np.pi) - np.pi
+    w = np.where(w <= -np.pi + 1e-12, np.pi, w)
+    return float(w) if np.ndim(w) == 0 else w
 
 
 # --- sampling -----------------------------------------------------------------------------------

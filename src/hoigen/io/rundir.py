@@ -16,17 +16,15 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
-from hoigen.errors import HoigenError, MotionFileError, PlanError, SceneError
+from hoigen.conventions import MOTION_FILE, PLAN_FILE, SCENE_FILE, TRACKED_FILE
+from hoigen.errors import HoigenError, MotionFileError, SceneError
+from hoigen.io.plan import Plan, load_plan
 
 if TYPE_CHECKING:
     from hoigen.body.skeleton import BodyModel
     from hoigen.io.motion import Motion
     from hoigen.scene.schema import Scene
 
-MOTION_FILE = "motion.npz"
-TRACKED_FILE = "tracked.npz"
-PLAN_FILE = "plan.json"
-SCENE_FILE = "scene.json"
 # FK of the chosen body must reproduce the file's stored joints this closely; more means the
 # motion was made with another body (other proportions, or SMPL-X) than the one we would draw.
 BODY_MATCH_TOLERANCE_M = 0.01
@@ -35,13 +33,13 @@ BODY_MATCH_TOLERANCE_M = 0.01
 @dataclass
 class RunDir:
     """A loaded run folder. motion: the kinematic motion; tracked: the physics-tracked motion or
-    None; plan: the parsed plan.json or None; scene: the Scene or None (a motion without objects
+    None; plan: the validated plan.json (io.plan.Plan) or None; scene: the Scene or None (a motion without objects
     can be shown without one); body: the body whose FK reproduces the motion."""
 
     path: Path
     motion: Motion
     tracked: Motion | None
-    plan: dict | None
+    plan: Plan | None
     scene: Scene | None
     body: BodyModel
 
@@ -50,8 +48,8 @@ class RunDir:
         if not tracked:
             return self.motion
         if self.tracked is None:
-            raise HoigenError(f"{self.path} has no {TRACKED_FILE}; run `hoigen track` first, or "
-                              "leave out --tracked to use the kinematic motion.")
+            raise HoigenError(f"{self.path} has no {TRACKED_FILE} (physics tracking is not part of this "
+                              "version yet); leave out --tracked to use the kinematic motion.")
         return self.tracked
 
 
@@ -80,18 +78,6 @@ def load_run(path: str | os.PathLike) -> RunDir:
     scene = find_scene(folder, motion, motion_path)
     body = body_for_motion(motion)
     return RunDir(folder, motion, tracked, plan, scene, body)
-
-
-def load_plan(path: str | os.PathLike) -> dict:
-    """Parse plan.json (PlanError if it is not a JSON object)."""
-    path = Path(path)
-    try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
-        raise PlanError(f"plan file {path} could not be read ({err}); re-run `hoigen plan`.") from None
-    if not isinstance(data, dict):
-        raise PlanError(f"plan file {path} is not a JSON object; re-run `hoigen plan`.")
-    return data
 
 
 def find_scene(folder: Path, motion: Motion, motion_path: Path | None = None) -> Scene | None:
@@ -147,22 +133,6 @@ def body_for_motion(motion: Motion) -> BodyModel:
             f"{body.name} body; record the body it was made with in meta['body'] (name and "
             "proportions) or re-create the motion.")
     return body
-
-
-def plan_paths(plan: dict | None) -> list[tuple[str, np.ndarray]]:
-    """Planned 2D paths as (kind, (N, 2) metres) with kind 'approach' or 'carry', in step order."""
-    out: list[tuple[str, np.ndarray]] = []
-    for step in (plan or {}).get("steps", []) or []:
-        if not isinstance(step, dict):
-            continue
-        for kind in ("approach", "carry"):
-            pts = step.get(f"{kind}_path")
-            if pts is None:
-                continue
-            arr = np.asarray(pts, dtype=float)
-            if arr.ndim == 2 and arr.shape[1] == 2 and len(arr) >= 2:
-                out.append((kind, arr))
-    return out
 
 
 def _meta(motion: Motion) -> dict:

@@ -27,7 +27,6 @@ from hoigen.io.rundir import (
     floor_slab,
     load_run,
     object_tracks,
-    plan_paths,
 )
 
 if TYPE_CHECKING:
@@ -119,7 +118,8 @@ class ViewerApp:
         if value not in ("kinematic", "tracked"):
             raise ValueError(f"source must be 'kinematic' or 'tracked', not {value!r}")
         if value == "tracked" and "tracked" not in self._motions:
-            raise HoigenError(f"{self.run.path} has no tracked.npz; run `hoigen track` first.")
+            raise HoigenError(f"{self.run.path} has no tracked.npz (physics tracking is not part of "
+                              "this version yet); show the kinematic motion instead.")
         self._gui_tracked.value = value == "tracked"  # its on_update re-poses
 
     @property
@@ -150,7 +150,7 @@ class ViewerApp:
                 position=track.trans[0], wxyz=_wxyz(track.rot[0]))
             self._object_handles[track.name] = handle
         self._path_handles = []
-        for k, (kind, pts) in enumerate(plan_paths(run.plan)):
+        for k, (kind, pts) in enumerate(run.plan.paths() if run.plan is not None else []):
             p3 = np.concatenate([pts, np.full((len(pts), 1), PATH_HEIGHT_M)], -1)
             segs = np.stack([p3[:-1], p3[1:]], 1)
             self._path_handles.append(scene.add_line_segments(

@@ -16,6 +16,7 @@ from scipy.spatial import cKDTree
 
 from hoigen.conventions import FLOOR_Z, HAND_CONTACT_DISTANCE_M, WRIST
 from hoigen.geometry.rotations import yaw_from_matrix
+from hoigen.metrics.bounds import QUALITY_BOUNDS, meets_bound
 from hoigen.metrics.motion import Violation, rotation_angle
 from hoigen.scene.mesh import signed_distance
 
@@ -184,8 +185,8 @@ def goal_pose_error(final_trans: np.ndarray, final_rot: np.ndarray, goal_positio
 # --- one summary for a whole motion ---------------------------------------------------------------
 
 # The issue's quality bounds on procedural / synthesized motion.
-MAX_FOOT_SLIDE_M_PER_CONTACT_FRAME = 0.005  # planted feet slide < 0.5 cm per contact frame on average
-MIN_FOOT_HEIGHT_M = -0.005  # no foot point more than 5 mm below the floor
+MAX_FOOT_SLIDE_M_PER_CONTACT_FRAME = QUALITY_BOUNDS["foot_slide_m_per_contact_frame"][1]
+MIN_FOOT_HEIGHT_M = QUALITY_BOUNDS["min_foot_height_m"][1]
 
 
 @dataclass
@@ -229,10 +230,10 @@ class MotionQuality:
     def problems(self) -> list[str]:
         """The issue's quality bounds this motion breaks, one sentence each (empty: all met)."""
         out = []
-        if not self.foot_slide_m_per_contact_frame < MAX_FOOT_SLIDE_M_PER_CONTACT_FRAME:
+        if not meets_bound("foot_slide_m_per_contact_frame", self.foot_slide_m_per_contact_frame):
             out.append(f"planted feet slide {self.foot_slide_m_per_contact_frame * 100:.2f} cm per contact frame "
                        f"(bound {MAX_FOOT_SLIDE_M_PER_CONTACT_FRAME * 100:.1f} cm)")
-        if not self.min_foot_height_m > MIN_FOOT_HEIGHT_M:
+        if not meets_bound("min_foot_height_m", self.min_foot_height_m):
             out.append(f"a foot goes {-self.min_foot_height_m * 1000:.1f} mm below the floor "
                        f"(bound {-MIN_FOOT_HEIGHT_M * 1000:.0f} mm)")
         if self.joint_speed_violations:

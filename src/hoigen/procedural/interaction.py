@@ -18,10 +18,13 @@ import trimesh
 
 from hoigen.body.ik import solve_ik
 from hoigen.body.skeleton import BodyModel
-from hoigen.conventions import FPS, JOINT_INDEX, NUM_BODY_JOINTS, WRIST, facing_vector
+from hoigen.conventions import FPS, JOINT_INDEX, NUM_BODY_JOINTS, REFERENCE_HEIGHT_M, SIDES, WRIST, facing_vector
+from hoigen.errors import NoGraspError
 from hoigen.geometry.interpolation import minimum_jerk
-from hoigen.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, rot_z
-from hoigen.procedural.clip import Clip
+from hoigen.geometry.rotations import axis_angle_to_matrix, heading_yaw_from_root, matrix_to_axis_angle, rot_z
+from hoigen.grasp.provider import GraspRequest
+from hoigen.grasp.types import Grasp, HandGrasp
+from hoigen.clip import Clip
 from hoigen.procedural.fingers import (
     HAND_REACH_M,
     MeshSDF,
@@ -34,9 +37,7 @@ from hoigen.procedural.fingers import (
 )
 from hoigen.procedural.posture import (
     ARM_JOINTS,
-    SIDES,
     clip_fk,
-    heading_of,
     leg_geometry,
     place_feet,
     relaxed_pose_body,
@@ -153,83 +154,38 @@ def wrist_rotation_thumb(side: str, palm_in: np.ndarray, thumb_dir: np.ndarray) 
     return wrist_rotation(side, n, finger)
 
 
-# --- grasps ------------------------------------------------------------------------------------
+# --- standing to a grasp --------------------------------------------------------------------
 
 
-@dataclass
-class HandGrasp:
-    """One hand on the object, object frame: wrist global rotation (3, 3) and position (3,),
-    finger pose (45,), outward surface normal (3,) at the palm, and how well the hand sits
-    (penetration and palm gap, metres)."""
+def standing_pose(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: float, keep_out=None
+                  ) -> tuple[np.ndarray, float, float]:
+    """Pelvis xy (2,), heading (scene yaw) and planned knee/trunk bend of the person who
+    holds the object with `grasp` at this upright pose: the hands within comfortable reach, the legs
+    clear of the object, and the body (radius BODY_RADIUS_OF_STATURE) outside `keep_out`
+    (a shapely geometry, world: the table the object goes on, other furniture) if given."""
+    obj_t = np.asarray(obj_t, float)
+    facing = facing_vector(grasp.facing_rad)
+    left = np.array([-facing[1], facing[0]])
+    mid = np.mean([h.wrist_t for h in grasp.hands], axis=0)
+    hands = [(h.side, float((h.wrist_t[:2] - mid[:2]) @ left) - grasp.lateral_m, float(obj_t[2] + h.wrist_t[2]))
+             for h in grasp.hands]
+    low = obj_t[2] + min(float(h.wrist_t[2]) for h in grasp.hands) < KNEE_HEIGHT_OF_STATURE * body.height_m
+    R = rot_z(float(obj_yaw))[:2, :2]
 
-    side: str
-    wrist_R: np.ndarray
-    wrist_t: np.ndarray
-    pose: np.ndarray
-    normal: np.ndarray
-    penetration_m: float
-    gap_m: float
+    def world(distance: float) -> np.ndarray:
+        return obj_t[:2] + R @ (mid[:2] - facing * distance + left * grasp.lateral_m)
 
+    outside = 0.0
+    if keep_out is not None and not keep_out.is_empty:
+        from shapely.geometry import Point
 
-@dataclass
-class Grasp:
-    """Where the hands go and how the person stands to them, in the object frame.
-
-    facing_rad: body heading (scene yaw) in the object frame; lateral_m: the pelvis' offset to
-    its left from the wrists' midpoint (0 for two hands, to the side for one); near_face_m: how
-    far the object reaches back from the wrists toward the body (metres, along the heading);
-    style "two_hand" or "one_hand".
-    """
-
-    hands: tuple[HandGrasp, ...]
-    facing_rad: float
-    lateral_m: float
-    near_face_m: float
-    style: str
-
-    @property
-    def sides(self) -> tuple[str, ...]:
-        return tuple(h.side for h in self.hands)
-
-    def hand(self, side: str) -> HandGrasp:
-        return next(h for h in self.hands if h.side == side)
-
-    def wrists_world(self, obj_t: np.ndarray, obj_R: np.ndarray) -> dict[str, tuple[np.ndarray, np.ndarray]]:
-        """Wrist targets per side: (position (..., 3), rotation (..., 3, 3)) for object poses
-        obj_t (..., 3), obj_R (..., 3, 3)."""
-        obj_t = np.asarray(obj_t, float)
-        obj_R = np.asarray(obj_R, float)
-        return {h.side: (obj_t + obj_R @ h.wrist_t, obj_R @ h.wrist_R) for h in self.hands}
-
-    def standing_pose(self, body: BodyModel, obj_t: np.ndarray, obj_yaw: float, keep_out=None
-                      ) -> tuple[np.ndarray, float, float]:
-        """Pelvis xy (2,), heading (scene yaw) and planned knee/trunk bend of the person who
-        holds the object at this upright pose: the hands within comfortable reach, the legs
-        clear of the object, and the body (radius BODY_RADIUS_OF_STATURE) outside `keep_out`
-        (a shapely geometry, world: the table the object goes on, other furniture) if given."""
-        obj_t = np.asarray(obj_t, float)
-        facing = facing_vector(self.facing_rad)
-        left = np.array([-facing[1], facing[0]])
-        mid = np.mean([h.wrist_t for h in self.hands], axis=0)
-        hands = [(h.side, float((h.wrist_t[:2] - mid[:2]) @ left) - self.lateral_m, float(obj_t[2] + h.wrist_t[2]))
-                 for h in self.hands]
-        low = obj_t[2] + min(float(h.wrist_t[2]) for h in self.hands) < KNEE_HEIGHT_OF_STATURE * body.height_m
-        R = rot_z(float(obj_yaw))[:2, :2]
-
-        def world(distance: float) -> np.ndarray:
-            return obj_t[:2] + R @ (mid[:2] - facing * distance + left * self.lateral_m)
-
-        outside = 0.0
-        if keep_out is not None and not keep_out.is_empty:
-            from shapely.geometry import Point
-
-            zone = keep_out.buffer(BODY_RADIUS_OF_STATURE * body.height_m)
-            for d in np.arange(0.0, KEEP_OUT_SEARCH_M, 0.01):
-                if not zone.contains(Point(*world(float(d)))):
-                    outside = float(d)
-                    break
-        distance, bend = stand_distance(body, hands, self.near_face_m, low, outside)
-        return world(distance), float(obj_yaw + self.facing_rad), bend
+        zone = keep_out.buffer(BODY_RADIUS_OF_STATURE * body.height_m)
+        for d in np.arange(0.0, KEEP_OUT_SEARCH_M, 0.01):
+            if not zone.contains(Point(*world(float(d)))):
+                outside = float(d)
+                break
+    distance, bend = stand_distance(body, hands, grasp.near_face_m, low, outside)
+    return world(distance), float(obj_yaw + grasp.facing_rad), bend
 
 
 @dataclass(frozen=True)
@@ -357,7 +313,7 @@ def plan_grasp(body: BodyModel, mesh: trimesh.Trimesh, size, category: str, towa
     support_z_m: height of the object's own top if it has one (hands go just below it).
     style "one_hand"/"two_hand" (default grasp_style); side: the hand of a one-handed grasp
     (default right); height_frac, finger_pitch_deg: variations for the corpus.
-    Raises ValueError if no face of the object can be grasped.
+    Raises NoGraspError if no face of the object can be grasped.
     """
     size = np.asarray(size, dtype=float)
     toward = _unit(np.asarray(toward_local_xy, dtype=float)[:2]) if np.linalg.norm(toward_local_xy) > 1e-9 \
@@ -368,6 +324,19 @@ def plan_grasp(body: BodyModel, mesh: trimesh.Trimesh, size, category: str, towa
         return _plan_pole_grasp(body, mesh, size, toward, object_z_m, side or "right", sdf)
     return _plan_two_hand_grasp(body, mesh, size, toward, object_z_m, support_z_m, height_frac,
                                 finger_pitch_deg, sdf)
+
+
+class RuleGraspProvider:
+    """The procedural grasp choice as a grasp provider: per category and shape, two hands on
+    opposite faces (or on the top of a flat thing), or one hand around a pole (`plan_grasp`)."""
+
+    name = "rule"
+
+    def grasp(self, body: BodyModel, request: GraspRequest) -> Grasp:
+        return plan_grasp(body, request.mesh, request.size, request.category, request.toward_local_xy,
+                          object_z_m=request.object_z_m, support_z_m=request.support_z_m, style=request.style,
+                          side=request.side, height_frac=request.height_frac,
+                          finger_pitch_deg=request.finger_pitch_deg, sdf=request.sdf)
 
 
 def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_frac, pitch_deg, sdf) -> Grasp:
@@ -469,7 +438,7 @@ def _plan_top_grasp(body, mesh, size, options, sdf) -> Grasp:
         mid = np.mean([hg.wrist_t for hg in hands], axis=0)
         return Grasp(tuple(hands), float(np.arctan2(-facing2[0], facing2[1])), 0.0, _near_face(mesh, mid, facing2),
                      "two_hand")
-    raise ValueError("no pair of opposite faces of the object, nor its top, can be grasped")
+    raise NoGraspError("no pair of opposite faces of the object, nor its top, can be grasped")
 
 
 def _plan_pole_grasp(body, mesh, size, toward, object_z, side, sdf) -> Grasp:
@@ -498,10 +467,10 @@ def _plan_pole_grasp(body, mesh, size, toward, object_z, side, sdf) -> Grasp:
         hg = _place_hand(body, side, R, p, n, mesh, sdf, "knuckles")
         if hg.gap_m > MAX_PLACEMENT_GAP_M or hg.penetration_m > MAX_PLACEMENT_PENETRATION_M:
             continue
-        lateral = ONE_HAND_LATERAL_M * body.height_m / 1.7
+        lateral = ONE_HAND_LATERAL_M * body.height_m / REFERENCE_HEIGHT_M
         return Grasp((hg,), float(np.arctan2(-facing2[0], facing2[1])), lateral if side == "right" else -lateral,
                      0.0, "one_hand")
-    raise ValueError("the object has no pole to hold at a reachable height")
+    raise NoGraspError("the object has no pole to hold at a reachable height")
 
 
 # --- the body: bending with the feet planted, arms by IK ---------------------------------------
@@ -530,7 +499,7 @@ class Stance:
 
     @property
     def yaw(self) -> float:
-        return float(heading_of(self.root_R))
+        return float(heading_yaw_from_root(self.root_R))
 
 
 def bent_body(body: BodyModel, stance: Stance, bend: np.ndarray, pose_hand: np.ndarray | None = None

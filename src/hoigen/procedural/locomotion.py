@@ -21,19 +21,15 @@ from scipy.ndimage import gaussian_filter1d
 
 from hoigen.body.hand import reference_pose_hand
 from hoigen.body.skeleton import BodyModel, params_to_local_rotmats
-from hoigen.conventions import ANKLE, FPS, JOINT_INDEX, NUM_BODY_JOINTS, facing_vector
-from hoigen.errors import PlanError
+from hoigen.conventions import ANKLE, FPS, JOINT_INDEX, NUM_BODY_JOINTS, REFERENCE_HEIGHT_M, SIDES, facing_vector
 from hoigen.geometry.interpolation import slerp_matrices, smoothstep
-from hoigen.geometry.rotations import matrix_to_axis_angle
-from hoigen.procedural.clip import Clip
+from hoigen.geometry.rotations import heading_rotation, heading_yaw_from_root, matrix_to_axis_angle, wrap_angle
+from hoigen.clip import Clip
 from hoigen.procedural.posture import (
     ARM_JOINTS,
     LEG_JOINTS,
-    SIDES,
     UPPER_BODY_JOINTS,
     flat_ankle_position,
-    heading_of,
-    heading_rotation,
     leg_geometry,
     leg_ik,
     relaxed_arm_pose,
@@ -42,10 +38,9 @@ from hoigen.procedural.posture import (
     rz,
     stance_ankles_xy,
     standing_pelvis_height,
-    wrap_angle,
 )
 
-REFERENCE_HEIGHT_M = 1.70  # gait numbers below are for a body of this stature; they scale with it
+# Gait numbers below are for a body of conventions.REFERENCE_HEIGHT_M; they scale with its stature.
 
 # --- gait parameters --------------------------------------------------------------------------
 SPEED_RANGE_MPS = (0.3, 1.7)  # brisk walking at most: beyond it people run, which this does not model
@@ -215,9 +210,9 @@ def _start_state(body: BodyModel, start: Clip) -> _Start:
     joints, G = np.asarray(joints, float)[0], np.asarray(G, float)[0]
     local = np.asarray(params_to_local_rotmats(c.root_orient[0], c.pose_body[0], c.pose_hand[0]), float)
     root_R = local[0]
-    st = _Start(c, c.trans[0].astype(float), root_R, float(heading_of(root_R)), local,
+    st = _Start(c, c.trans[0].astype(float), root_R, float(heading_yaw_from_root(root_R)), local,
                 {s: joints[ANKLE[s]] for s in SIDES}, {s: G[ANKLE[s]] for s in SIDES})
-    st.feet = {s: (st.ankle[s][:2].copy(), float(heading_of(st.ankle_R[s]))) for s in SIDES}
+    st.feet = {s: (st.ankle[s][:2].copy(), float(heading_yaw_from_root(st.ankle_R[s]))) for s in SIDES}
     return st
 
 
@@ -285,7 +280,7 @@ def _resample(points: np.ndarray, step: float) -> np.ndarray:
 def _smooth_path(start_xy: np.ndarray, path_xy: np.ndarray, sigma_m: float) -> _Path:
     pts = np.asarray(path_xy, dtype=float).reshape(-1, 2)
     if len(pts) == 0 or not np.isfinite(pts).all():
-        raise PlanError("the walking path is empty or has non-finite points; give at least one (x, y) waypoint.")
+        raise ValueError("the walking path is empty or has non-finite points; give at least one (x, y) waypoint.")
     if np.linalg.norm(pts[0] - start_xy) < PATH_JOIN_M:
         pts = np.vstack([start_xy, pts[1:]])
     else:
@@ -541,7 +536,7 @@ def _foot_tracks(body: BodyModel, st: _Start, steps: list[Footstep], T: int, gai
             p_sw = _hermite(pos[a], pos[b], vel_a * n, vel_b * n, uu)
             p_sw[:, 2] += k.clearance_m * _bump(uu)
             R_prev = states[i][1]
-            yaw_a = float(heading_of(R_prev))
+            yaw_a = float(heading_yaw_from_root(R_prev))
             yaw_b = yaw_a + wrap_angle(k.yaw - yaw_a)
             res_a = heading_rotation(yaw_a).T @ R_prev  # non-yaw part of the old stance (I when flat)
             pitch_a = gait.toe_off_rad * k.roll

@@ -14,11 +14,10 @@ import numpy as np
 
 from hoigen.body.hand import reference_pose_hand
 from hoigen.body.skeleton import BodyModel, standing_root_orient
-from hoigen.conventions import ANKLE, BODY_TO_WORLD, FLOOR_Z, FOOT, JOINT_INDEX, NUM_BODY_JOINTS, facing_vector
-from hoigen.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, rot_z
-from hoigen.procedural.clip import Clip
+from hoigen.conventions import ANKLE, BODY_TO_WORLD, FLOOR_Z, FOOT, JOINT_INDEX, NUM_BODY_JOINTS, SIDES, facing_vector
+from hoigen.geometry.rotations import axis_angle_to_matrix, heading_rotation, heading_yaw_from_root, matrix_to_axis_angle, rot_z
+from hoigen.clip import Clip
 
-SIDES = ("left", "right")
 # Relaxed standing: knees this much short of straight (pelvis lowered by it), so the legs are
 # never at the singular, fully stretched IK configuration.
 STANDING_KNEE_SOFTNESS_M = 0.004
@@ -72,22 +71,6 @@ def ry(angle) -> np.ndarray:
 def rz(angle) -> np.ndarray:
     """Rotations (..., 3, 3) about +z."""
     return _axis_rot(angle, 0, 1)
-
-
-def heading_rotation(yaw_rad) -> np.ndarray:
-    """Root / flat-foot rotation (..., 3, 3) of an upright body part facing scene yaw: rot_z(yaw) @ BODY_TO_WORLD."""
-    return np.asarray(rot_z(np.asarray(yaw_rad, dtype=float))) @ BODY_TO_WORLD
-
-
-def heading_of(R: np.ndarray) -> np.ndarray:
-    """Scene yaw (...) of the body-forward axis (+z of the rest frame) of rotations (..., 3, 3)."""
-    f = np.asarray(R)[..., :2, 2]
-    return np.arctan2(-f[..., 0], f[..., 1])
-
-
-def wrap_angle(a):
-    """Angles wrapped to [-pi, pi)."""
-    return (np.asarray(a, dtype=float) + np.pi) % (2 * np.pi) - np.pi
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -267,7 +250,7 @@ def place_feet(body: BodyModel, clip: Clip, left_target: np.ndarray, right_targe
     for k, s in enumerate(SIDES):
         A = np.broadcast_to(np.asarray(targets[s], dtype=float), (T, 3))
         Ra = rots[s]
-        Ra = heading_rotation(heading_of(Rp)) if Ra is None else np.broadcast_to(np.asarray(Ra, float), (T, 3, 3))
+        Ra = heading_rotation(heading_yaw_from_root(Rp)) if Ra is None else np.broadcast_to(np.asarray(Ra, float), (T, 3, 3))
         R_hip, R_knee, R_ankle = leg_ik(body, clip.trans, Rp, s, A, Ra)
         hip, knee, ankle, ball = LEG_JOINTS[s]
         bend = np.zeros(T) if toe_bend_rad is None else np.broadcast_to(np.asarray(toe_bend_rad, float), (T, 2))[:, k]

@@ -11,13 +11,15 @@ import numpy as np
 import trimesh
 
 from hoigen.body.skeleton import BodyModel
-from hoigen.conventions import FPS, facing_vector
-from hoigen.geometry.rotations import rot_z, yaw_from_matrix
-from hoigen.procedural.clip import Clip, concat
+from hoigen.conventions import FPS, REFERENCE_HEIGHT_M, SIDES, facing_vector
+from hoigen.geometry.rotations import heading_yaw_from_root, rot_z, wrap_angle, yaw_from_matrix
+from hoigen.clip import Clip, concat
 from hoigen.procedural.fingers import MeshSDF
-from hoigen.procedural.interaction import BODY_RADIUS_OF_STATURE, Grasp, Manipulation, plan_grasp
+from hoigen.errors import NoGraspError
+from hoigen.grasp.provider import GraspProvider, GraspRequest, make_grasp_provider
+from hoigen.grasp.types import Grasp
+from hoigen.procedural.interaction import BODY_RADIUS_OF_STATURE, Manipulation, standing_pose
 from hoigen.procedural.locomotion import walk
-from hoigen.procedural.posture import SIDES, heading_of, wrap_angle
 
 # Carrying is slower than walking free.
 CARRY_SPEED_OF_WALK = 0.8
@@ -30,26 +32,6 @@ MIN_WALK_M = 0.03
 MIN_TURN_RAD = np.radians(3.0)
 LEAD_IN_M = 0.5  # the last stretch of the approach, walked straight at the object
 BODY_CLEARANCE_OF_STATURE = 0.08  # a standing point this close to furniture or walls is in the way
-
-# Object nouns for action texts in the FullBodyManipulation style ("lift the box, ...").
-OBJECT_NOUNS: dict[str, str] = {
-    "large_box": "box", "small_box": "box", "plastic_box": "box", "box": "box",
-    "wood_chair": "chair", "white_chair": "chair", "large_table": "table", "small_table": "table",
-    "desk": "desk", "monitor": "monitor", "floor_lamp": "lamp", "clothes_stand": "clothes stand",
-    "tripod": "tripod", "trash_can": "trash can", "suitcase": "suitcase", "tv": "tv",
-    "yoga_mat": "yoga mat",
-}
-
-
-def object_noun(category: str) -> str:
-    return OBJECT_NOUNS.get(category, category.replace("_", " "))
-
-
-def action_text(category: str) -> str:
-    """The dataset-style action text of moving one object: "lift the box, move the box, put down the box"."""
-    n = object_noun(category)
-    return f"lift the {n}, move the {n}, put down the {n}"
-
 
 @dataclass
 class ObjectInfo:
@@ -117,7 +99,7 @@ def walk_to(body: BodyModel, start: Clip, waypoints, target_xy: np.ndarray, targ
     pts = [] if waypoints is None else [np.asarray(p, float) for p in np.asarray(waypoints, float)]
     pts = [p for p in pts if np.linalg.norm(p - target_xy) > APPROACH_JOIN_M]
     path = np.array(pts + [np.asarray(target_xy, float)])
-    yaw_now = float(heading_of(_root_R(s0)))
+    yaw_now = float(heading_yaw_from_root(_root_R(s0)))
     if np.linalg.norm(target_xy - here) < MIN_WALK_M and len(pts) == 0 and \
             abs(float(wrap_angle(target_yaw - yaw_now))) < MIN_TURN_RAD:
         return s0
@@ -152,13 +134,138 @@ def carry_waypoints(carry_path, hold_offset_xy: np.ndarray) -> np.ndarray | None
     return np.array(out) if out else None
 
 
+# --- the three parts of one step: grasp choice, navigation, interaction --------------------------
+
+
+@dataclass
+class Approach:
+    """The grasp choice of one step: the grasp and the pelvis pose (xy (2,), scene yaw) to stand
+    at for the pick-up."""
+
+    grasp: Grasp
+    stand_xy: np.ndarray
+    stand_yaw: float
+
+
+# The named parts of an interaction clip, in order; consecutive parts share their boundary frame.
+INTERACTION_PARTS = ("reach", "lift", "carry", "put_down", "release", "step_away")
+
+
+@dataclass
+class Interaction:
+    """The interaction clip of one step, from the navigation's last frame to the step-away.
+
+    parts: name -> [first, end) frame span in the clip (INTERACTION_PARTS; "step_away" only when
+    taken), consecutive parts sharing their boundary frame; grasp: the grasp used. The hands
+    touch the object from the last frame of "reach" (the grasp) to the last frame of "put_down"
+    (the release), both included."""
+
+    clip: Clip
+    parts: dict[str, tuple[int, int]]
+    grasp: Grasp
+
+    @property
+    def grasp_frame(self) -> int:
+        return self.parts["reach"][1] - 1
+
+    @property
+    def release_frame(self) -> int:
+        return self.parts["put_down"][1] - 1
+
+    @property
+    def grasp_style(self) -> str:
+        return self.grasp.style
+
+    @property
+    def contact(self) -> dict[str, tuple[int, int]]:
+        """Per grasping side, the contact frames [grasp, release + 1)."""
+        return {s: (self.grasp_frame, self.release_frame + 1) for s in self.grasp.sides}
+
+
+def join_parts(named: list[tuple[str, Clip]]) -> tuple[Clip, dict[str, tuple[int, int]]]:
+    """concat of clips that each start at the previous one's last frame, and each part's
+    [first, end) span in the result (a part's first frame is the previous part's last)."""
+    clip = concat([c for _, c in named])
+    spans, first = {}, 0
+    for k, (name, c) in enumerate(named):
+        spans[name] = (first, first + c.num_frames)
+        first += c.num_frames - 1
+    return clip, spans
+
+
+def choose_approach(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, goal_t, goal_yaw: float,
+                    from_xy: np.ndarray, variation: GraspVariation | None = None, *, start_keep_out=None,
+                    goal_keep_out=None, room=None, provider: GraspProvider | None = None) -> Approach:
+    """The grasp choice: which side of the object to stand at (facing the person coming from
+    `from_xy`, (2,) world, if both standing points are free), with which grasp."""
+    toward = toward_local(np.asarray(start_t, float), start_yaw, from_xy)
+    grasp, xy, yaw = choose_grasp(body, obj, np.asarray(start_t, float), start_yaw, np.asarray(goal_t, float),
+                                  goal_yaw, toward, variation or GraspVariation(), start_keep_out, goal_keep_out,
+                                  room, provider=provider)
+    return Approach(grasp, xy, yaw)
+
+
+def navigate(body: BodyModel, start: Clip, approach: Approach, approach_path=None, *, speed_mps: float = 1.1,
+             rng: np.random.Generator | None = None, keep_out=None, room=None) -> Clip:
+    """The walk from `start`'s last frame through the approach path's waypoints (its last point
+    is where the planner meant to stand; the approach's standing point replaces it) to the
+    standing pose, the last stretch straight at the object so the person arrives facing it
+    instead of turning on the spot next to it."""
+    s0 = start.frame(-1)
+    stand_xy, stand_yaw = approach.stand_xy, approach.stand_yaw
+    waypoints = [] if approach_path is None else list(np.asarray(approach_path, float)[:-1])
+    scale = body.height_m / REFERENCE_HEIGHT_M
+    lead_in = stand_xy - facing_vector(stand_yaw) * LEAD_IN_M * scale
+    here = s0.trans[0, :2]
+    if np.linalg.norm(here - stand_xy) > 1.5 * LEAD_IN_M and \
+            _clearance(lead_in, keep_out, room, BODY_CLEARANCE_OF_STATURE * body.height_m) >= 0.0:
+        waypoints = [p for p in waypoints if np.linalg.norm(p - stand_xy) > 1.2 * LEAD_IN_M] + [lead_in]
+    return walk_to(body, s0, np.array(waypoints) if waypoints else None, stand_xy, stand_yaw, speed_mps, rng)
+
+
+def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, start_t, start_yaw: float,
+             goal_t, goal_yaw: float, *, carry_path=None, speed_mps: float = 1.1, motion_speed: float = 1.0,
+             step_away: bool = True, rng: np.random.Generator | None = None, goal_keep_out=None) -> Interaction:
+    """Reach and grasp the object from `start`'s last frame (standing at the approach's pose),
+    lift it, carry it along `carry_path` (the object's centre path; its interior points are
+    followed) to the standing pose from which it lands exactly at the goal, put it down, release
+    and (step_away) step back."""
+    start_t = np.asarray(start_t, float)
+    goal_t = np.asarray(goal_t, float)
+    grasp = approach.grasp
+    m = Manipulation(body, obj.name, obj.mesh, grasp, start_t.copy(), rot_z(float(start_yaw)), speed=motion_speed)
+    reach = m.reach(start)
+    lift = m.lift(reach)
+    end_xy, end_yaw, _ = standing_pose(grasp, body, goal_t, goal_yaw, goal_keep_out)
+    pelvis_xy = lift.trans[-1, :2]
+    fwd = facing_vector(float(heading_yaw_from_root(_root_R(lift))))
+    left = np.array([-fwd[1], fwd[0]])
+    rel = m.obj_t[:2] - pelvis_xy
+    hold_offset = np.array([float(rel @ left), float(rel @ fwd)])
+    carry_walk = walk_to(body, lift, carry_waypoints(carry_path, hold_offset), end_xy, end_yaw,
+                         speed_mps * CARRY_SPEED_OF_WALK, rng, upper_body_hold=True)
+    carry = m.carry(carry_walk)
+    put = m.put_down(carry, goal_t, rot_z(float(goal_yaw)))
+    release = m.release(put)
+    named = [("reach", reach), ("lift", lift), ("carry", carry), ("put_down", put), ("release", release)]
+    if step_away:
+        heading = float(heading_yaw_from_root(_root_R(release)))
+        back_xy = release.trans[-1, :2] - facing_vector(heading) * STEP_AWAY_M * body.height_m / REFERENCE_HEIGHT_M
+        away = walk(body, release.frame(-1), np.stack([release.trans[-1, :2], back_xy]),
+                    end_yaw_rad=heading, speed_mps=speed_mps, rng=rng)
+        named.append(("step_away", away))
+    clip, parts = join_parts(named)
+    return Interaction(clip, parts, grasp)
+
+
 def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t: np.ndarray, start_yaw: float,
                          goal_t: np.ndarray, goal_yaw: float, *, approach_path=None, carry_path=None,
                          speed_mps: float = 1.1, motion_speed: float = 1.0, step_away: bool = True,
                          variation: GraspVariation | None = None, rng: np.random.Generator | None = None,
                          toward_xy: np.ndarray | None = None, start_keep_out=None, goal_keep_out=None,
-                         room=None) -> InteractionResult:
-    """The whole interaction with one object, from `start`'s last frame (standing).
+                         room=None, provider: GraspProvider | None = None) -> InteractionResult:
+    """The whole interaction with one object, from `start`'s last frame (standing): the grasp
+    choice, the navigation and the interaction of one step in one clip (the corpus' unit).
 
     start_t (3,), start_yaw: the object's pose now (bottom-centre, scene yaw, radians); goal_t,
     goal_yaw: where it must end up (goal_t[2] = the floor or the support top it goes on).
@@ -171,61 +278,24 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
     polygon. The side to grasp from is the one facing the approach whose standing points are
     free, else the freest. The object lands exactly at the goal pose.
     """
-    variation = variation or GraspVariation()
-    start_t = np.asarray(start_t, float)
-    goal_t = np.asarray(goal_t, float)
     s0 = start.frame(-1)
     if toward_xy is None:
         toward_xy = np.asarray(approach_path, float)[-1] if approach_path is not None and len(approach_path) \
             else s0.trans[0, :2]
-    toward = toward_local(start_t, start_yaw, toward_xy)
-    grasp, stand_xy, stand_yaw = choose_grasp(body, obj, start_t, start_yaw, goal_t, goal_yaw, toward, variation,
-                                              start_keep_out, goal_keep_out, room)
-    waypoints = [] if approach_path is None else list(np.asarray(approach_path, float)[:-1])
-    # Walk the last stretch straight at the object, so the person arrives facing it instead of
-    # turning on the spot next to it.
-    lead_in = stand_xy - facing_vector(stand_yaw) * LEAD_IN_M * body.height_m / 1.7
-    here = s0.trans[0, :2]
-    if np.linalg.norm(here - stand_xy) > 1.5 * LEAD_IN_M and \
-            _clearance(lead_in, start_keep_out, room, BODY_CLEARANCE_OF_STATURE * body.height_m) >= 0.0:
-        waypoints = [p for p in waypoints if np.linalg.norm(p - stand_xy) > 1.2 * LEAD_IN_M] + [lead_in]
-    nav = walk_to(body, s0, np.array(waypoints) if waypoints else None, stand_xy, stand_yaw, speed_mps, rng)
-    obj_R = rot_z(float(start_yaw))
-    m = Manipulation(body, obj.name, obj.mesh, grasp, start_t.copy(), obj_R, speed=motion_speed)
-    nav.objects[obj.name] = (np.repeat(start_t[None], nav.num_frames, 0), np.repeat(obj_R[None], nav.num_frames, 0))
-    reach = m.reach(nav)
-    lift = m.lift(reach)
-    # Carry to the standing pose from which the object lands at the goal.
-    end_xy, end_yaw, _ = grasp.standing_pose(body, goal_t, goal_yaw, goal_keep_out)
-    pelvis_xy = lift.trans[-1, :2]
-    fwd = facing_vector(float(heading_of(_root_R(lift))))
-    left = np.array([-fwd[1], fwd[0]])
-    rel = m.obj_t[:2] - pelvis_xy
-    hold_offset = np.array([float(rel @ left), float(rel @ fwd)])
-    carry_walk = walk_to(body, lift, carry_waypoints(carry_path, hold_offset), end_xy, end_yaw,
-                         speed_mps * CARRY_SPEED_OF_WALK, rng, upper_body_hold=True)
-    carry = m.carry(carry_walk)
-    put = m.put_down(carry, goal_t, rot_z(float(goal_yaw)))
-    release = m.release(put)
-    parts = [nav, reach, lift, carry, put, release]
-    if step_away:
-        back_xy = release.trans[-1, :2] - facing_vector(float(heading_of(_root_R(release)))) * \
-            STEP_AWAY_M * body.height_m / 1.7
-        away = walk(body, release.frame(-1), np.stack([release.trans[-1, :2], back_xy]),
-                    end_yaw_rad=float(heading_of(_root_R(release))), speed_mps=speed_mps, rng=rng)
-        parts.append(away)
-    clip = concat(parts)
-    # Frame bookkeeping: concat drops each part's first frame (a copy of the previous last).
-    sizes = [parts[0].num_frames] + [p.num_frames - 1 for p in parts[1:]]
-    offsets = np.cumsum([0] + sizes)
-    nav_end = int(offsets[1])
-    grasp_frame = int(offsets[2]) - 1  # the last frame of the reach
-    release_frame = int(offsets[5]) - 1  # the last frame of the put-down
-    contact = {s: (grasp_frame, release_frame + 1) for s in grasp.sides}
-    obj_track = clip.objects[obj.name]
-    clip.objects[obj.name] = obj_track
+    approach = choose_approach(body, obj, start_t, start_yaw, goal_t, goal_yaw, toward_xy, variation,
+                               start_keep_out=start_keep_out, goal_keep_out=goal_keep_out, room=room,
+                               provider=provider)
+    nav = navigate(body, s0, approach, approach_path, speed_mps=speed_mps, rng=rng, keep_out=start_keep_out,
+                   room=room)
+    inter = interact(body, nav, obj, approach, start_t, start_yaw, goal_t, goal_yaw, carry_path=carry_path,
+                     speed_mps=speed_mps, motion_speed=motion_speed, step_away=step_away, rng=rng,
+                     goal_keep_out=goal_keep_out)
+    clip = concat([nav, inter.clip])
+    nav_end = nav.num_frames
+    shift = nav_end - 1  # interaction frame i is clip frame shift + i
+    contact = {s: (g + shift, r + shift) for s, (g, r) in inter.contact.items()}
     phases = [p for p in clip.phases if p["start"] >= nav_end - 1]
-    return InteractionResult(clip, (0, nav_end), (nav_end, clip.num_frames), contact, grasp, phases)
+    return InteractionResult(clip, (0, nav_end), (nav_end, clip.num_frames), contact, inter.grasp, phases)
 
 
 def _clearance(xy: np.ndarray, keep_out, room, radius: float) -> float:
@@ -244,51 +314,37 @@ def _clearance(xy: np.ndarray, keep_out, room, radius: float) -> float:
 
 def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, goal_t, goal_yaw: float,
                  toward: np.ndarray, variation: GraspVariation, start_keep_out=None, goal_keep_out=None,
-                 room=None) -> tuple[Grasp, np.ndarray, float]:
+                 room=None, provider: GraspProvider | None = None) -> tuple[Grasp, np.ndarray, float]:
     """The grasp (and the pick-up standing pose) to use: sides are tried starting from the one
     facing `toward` (object frame), turning by quarter turns, until both standing points (pick-up
-    and put-down) are clear of the keep-out zones and inside the room; else the clearest."""
+    and put-down) are clear of the keep-out zones and inside the room; else the clearest.
+    provider: who plans the grasp from each side (default: the rule-based one); NoGraspError when
+    no side can be grasped."""
+    provider = provider or make_grasp_provider("rule")
     # The same clearance standing_pose keeps (less a centimetre of its search step).
     radius = BODY_RADIUS_OF_STATURE * body.height_m - 0.01
     best, best_score, last_err = None, -np.inf, None
     for k in range(4):
         c, s_ = np.cos(k * np.pi / 2), np.sin(k * np.pi / 2)
         t = np.array([c * toward[0] - s_ * toward[1], s_ * toward[0] + c * toward[1]])
+        request = GraspRequest(obj.mesh, obj.size, obj.category, t, object_z_m=float(start_t[2]),
+                               support_z_m=obj.support_z_m, style=variation.style, side=variation.side,
+                               height_frac=variation.height_frac, finger_pitch_deg=variation.finger_pitch_deg,
+                               sdf=obj.sdf)
         try:
-            g = plan_grasp(body, obj.mesh, obj.size, obj.category, t, object_z_m=float(start_t[2]),
-                           support_z_m=obj.support_z_m, style=variation.style, side=variation.side,
-                           height_frac=variation.height_frac, finger_pitch_deg=variation.finger_pitch_deg)
-        except ValueError as err:
+            g = provider.grasp(body, request)
+        except NoGraspError as err:
             last_err = err
             continue
-        xy0, yaw0, _ = g.standing_pose(body, start_t, start_yaw, start_keep_out)
+        xy0, yaw0, _ = standing_pose(g, body, start_t, start_yaw, start_keep_out)
         if start_keep_out is None and goal_keep_out is None and room is None:
             return g, xy0, yaw0
-        xy1, _, _ = g.standing_pose(body, goal_t, goal_yaw, goal_keep_out)
+        xy1, _, _ = standing_pose(g, body, goal_t, goal_yaw, goal_keep_out)
         score = min(_clearance(xy0, start_keep_out, room, radius), _clearance(xy1, goal_keep_out, room, radius))
         if score >= 0.0:
             return g, xy0, yaw0
         if score > best_score:
             best, best_score = (g, xy0, yaw0), score
     if best is None:
-        raise ValueError(str(last_err) if last_err else "no grasp found")
+        raise NoGraspError(str(last_err) if last_err else "no grasp found")
     return best
-
-
-def hand_contact_phases(result: InteractionResult, offset: int = 0) -> dict[str, dict[str, list[int]]]:
-    """Per hand side, the interaction's pre-contact / contact / post-contact frame ranges
-    ([start, end), shifted by `offset`); a hand that never touches has only "none"."""
-    a, b = result.interaction
-    out = {}
-    for s in SIDES:
-        if s in result.contact:
-            g, r = result.contact[s]
-            out[s] = {"pre_contact": [a + offset, g + offset], "contact": [g + offset, r + offset],
-                      "post_contact": [r + offset, b + offset]}
-        else:
-            out[s] = {"none": [a + offset, b + offset]}
-    return out
-
-
-def seconds(frames: int) -> float:
-    return frames / FPS

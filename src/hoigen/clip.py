@@ -1,4 +1,5 @@
-"""A clip: a piece of body (and object) motion at conventions.FPS, the unit procedural blocks pass around.
+"""A clip: a piece of body (and object) motion at conventions.FPS, the unit every generator hands to
+the step loop of `hoigen.synthesis` (and the procedural blocks pass to each other).
 
 Blocks take the last frame of the previous clip as their start state and return a new clip that
 starts exactly there, so `concat` can join them without pops.

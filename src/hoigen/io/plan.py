@@ -1,0 +1,163 @@
+"""plan.json (DESIGN §3) as one typed model, loaded and validated once for every reader
+(synthesize, the exporters, the viewer, `hoigen eval motion`).
+
+The planner writes the file; everything downstream reads it through `load_plan` and gets a
+`Plan`: poses as numbers it can trust (finite, the right lengths), paths as (N, 2) arrays, and
+one sentence naming the first bad field when the file is not a plan.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+from pathlib import Path
+from typing import Annotated, Any
+
+import numpy as np
+import pydantic
+from pydantic import BaseModel, ConfigDict, Field, Strict
+
+from hoigen.conventions import PLAN_FILE
+from hoigen.errors import PlanError
+
+Num = Annotated[float, Strict()]  # a JSON number, not a string or a bool
+Point2 = tuple[Num, Num]
+# A path needs a start and an end; the planner writes at least two waypoints.
+MIN_PATH_POINTS = 2
+
+
+class PlanPose(BaseModel):
+    """An upright object pose: bottom-centre `position` [x, y, z] metres, `yaw` degrees."""
+
+    model_config = ConfigDict(extra="ignore", allow_inf_nan=False, frozen=True)
+
+    position: tuple[Num, Num, Num]
+    yaw: Num
+
+    @property
+    def t(self) -> np.ndarray:
+        """Position (3,) metres."""
+        return np.asarray(self.position, dtype=float)
+
+    @property
+    def yaw_rad(self) -> float:
+        return math.radians(float(self.yaw))
+
+
+class PlanStep(BaseModel):
+    """One object moved from `start` to `goal`: the person walks `approach_path` (floor points,
+    ending where they stand to pick it up) and carries it along `carry_path` (the object's
+    centre from start to goal). Paths are optional (a plan made without paths)."""
+
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+
+    object: str = Field(min_length=1)
+    action: str = ""
+    start: PlanPose
+    goal: PlanPose
+    approach_path: list[Point2] | None = Field(default=None, min_length=MIN_PATH_POINTS)
+    carry_path: list[Point2] | None = Field(default=None, min_length=MIN_PATH_POINTS)
+
+    def path(self, kind: str) -> np.ndarray | None:
+        """The `kind` ('approach' or 'carry') path as (N, 2) metres, or None."""
+        pts = getattr(self, f"{kind}_path")
+        return None if pts is None else np.asarray(pts, dtype=float).reshape(-1, 2)
+
+
+class SceneMapEntry(PlanPose):
+    """A target pose of one moved object."""
+
+    object: str
+
+
+class PlanLLM(BaseModel):
+    """Which planner answered: backend, model, attempts and mode ('relations' / 'placements')."""
+
+    model_config = ConfigDict(extra="allow")
+
+    backend: str
+    model: str | None = None
+    attempts: int = Field(ge=0)
+    mode: str | None = None
+
+
+class Plan(BaseModel):
+    """A whole plan.json; keys beyond DESIGN §3's (reasoning, notes, seed, ...) are kept."""
+
+    model_config = ConfigDict(extra="allow", allow_inf_nan=False)
+
+    instruction: str
+    scene: str
+    relations: list[dict[str, Any]]
+    scene_map: list[SceneMapEntry]
+    steps: list[PlanStep]
+    llm: PlanLLM
+    notes: list[str] = Field(default_factory=list)
+    reasoning: str = ""
+
+    def goals(self) -> dict[str, PlanPose]:
+        """Each moved object's final pose (the last step that moves it wins)."""
+        return {s.object: s.goal for s in self.steps}
+
+    def paths(self) -> list[tuple[str, np.ndarray]]:
+        """Planned paths as (kind, (N, 2) metres), kind 'approach' or 'carry', in step order."""
+        out = []
+        for step in self.steps:
+            for kind in ("approach", "carry"):
+                pts = step.path(kind)
+                if pts is not None:
+                    out.append((kind, pts))
+        return out
+
+
+def _where(loc: tuple) -> str:
+    parts: list[str] = []
+    for p in loc:
+        if isinstance(p, int):
+            parts[-1 if parts else 0:] = [f"{parts[-1]}[{p}]" if parts else f"[{p}]"]
+        else:
+            parts.append(str(p))
+    return ".".join(parts) or "the file"
+
+
+def _explain(error: dict) -> str:
+    """One pydantic error as "steps[0].goal.position: field required"."""
+    loc = tuple(x for x in error["loc"] if not (isinstance(x, str) and x.startswith(("function-", "tuple["))))
+    return f"{_where(loc)}: {error['msg'].rstrip('.').lower()}"
+
+
+def plan_problems(doc: Any) -> list[str]:
+    """Problems of a parsed plan.json against DESIGN §3 (empty when it is well formed)."""
+    if not isinstance(doc, dict):
+        return ["the plan is not a JSON object"]
+    try:
+        Plan.model_validate(doc)
+    except pydantic.ValidationError as err:
+        return [_explain(e) for e in err.errors()]
+    return []
+
+
+def parse_plan(doc: Any, label: str = "plan") -> Plan:
+    """Validate a parsed plan.json; PlanError naming the first bad field."""
+    if not isinstance(doc, dict):
+        raise PlanError(f"{label} is not a JSON object; re-run `hoigen plan`.")
+    try:
+        return Plan.model_validate(doc)
+    except pydantic.ValidationError as err:
+        raise PlanError(f"{label} is not a valid plan ({_explain(err.errors()[0])}); re-run `hoigen plan`.") from None
+
+
+def load_plan(path: str | os.PathLike) -> Plan:
+    """Read and validate plan.json (a file, or a folder holding one); PlanError if missing or bad."""
+    path = Path(path)
+    if path.is_dir():
+        path = path / PLAN_FILE
+    if not path.is_file():
+        raise PlanError(f"{path} not found; run `hoigen plan --out {path.parent}` first or pass the "
+                        "folder that holds plan.json.")
+    try:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
+        raise PlanError(f"plan file {path} could not be read ({err}); re-run `hoigen plan`.") from None
+    return parse_plan(doc, label=f"plan file {path}")

@@ -1,0 +1,48 @@
+"""A registry of interchangeable parts selected by name (generators, grasp providers), the way
+planner backends are: `register(name, factory)`, `make(name, ...)`, and one clear error naming
+the available choices for an unknown name. Built-in entries register themselves on first use,
+so importing a registry stays cheap.
+"""
+
+from __future__ import annotations
+
+import importlib
+from collections.abc import Callable
+from typing import Generic, TypeVar
+
+from hoigen.errors import HoigenError
+
+T = TypeVar("T")
+
+
+class Registry(Generic[T]):
+    """Factories of one kind of part by name. kind: how a message calls the part ("generator");
+    builtins: name -> "module:attribute" of the built-in factories, imported on first lookup."""
+
+    def __init__(self, kind: str, builtins: dict[str, str]):
+        self.kind = kind
+        self.factories: dict[str, Callable[..., T]] = {}
+        self._builtins = dict(builtins)
+
+    def _load(self) -> None:
+        while self._builtins:
+            name, where = self._builtins.popitem()
+            module, _, attr = where.partition(":")
+            self.factories.setdefault(name, getattr(importlib.import_module(module), attr))
+
+    def register(self, name: str, factory: Callable[..., T]) -> None:
+        """Make `name` selectable; a later registration of the same name replaces the earlier."""
+        self._load()
+        self.factories[name] = factory
+
+    def names(self) -> tuple[str, ...]:
+        self._load()
+        return tuple(self.factories)
+
+    def make(self, name: str, *args, **kwargs) -> T:
+        """The part registered as `name`, built with the arguments; HoigenError for an unknown name."""
+        self._load()
+        factory = self.factories.get(name)
+        if factory is None:
+            raise HoigenError(f"{self.kind} {name!r} is not available; choose one of {', '.join(self.factories)}.")
+        return factory(*args, **kwargs)
