@@ -1,5 +1,4 @@
-"""Procedural fingers: the signed distance they search against, closing onto surfaces, and the
-rest -> grasp -> rest blends."""
+"""Procedural fingers: closing onto surfaces, and the rest -> grasp -> rest blends."""
 
 import numpy as np
 import pytest
@@ -8,7 +7,6 @@ import trimesh
 from hoigen.body.hand import hand_pose
 from hoigen.body.skeleton import default_body
 from hoigen.procedural.fingers import (
-    MeshSDF,
     blend_hand,
     close_fingers,
     finger_track,
@@ -19,28 +17,12 @@ from hoigen.procedural.fingers import (
 )
 from hoigen.procedural.interaction import wrist_rotation, wrist_rotation_thumb
 from hoigen.scene.catalog import catalog_mesh
-from hoigen.scene.mesh import signed_distance
+from hoigen.scene.mesh import MeshSDF
 
 
 @pytest.fixture(scope="module")
 def body():
     return default_body()
-
-
-@pytest.mark.parametrize("category", ["large_box", "wood_chair", "floor_lamp"])
-def test_mesh_sdf_matches_scene_signed_distance(category):
-    mesh = catalog_mesh(category)
-    rng = np.random.default_rng(0)
-    surface, _ = trimesh.sample.sample_surface(mesh, 300, seed=1)
-    pts = np.concatenate([
-        rng.random((300, 3)) * mesh.extents * 1.2 - mesh.extents * np.array([0.6, 0.6, 0.1]),
-        surface + rng.normal(scale=0.004, size=surface.shape),  # near the surface, both sides
-    ])
-    ours = MeshSDF(mesh)(pts)
-    np.testing.assert_allclose(ours, signed_distance(mesh, pts), atol=1e-9)
-    near = MeshSDF(mesh).restricted(surface[0], 0.3)
-    close = np.linalg.norm(pts - surface[0], axis=1) < 0.05
-    np.testing.assert_allclose(near(pts[close]), signed_distance(mesh, pts[close]), atol=1e-9)
 
 
 def _palm_on(body, side, R, point, normal_out, mesh, where):

@@ -9,7 +9,7 @@ from shapely.geometry import Polygon
 from hoigen.errors import SceneError
 from hoigen.scene.catalog import catalog_mesh
 from hoigen.scene.mesh import (
-    fit_to_size, footprint_polygon, load_user_mesh, sample_surface, signed_distance)
+    MeshSDF, fit_to_size, footprint_polygon, load_user_mesh, sample_surface, signed_distance)
 
 
 @pytest.fixture()
@@ -49,6 +49,25 @@ def test_signed_distance_matches_trimesh_on_a_catalog_mesh():
     ours = signed_distance(mesh, pts)
     theirs = -trimesh.proximity.signed_distance(mesh, pts)
     assert np.abs(ours - theirs).max() < 1e-6
+
+
+@pytest.mark.parametrize("category", ["large_box", "wood_chair", "floor_lamp"])
+def test_mesh_sdf_matches_trimesh_and_restricts_exactly_near_its_centre(category):
+    mesh = catalog_mesh(category)
+    rng = np.random.default_rng(0)
+    surface, _ = trimesh.sample.sample_surface(mesh, 300, seed=1)
+    pts = np.concatenate([
+        rng.random((300, 3)) * mesh.extents * 1.2 - mesh.extents * np.array([0.6, 0.6, 0.1]),
+        surface + rng.normal(scale=0.004, size=surface.shape),  # near the surface, both sides
+    ])
+    sdf = MeshSDF(mesh)
+    # trimesh's closest point is off by up to ~25 um at some points just inside a box face
+    np.testing.assert_allclose(sdf(pts), -trimesh.proximity.signed_distance(mesh, pts), atol=5e-5)
+    assert np.array_equal(sdf(pts), signed_distance(mesh, pts))
+    near = sdf.restricted(surface[0], 0.1)
+    close = np.linalg.norm(pts - surface[0], axis=1) < 0.05
+    assert len(near.tri) < len(sdf.tri)
+    assert np.array_equal(near(pts[close]), sdf(pts[close]))
 
 
 def test_signed_distance_on_a_big_mesh_uses_the_tree_path():

@@ -2,7 +2,8 @@
 phalanx, and blend between the rest pose and that grasp pose before contact and after release.
 
 The grasp search works in the object frame on a hand posed by its wrist alone (a local hand FK),
-against a fast signed distance restricted to the triangles near the hand.
+against the object's signed distance (scene.mesh.MeshSDF) restricted to the triangles near
+the hand.
 """
 
 from __future__ import annotations
@@ -17,6 +18,7 @@ from hoigen.body.skeleton import BodyModel
 from hoigen.conventions import FINGER_CHAINS, FINGER_NAMES, FPS, JOINTS_PER_FINGER, WRIST
 from hoigen.geometry.interpolation import minimum_jerk
 from hoigen.geometry.rotations import axis_angle_to_matrix
+from hoigen.scene.mesh import MeshSDF
 
 # A phalanx "touches" the object once its closest surface point is this far from the surface.
 FINGER_CONTACT_MARGIN_M = 0.001
@@ -36,137 +38,6 @@ SEARCH_NORMAL_MAX_Y = 0.3
 KNUCKLE_CONTACT_FRACTION = 0.85
 # Triangles further than this from the wrist cannot touch the hand (hand length ~0.19 m).
 HAND_REACH_M = 0.26
-
-
-# --- signed distance near the hand ---------------------------------------------------------------
-
-
-class MeshSDF:
-    """Exact signed distance (positive outside) to a watertight mesh, brute force over the
-    triangles near a point of interest; the sign comes from angle-weighted pseudonormals
-    (Baerentzen & Aanaes 2005), so it is right at edges and corners too.
-
-    `mesh` is in the frame the query points are given in (the object frame here).
-    """
-
-    _CHUNK_PAIRS = 400_000  # points x triangles per vectorised block
-    _PROBE = 3  # triangles per point whose exact distance gives the upper bound
-
-    def __init__(self, mesh: trimesh.Trimesh, centre=None, radius_m: float | None = None):
-        faces = np.asarray(mesh.faces)
-        verts = np.asarray(mesh.vertices, dtype=float)
-        tri = verts[faces]  # (F, 3, 3)
-        fn = np.asarray(mesh.face_normals, dtype=float)
-        # Vertex pseudonormals: face normals weighted by the face's angle at the vertex.
-        vn = np.zeros_like(verts)
-        for k in range(3):
-            e1 = tri[:, (k + 1) % 3] - tri[:, k]
-            e2 = tri[:, (k + 2) % 3] - tri[:, k]
-            cos = np.einsum("fi,fi->f", e1, e2) / np.maximum(
-                np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
-            np.add.at(vn, faces[:, k], fn * np.arccos(np.clip(cos, -1.0, 1.0))[:, None])
-        # Edge pseudonormals: sum of the normals of the faces sharing the edge.
-        edges = np.sort(np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], 1), axis=-1)
-        _, inverse = np.unique(edges.reshape(-1, 2), axis=0, return_inverse=True)
-        inverse = inverse.reshape(-1, 3)
-        en = np.zeros((int(inverse.max()) + 1, 3))
-        np.add.at(en, inverse, np.repeat(fn[:, None], 3, axis=1))
-        self.tri = tri
-        self.face_normal = fn
-        self.vertex_normal = vn[faces]  # (F, 3 vertices, 3)
-        self.edge_normal = en[inverse]  # (F, 3 edges ab bc ca, 3)
-        self._centre = tri.mean(axis=1)
-        self._radius = np.linalg.norm(tri - self._centre[:, None], axis=-1).max(axis=1)
-        if centre is not None and radius_m is not None:
-            self._keep(self._near(centre, radius_m))
-
-    def _near(self, centre, radius_m: float) -> np.ndarray:
-        keep = np.linalg.norm(self._centre - np.asarray(centre, float), axis=1) - self._radius <= radius_m
-        return keep if keep.any() else np.ones(len(keep), bool)
-
-    def _keep(self, keep: np.ndarray) -> None:
-        for name in ("tri", "face_normal", "vertex_normal", "edge_normal", "_centre", "_radius"):
-            setattr(self, name, getattr(self, name)[keep])
-
-    def restricted(self, centre, radius_m: float) -> "MeshSDF":
-        """The same SDF over only the triangles within `radius_m` of `centre` (exact for points
-        whose closest surface point lies within that ball)."""
-        out = object.__new__(MeshSDF)
-        out.__dict__.update(self.__dict__)
-        out._keep(self._near(centre, radius_m))
-        return out
-
-    def __call__(self, points: np.ndarray) -> np.ndarray:
-        """Signed distances (...,) of points (..., 3)."""
-        p = np.asarray(points, dtype=float)
-        flat = p.reshape(-1, 3)
-        out = np.empty(len(flat))
-        step = max(1, self._CHUNK_PAIRS // max(len(self.tri), 1))
-        for s in range(0, len(flat), step):
-            out[s:s + step] = self._query(flat[s:s + step])
-        return out.reshape(p.shape[:-1])
-
-    def _query(self, p: np.ndarray) -> np.ndarray:
-        # Lower bounds per (point, triangle): distance to the bounding sphere and to the plane.
-        # The exact distance to the few most promising triangles bounds the answer from above;
-        # only pairs whose lower bound is below it are tested exactly.
-        dc = np.linalg.norm(p[:, None] - self._centre[None], axis=-1)  # (N, F)
-        plane = np.abs(np.einsum("nfi,fi->nf", p[:, None] - self.tri[None, :, 0], self.face_normal))
-        lower = np.maximum(dc - self._radius[None], plane)
-        k = min(self._PROBE, lower.shape[1])
-        probe = np.argpartition(lower, k - 1, axis=1)[:, :k] if k < lower.shape[1] else \
-            np.broadcast_to(np.arange(lower.shape[1]), lower.shape)
-        rows0 = np.repeat(np.arange(len(p)), probe.shape[1])
-        d2_probe, _, _ = self._pairs(p[rows0], probe.reshape(-1))
-        upper = np.sqrt(d2_probe.reshape(len(p), -1).min(axis=1))
-        rows, cols = np.nonzero(lower <= upper[:, None] + 1e-12)
-        dist2, diff, feat = self._pairs(p[rows], cols)
-        order = np.lexsort((dist2, rows))  # per point (rows ascending), nearest pair first
-        first = order[np.r_[0, np.flatnonzero(np.diff(rows[order])) + 1]]
-        f, face = feat[first], cols[first]
-        n = np.where((f < 3)[:, None], self.vertex_normal[face, np.minimum(f, 2)],
-                     np.where((f < 6)[:, None], self.edge_normal[face, np.clip(f - 3, 0, 2)],
-                              self.face_normal[face]))
-        sign = np.where((diff[first] * n).sum(-1) >= 0, 1.0, -1.0)
-        return sign * np.sqrt(dist2[first])
-
-    def _pairs(self, q: np.ndarray, cols: np.ndarray):
-        """Squared distance (P,), offset from the closest point (P, 3) and its feature code (P,)
-        for points q (P, 3) against triangles cols (P,)."""
-        a, b, c = self.tri[cols, 0], self.tri[cols, 1], self.tri[cols, 2]
-        ab, ac, ap = b - a, c - a, q - a
-        d1, d2 = (ab * ap).sum(-1), (ac * ap).sum(-1)
-        bp = q - b
-        d3, d4 = (ab * bp).sum(-1), (ac * bp).sum(-1)
-        cp = q - c
-        d5, d6 = (ab * cp).sum(-1), (ac * cp).sum(-1)
-        va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
-        # Closest-point regions of Ericson, "Real-Time Collision Detection" 5.1.5, as barycentrics
-        # (v, w) of b, c and a feature code: 0-2 vertex a/b/c, 3-5 edge ab/bc/ca, 6 face.
-        denom = va + vb + vc
-        safe = np.where(np.abs(denom) > 1e-300, denom, 1.0)
-        v, w = vb / safe, vc / safe
-        feat = np.full(d1.shape, 6)
-        t_ab = d1 / np.where(np.abs(d1 - d3) > 1e-300, d1 - d3, 1.0)
-        t_ca = d2 / np.where(np.abs(d2 - d6) > 1e-300, d2 - d6, 1.0)
-        num_bc, den_bc = d4 - d3, (d4 - d3) + (d5 - d6)
-        t_bc = num_bc / np.where(np.abs(den_bc) > 1e-300, den_bc, 1.0)
-        # The regions are tested in reverse priority so the earlier tests of Ericson win.
-        m = (va <= 0) & (num_bc >= 0) & ((d5 - d6) >= 0)
-        feat[m], v[m], w[m] = 4, 1 - t_bc[m], t_bc[m]
-        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
-        feat[m], v[m], w[m] = 5, 0.0, t_ca[m]
-        m = (d6 >= 0) & (d5 <= d6)
-        feat[m], v[m], w[m] = 2, 0.0, 1.0
-        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
-        feat[m], v[m], w[m] = 3, t_ab[m], 0.0
-        m = (d3 >= 0) & (d4 <= d3)
-        feat[m], v[m], w[m] = 1, 1.0, 0.0
-        m = (d1 <= 0) & (d2 <= 0)
-        feat[m], v[m], w[m] = 0, 0.0, 0.0
-        diff = q - (a + v[:, None] * ab + w[:, None] * ac)
-        dist2 = (diff * diff).sum(-1)
-        return dist2, diff, feat
 
 
 # --- a hand posed by its wrist -----------------------------------------------------------------

@@ -24,7 +24,6 @@ from hoigen.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle
 from hoigen.procedural.clip import Clip
 from hoigen.procedural.fingers import (
     HAND_REACH_M,
-    MeshSDF,
     close_fingers,
     finger_track,
     grasp_clearance,
@@ -43,6 +42,7 @@ from hoigen.procedural.posture import (
     rx,
     standing_state,
 )
+from hoigen.scene.mesh import MeshSDF
 
 # --- grasp choice ------------------------------------------------------------------------------
 # Held with one hand: tall, thin things (a pole to hold). Unknown kinds are judged by shape.

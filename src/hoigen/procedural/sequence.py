@@ -14,10 +14,10 @@ from hoigen.body.skeleton import BodyModel
 from hoigen.conventions import FPS, facing_vector
 from hoigen.geometry.rotations import rot_z, yaw_from_matrix
 from hoigen.procedural.clip import Clip, concat
-from hoigen.procedural.fingers import MeshSDF
 from hoigen.procedural.interaction import BODY_RADIUS_OF_STATURE, Grasp, Manipulation, plan_grasp
 from hoigen.procedural.locomotion import walk
 from hoigen.procedural.posture import SIDES, heading_of, wrap_angle
+from hoigen.scene.mesh import MeshSDF
 
 # Carrying is slower than walking free.
 CARRY_SPEED_OF_WALK = 0.8

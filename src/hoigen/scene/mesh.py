@@ -37,75 +37,175 @@ def signed_distance(mesh: trimesh.Trimesh, points: np.ndarray) -> np.ndarray:
     """Signed distance (...,) in metres from `points` (..., 3) to the surface of `mesh`.
 
     **Positive outside, negative inside** (trimesh's own convention is the opposite). Exact
-    closest-feature distance; the sign comes from angle-weighted pseudo-normals, which is
-    reliable for watertight meshes (every catalog mesh is).
+    closest-feature distance (MeshSDF); the sign comes from angle-weighted pseudo-normals, which
+    is reliable for watertight meshes (every catalog mesh is). For repeated queries against one
+    mesh, build a MeshSDF once (ObjectGeometry.sdf holds one per scene object).
     """
     pts = np.asarray(points, dtype=float)
-    flat = pts.reshape(-1, 3)
-    if flat.shape[0] == 0:
+    if pts.reshape(-1, 3).shape[0] == 0:
         return np.zeros(pts.shape[:-1])
-    if len(mesh.faces) > _DENSE_SDF_MAX_FACES:
+    if len(mesh.faces) > _MESH_SDF_MAX_FACES:
         # trimesh's r-tree query scales better on big meshes; it returns positive inside.
-        sd = -trimesh.proximity.ProximityQuery(mesh).signed_distance(flat)
-    else:
-        sd = _dense_signed_distance(mesh, flat)
-    return sd.reshape(pts.shape[:-1])
+        flat = pts.reshape(-1, 3)
+        return -trimesh.proximity.ProximityQuery(mesh).signed_distance(flat).reshape(pts.shape[:-1])
+    return MeshSDF(mesh)(pts)
 
 
-_DENSE_SDF_MAX_FACES = 5000
-_DENSE_SDF_CHUNK = 100_000  # point x feature pairs per block: small blocks stay in cache
+_MESH_SDF_MAX_FACES = 5000
+# Slack (metres) taken off the per-triangle lower bounds, far above their float rounding: a
+# looser bound only adds pairs to test exactly, so the answer does not depend on it.
+_LOWER_BOUND_SLACK_M = 1e-9
 
 
-def _dot(points: np.ndarray, vectors: np.ndarray) -> np.ndarray:
-    """(n, 3) x (m, 3) -> (n, m) dot products; einsum beats BLAS threads at this shape."""
-    return np.einsum("nk,mk->nm", points, vectors)
+class MeshSDF:
+    """Exact signed distance (positive outside) to a watertight mesh, in the mesh's frame.
 
+    Brute force over the triangles, pruned per point: the distance to a triangle's bounding box
+    and to its plane bound it from below, the exact distance to the few most promising triangles
+    bounds the answer from above, and only the triangles whose lower bound is under it are tested
+    exactly (Ericson's closest point). The sign comes from angle-weighted pseudonormals
+    (Baerentzen & Aanaes 2005), so it is right at edges and corners too. `centre`, `radius_m`
+    (or `restricted`) keep only the triangles near a point of interest, e.g. a hand.
+    """
 
-def _dense_signed_distance(mesh: trimesh.Trimesh, pts: np.ndarray) -> np.ndarray:
-    """Brute force over all faces and edges, vectorised in blocks of points: fast for small meshes."""
-    V = np.asarray(mesh.vertices, dtype=float)
-    F = np.asarray(mesh.faces)
-    fn = np.asarray(mesh.face_normals, dtype=float)
-    edges = np.asarray(mesh.edges_unique)
-    # pseudo-normals (Baerentzen & Aanaes): edge = sum of its faces, vertex = angle-weighted
-    edge_pn = np.zeros((len(edges), 3))
-    np.add.at(edge_pn, np.asarray(mesh.edges_unique_inverse), fn[np.asarray(mesh.edges_face)])
-    vert_pn = np.zeros_like(V)
-    np.add.at(vert_pn, F, fn[:, None, :] * np.asarray(mesh.face_angles)[..., None])
-    v0, v1, v2 = V[F[:, 0]], V[F[:, 1]], V[F[:, 2]]
-    # a point projects inside a face when it is on the inner side of all three edge planes
-    c0, c1, c2 = np.cross(fn, v1 - v0), np.cross(fn, v2 - v1), np.cross(fn, v0 - v2)
-    o0, o1, o2, od = (v0 * c0).sum(1), (v1 * c1).sum(1), (v2 * c2).sum(1), (v0 * fn).sum(1)
-    a = V[edges[:, 0]]
-    ab = V[edges[:, 1]] - a
-    ab2 = np.maximum((ab * ab).sum(1), 1e-300)
-    a_ab, a_a = (a * ab).sum(1), (a * a).sum(1)
-    out = np.empty(len(pts))
-    step = max(1, _DENSE_SDF_CHUNK // max(len(F), len(edges)))
-    for s in range(0, len(pts), step):
-        P = pts[s:s + step]
-        rows = np.arange(len(P))
-        d = _dot(P, fn) - od
-        inside = (_dot(P, c0) >= o0) & (_dot(P, c1) >= o1) & (_dot(P, c2) >= o2)
-        face_d = np.where(inside, np.abs(d), np.inf)
-        fi = face_d.argmin(1)
-        face_best = face_d[rows, fi]
-        face_sign = np.sign(d[rows, fi])
-        p_ab = _dot(P, ab) - a_ab
-        t = np.clip(p_ab / ab2, 0.0, 1.0)
-        pa2 = (P * P).sum(1)[:, None] - 2.0 * _dot(P, a) + a_a
-        e2 = np.maximum(pa2 - 2.0 * t * p_ab + t * t * ab2, 0.0)
-        ei = e2.argmin(1)
-        edge_best = np.sqrt(e2[rows, ei])
-        te = t[rows, ei]
-        closest = a[ei] + te[:, None] * ab[ei]
-        pn = np.where((te <= 0.0)[:, None], vert_pn[edges[ei, 0]],
-                      np.where((te >= 1.0)[:, None], vert_pn[edges[ei, 1]], edge_pn[ei]))
-        edge_sign = np.sign(((P - closest) * pn).sum(1))
-        use_face = face_best <= edge_best
-        with np.errstate(invalid="ignore"):  # inf * 0 where no face is nearest; not selected
-            out[s:s + step] = np.where(use_face, face_best * face_sign, edge_best * edge_sign)
-    return out
+    _CHUNK_PAIRS = 200_000  # points x triangles per vectorised block
+    _PROBE = 3  # triangles per point whose exact distance gives the upper bound
+    _PER_TRIANGLE = ("tri", "face_normal", "vertex_normal", "edge_normal", "_centre", "_radius",
+                     "_box_mid", "_box_half", "_plane_offset")
+
+    def __init__(self, mesh: trimesh.Trimesh, centre=None, radius_m: float | None = None):
+        faces = np.asarray(mesh.faces)
+        verts = np.asarray(mesh.vertices, dtype=float)
+        tri = verts[faces]  # (F, 3, 3)
+        fn = np.asarray(mesh.face_normals, dtype=float)
+        # Vertex pseudonormals: face normals weighted by the face's angle at the vertex.
+        vn = np.zeros_like(verts)
+        for k in range(3):
+            e1 = tri[:, (k + 1) % 3] - tri[:, k]
+            e2 = tri[:, (k + 2) % 3] - tri[:, k]
+            cos = np.einsum("fi,fi->f", e1, e2) / np.maximum(
+                np.linalg.norm(e1, axis=1) * np.linalg.norm(e2, axis=1), 1e-300)
+            np.add.at(vn, faces[:, k], fn * np.arccos(np.clip(cos, -1.0, 1.0))[:, None])
+        # Edge pseudonormals: sum of the normals of the faces sharing the edge.
+        edges = np.sort(np.stack([faces[:, [0, 1]], faces[:, [1, 2]], faces[:, [2, 0]]], 1), axis=-1)
+        _, inverse = np.unique(edges.reshape(-1, 2), axis=0, return_inverse=True)
+        inverse = inverse.reshape(-1, 3)
+        en = np.zeros((int(inverse.max()) + 1, 3))
+        np.add.at(en, inverse, np.repeat(fn[:, None], 3, axis=1))
+        self.tri = tri
+        self.face_normal = fn
+        self.vertex_normal = vn[faces]  # (F, 3 vertices, 3)
+        self.edge_normal = en[inverse]  # (F, 3 edges ab bc ca, 3)
+        self._centre = tri.mean(axis=1)
+        self._radius = np.linalg.norm(tri - self._centre[:, None], axis=-1).max(axis=1)
+        lo, hi = tri.min(axis=1), tri.max(axis=1)
+        self._box_mid, self._box_half = 0.5 * (lo + hi), 0.5 * (hi - lo)
+        self._plane_offset = (tri[:, 0] * fn).sum(-1)
+        if centre is not None and radius_m is not None:
+            self._keep(self._near(centre, radius_m))
+
+    def _near(self, centre, radius_m: float) -> np.ndarray:
+        keep = np.linalg.norm(self._centre - np.asarray(centre, float), axis=1) - self._radius <= radius_m
+        return keep if keep.any() else np.ones(len(keep), bool)
+
+    def _keep(self, keep: np.ndarray) -> None:
+        for name in self._PER_TRIANGLE:
+            setattr(self, name, getattr(self, name)[keep])
+
+    def restricted(self, centre, radius_m: float) -> "MeshSDF":
+        """The same SDF over only the triangles within `radius_m` of `centre` (exact for points
+        whose closest surface point lies within that ball)."""
+        out = object.__new__(MeshSDF)
+        out.__dict__.update(self.__dict__)
+        out._keep(self._near(centre, radius_m))
+        return out
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        """Signed distances (...,) of points (..., 3)."""
+        p = np.asarray(points, dtype=float)
+        flat = p.reshape(-1, 3)
+        out = np.empty(len(flat))
+        step = max(1, self._CHUNK_PAIRS // max(len(self.tri), 1))
+        for s in range(0, len(flat), step):
+            out[s:s + step] = self._query(flat[s:s + step])
+        return out.reshape(p.shape[:-1])
+
+    def _lower_bounds(self, p: np.ndarray) -> np.ndarray:
+        """(N, F) lower bounds of the distance from points p (N, 3) to each triangle: the larger
+        of the distances to its bounding box and to its plane."""
+        box2 = np.zeros((len(p), len(self.tri)))
+        gap = np.empty_like(box2)
+        for k in range(3):  # in place: these arrays are the bulk of a whole-mesh query
+            np.subtract(p[:, k, None], self._box_mid[None, :, k], out=gap)
+            np.abs(gap, out=gap)
+            gap -= self._box_half[None, :, k]
+            np.maximum(gap, 0.0, out=gap)
+            gap *= gap
+            box2 += gap
+        np.sqrt(box2, out=box2)
+        plane = np.matmul(p, self.face_normal.T, out=gap)
+        plane -= self._plane_offset[None]
+        np.abs(plane, out=plane)
+        np.maximum(box2, plane, out=box2)
+        box2 -= _LOWER_BOUND_SLACK_M
+        return box2
+
+    def _query(self, p: np.ndarray) -> np.ndarray:
+        lower = self._lower_bounds(p)
+        k = min(self._PROBE, lower.shape[1])
+        probe = np.argpartition(lower, k - 1, axis=1)[:, :k] if k < lower.shape[1] else \
+            np.broadcast_to(np.arange(lower.shape[1]), lower.shape)
+        rows0 = np.repeat(np.arange(len(p)), probe.shape[1])
+        d2_probe, _, _ = self._pairs(p[rows0], probe.reshape(-1))
+        upper = np.sqrt(d2_probe.reshape(len(p), -1).min(axis=1))
+        rows, cols = np.nonzero(lower <= upper[:, None])
+        dist2, diff, feat = self._pairs(p[rows], cols)
+        order = np.lexsort((dist2, rows))  # per point (rows ascending), nearest pair first
+        first = order[np.r_[0, np.flatnonzero(np.diff(rows[order])) + 1]]
+        f, face = feat[first], cols[first]
+        n = np.where((f < 3)[:, None], self.vertex_normal[face, np.minimum(f, 2)],
+                     np.where((f < 6)[:, None], self.edge_normal[face, np.clip(f - 3, 0, 2)],
+                              self.face_normal[face]))
+        sign = np.where((diff[first] * n).sum(-1) >= 0, 1.0, -1.0)
+        return sign * np.sqrt(dist2[first])
+
+    def _pairs(self, q: np.ndarray, cols: np.ndarray):
+        """Squared distance (P,), offset from the closest point (P, 3) and its feature code (P,)
+        for points q (P, 3) against triangles cols (P,)."""
+        a, b, c = self.tri[cols, 0], self.tri[cols, 1], self.tri[cols, 2]
+        ab, ac, ap = b - a, c - a, q - a
+        d1, d2 = (ab * ap).sum(-1), (ac * ap).sum(-1)
+        bp = q - b
+        d3, d4 = (ab * bp).sum(-1), (ac * bp).sum(-1)
+        cp = q - c
+        d5, d6 = (ab * cp).sum(-1), (ac * cp).sum(-1)
+        va, vb, vc = d3 * d6 - d5 * d4, d5 * d2 - d1 * d6, d1 * d4 - d3 * d2
+        # Closest-point regions of Ericson, "Real-Time Collision Detection" 5.1.5, as barycentrics
+        # (v, w) of b, c and a feature code: 0-2 vertex a/b/c, 3-5 edge ab/bc/ca, 6 face.
+        denom = va + vb + vc
+        safe = np.where(np.abs(denom) > 1e-300, denom, 1.0)
+        v, w = vb / safe, vc / safe
+        feat = np.full(d1.shape, 6)
+        t_ab = d1 / np.where(np.abs(d1 - d3) > 1e-300, d1 - d3, 1.0)
+        t_ca = d2 / np.where(np.abs(d2 - d6) > 1e-300, d2 - d6, 1.0)
+        num_bc, den_bc = d4 - d3, (d4 - d3) + (d5 - d6)
+        t_bc = num_bc / np.where(np.abs(den_bc) > 1e-300, den_bc, 1.0)
+        # The regions are tested in reverse priority so the earlier tests of Ericson win.
+        m = (va <= 0) & (num_bc >= 0) & ((d5 - d6) >= 0)
+        feat[m], v[m], w[m] = 4, 1 - t_bc[m], t_bc[m]
+        m = (vb <= 0) & (d2 >= 0) & (d6 <= 0)
+        feat[m], v[m], w[m] = 5, 0.0, t_ca[m]
+        m = (d6 >= 0) & (d5 <= d6)
+        feat[m], v[m], w[m] = 2, 0.0, 1.0
+        m = (vc <= 0) & (d1 >= 0) & (d3 <= 0)
+        feat[m], v[m], w[m] = 3, t_ab[m], 0.0
+        m = (d3 >= 0) & (d4 <= d3)
+        feat[m], v[m], w[m] = 1, 1.0, 0.0
+        m = (d1 <= 0) & (d2 <= 0)
+        feat[m], v[m], w[m] = 0, 0.0, 0.0
+        diff = q - (a + v[:, None] * ab + w[:, None] * ac)
+        dist2 = (diff * diff).sum(-1)
+        return dist2, diff, feat
 
 
 def footprint_polygon(mesh: trimesh.Trimesh, single: bool = True) -> Polygon:
