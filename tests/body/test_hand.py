@@ -189,3 +189,27 @@ def test_closed_fingers_bend_about_their_flexion_axes(body):
     bone = np.array([1.0, 0.0, 0.0])  # a left finger at rest
     bent = R[3] @ bone  # middle1
     assert bent[1] < -0.9  # 85 deg toward -y
+
+
+def test_the_hand_model_is_kept_on_the_body_and_poses_like_the_full_fk(body):
+    from hoigen.body.hand import hand_model, hand_points_from_angles
+
+    model = hand_model(body, "left")
+    assert hand_model(body, "left") is model and hand_points(body, "left") is hand_points(body, "left")
+    assert hand_model(body.to(dtype=torch.float32), "left") is not model
+    # The wrist-posed hand at the closed pose puts its points where the whole-body FK does.
+    pose = hand_pose(body, "left", "closed")
+    angles = (pose.reshape(15, 3) * model.axes).sum(-1)
+    pose_hand = torch.zeros(90, dtype=torch.float64)
+    pose_hand[:45] = torch.tensor(pose)
+    joints, R = _rest_fk(body, pose_hand)
+    full = hand_points_world(hand_points(body, "left"), joints, R).numpy()
+    w = WRIST["left"]
+    local = hand_points_from_angles(model, angles, R[w].numpy(), joints[w].numpy())
+    np.testing.assert_allclose(local, full, atol=1e-9)
+    # ... and in torch, differentiably.
+    a = torch.tensor(angles, requires_grad=True)
+    pts = hand_points_from_angles(model, a, R[w], joints[w])
+    np.testing.assert_allclose(pts.detach().numpy(), local, atol=1e-12)
+    pts[:, 1].sum().backward()
+    assert a.grad is not None and torch.isfinite(a.grad).all()

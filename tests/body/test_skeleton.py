@@ -310,3 +310,15 @@ def test_an_smplx_model_becomes_a_body_with_its_own_joints(body):
     joints, _ = smplx_body.fk(*params)
     reference, _ = body.fk(*body.standing_pose((0.0, 0.0), 0.3))
     assert torch.allclose(joints, reference, atol=1e-4)
+
+
+def test_derived_data_is_built_once_per_body_and_not_shared_with_copies():
+    import copy
+
+    body = default_body()
+    calls = []
+    first = body.derived("thing", lambda: calls.append(1) or ["built"])
+    assert body.derived("thing", lambda: calls.append(1) or ["again"]) is first and len(calls) == 1
+    for other in (body.to(dtype=torch.float64), copy.copy(body), copy.deepcopy(body)):
+        assert other.derived("thing", lambda: ["fresh"]) == ["fresh"]
+    assert body.derived("thing", lambda: ["later"]) is first

@@ -4,16 +4,13 @@ import numpy as np
 import pytest
 import trimesh
 
-from hoigen.body.hand import hand_pose
+from hoigen.body.hand import hand_model, hand_points_from_angles, hand_pose, palm_contact_point
 from hoigen.body.skeleton import default_body
 from hoigen.procedural.fingers import (
     blend_hand,
     close_fingers,
     finger_track,
     grasp_clearance,
-    hand_model,
-    hand_points_from_angles,
-    palm_contact_point,
 )
 from hoigen.procedural.interaction import wrist_rotation, wrist_rotation_thumb
 from hoigen.scene.catalog import catalog_mesh

@@ -1,5 +1,6 @@
-"""Hand model on top of the skeleton: surface points (for grasp energies, contact metrics and
-FingerNet's palm distances), fingertips, left/right mirroring and reference finger poses.
+"""The hand model on top of the skeleton: surface points (for grasp energies, contact metrics and
+FingerNet's palm distances), fingertips, left/right mirroring, reference finger poses, and a hand
+posed by its wrist alone (`HandModel`, a local hand FK for grasp search and optimisation).
 
 Palm convention: in the rest frame (T-pose) both palms face -y (down), fingers point along +x
 (left hand) or -x (right hand), thumbs point to +z (front). `HandPoints.palm` marks points whose
@@ -8,13 +9,15 @@ rest surface normal lies within PALM_CONE_DEG of -y.
 
 from __future__ import annotations
 
+from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 import torch
 
 from hoigen.body.skeleton import BodyModel, local_points_world
-from hoigen.conventions import FINGER_CHAINS, FINGER_NAMES, NUM_HAND_JOINTS, WRIST
+from hoigen.conventions import FINGER_CHAINS, FINGER_NAMES, JOINTS_PER_FINGER, NUM_HAND_JOINTS, WRIST
+from hoigen.geometry.rotations import axis_angle_to_matrix
 
 PALM_NORMAL_REST = np.array([0.0, -1.0, 0.0])  # palmar direction of both hands at rest
 PALM_CONE_DEG = 60.0  # a point is palmar if its rest normal is within this angle of -y
@@ -113,13 +116,20 @@ def _segment_distance(p: np.ndarray, a: np.ndarray, b: np.ndarray) -> np.ndarray
 
 
 def hand_points(body: BodyModel, side: str, spacing_m: float | None = None) -> HandPoints:
-    """Surface points of one hand (~450 for the default body), deterministic.
+    """Surface points of one hand (~450 for the default body), deterministic; built once per
+    body and side (kept on the body) at the default spacing.
 
     Samples each hand capsule (palm, thumb base, phalanges) on a regular grid and keeps the
     points that no other hand capsule covers, so the set lies on the hand's outer surface.
     """
     if side not in WRIST:
         raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+    if spacing_m is not None:
+        return _sample_hand_points(body, side, spacing_m)
+    return body.derived(("hand_points", side), lambda: _sample_hand_points(body, side, None))
+
+
+def _sample_hand_points(body: BodyModel, side: str, spacing_m: float | None) -> HandPoints:
     caps = body.capsules
     idx = _hand_capsules(body, side)
     rest = body.rest_joints.detach().cpu().double().numpy()
@@ -257,3 +267,113 @@ def hand_pose(body: BodyModel, side: str, name: str = "relaxed") -> np.ndarray:
 def reference_pose_hand(body: BodyModel, name: str = "relaxed") -> np.ndarray:
     """Both hands (90,) in the reference pose `name`, left then right."""
     return np.concatenate([hand_pose(body, "left", name), hand_pose(body, "right", name)])
+
+
+# --- a hand posed by its wrist -----------------------------------------------------------------
+
+REST_HAND_POSE = "relaxed"  # the reference pose fingers rest in when nothing is held
+# Points whose rest normal has a y component above this (dorsal side) cannot touch first when a
+# finger closes.
+SEARCH_NORMAL_MAX_Y = 0.3
+# A pole is held this far along the palm toward the knuckles (fraction of the wrist-knuckle distance).
+KNUCKLE_CONTACT_FRACTION = 0.85
+
+
+@dataclass(eq=False)
+class HandModel:
+    """One hand of a body as the grasp search and optimisation use it: rest offsets of its 15
+    finger joints (wrist frame), flexion axes (15, 3), reference angles (15,) and its surface
+    points (`hand_points`) by joint. Pose it with `hand_frames` / `hand_points_from_angles`."""
+
+    side: str
+    offsets: np.ndarray  # (15, 3) child minus parent, rest frame
+    axes: np.ndarray  # (15, 3) flexion axes, local
+    closed_rad: np.ndarray  # (15,) flexion of the "closed" reference pose
+    rest_pose: np.ndarray  # (45,) REST_HAND_POSE
+    points: np.ndarray  # (N, 3) hand surface points, local to point_joint
+    point_joint: np.ndarray  # (N,) 0 = wrist, 1 + k = finger joint k (FINGER_NAMES order x 3)
+    palm: np.ndarray  # (N,) bool
+    search: np.ndarray  # (N,) bool: points that can touch first when a finger closes
+
+
+def hand_model(body: BodyModel, side: str) -> HandModel:
+    """The HandModel of `side` for `body` (built once, kept on the body)."""
+    if side not in WRIST:
+        raise ValueError(f"side must be 'left' or 'right', got {side!r}")
+    return body.derived(("hand_model", side), lambda: _build_hand_model(body, side))
+
+
+def _build_hand_model(body: BodyModel, side: str) -> HandModel:
+    chain = [j for f in FINGER_NAMES for j in FINGER_CHAINS[side][f]]
+    offsets = body.rest_offsets.detach().cpu().double().numpy()[chain]
+    hp = hand_points(body, side)
+    joint_to_local = {WRIST[side]: 0, **{j: 1 + k for k, j in enumerate(chain)}}
+    pj = np.array([joint_to_local[int(j)] for j in hp.joint.tolist()])
+    closed = np.radians([a for f in FINGER_NAMES for a in HAND_POSES_DEG["closed"][f]])
+    normals = hp.normals.detach().cpu().double().numpy()
+    thumb = np.isin(pj, [1 + 3 * FINGER_NAMES.index("thumb") + k for k in range(JOINTS_PER_FINGER)])
+    # A closing finger leads with its palmar side (rest normals toward -y); the thumb also
+    # swings sideways, so all of its points count.
+    search = thumb | (normals[:, 1] < SEARCH_NORMAL_MAX_Y)
+    return HandModel(side, offsets, flexion_axes(body, side), closed,
+                     hand_pose(body, side, REST_HAND_POSE), hp.points.detach().cpu().double().numpy(),
+                     pj, hp.palm.cpu().numpy().astype(bool), search)
+
+
+def _like(a, ref):
+    """Array `a` in the kind of `ref`: a torch tensor of its dtype and device, or numpy float."""
+    if isinstance(ref, torch.Tensor):
+        return torch.as_tensor(a, dtype=ref.dtype, device=ref.device)
+    return np.asarray(a, dtype=float)
+
+
+def hand_frames(model: HandModel, angles, wrist_R, wrist_t):
+    """Global rotations (..., 16, 3, 3) and positions (..., 16, 3) of the wrist (0) and the 15
+    finger joints for flexion angles (..., 15) and a wrist pose wrist_R (3, 3), wrist_t (3,).
+
+    numpy or torch (the kind of `angles`; differentiable in the angles and the wrist pose).
+    """
+    angles = _like(angles, angles)
+    wrist_R, wrist_t = _like(wrist_R, angles), _like(wrist_t, angles)
+    axes, offsets = _like(model.axes, angles), _like(model.offsets, angles)
+    batch = tuple(angles.shape[:-1])
+    R_loc = axis_angle_to_matrix(axes * angles[..., None])  # (..., 15, 3, 3)
+    if isinstance(angles, torch.Tensor):
+        G, P, stack = [wrist_R.expand(batch + (3, 3))], [wrist_t.expand(batch + (3,))], torch.stack
+    else:
+        G = [np.broadcast_to(wrist_R, batch + (3, 3)).copy()]
+        P, stack = [np.broadcast_to(wrist_t, batch + (3,)).copy()], np.stack
+    for f in range(len(FINGER_NAMES)):
+        parent = 0
+        for k in range(JOINTS_PER_FINGER):
+            j = 3 * f + k  # joint j is frame 1 + j: the frames are appended in joint order
+            P.append(P[parent] + G[parent] @ offsets[j])
+            G.append(G[parent] @ R_loc[..., j, :, :])
+            parent = 1 + j
+    return stack(G, -3), stack(P, -2)
+
+
+def hand_points_from_angles(model: HandModel, angles, wrist_R, wrist_t, idx: np.ndarray | None = None):
+    """Hand surface points (..., N, 3) (or only those in `idx`) for flexion angles (..., 15)
+    and a wrist pose wrist_R (3, 3), wrist_t (3,) (global rotation and position in any frame);
+    numpy or torch like `hand_frames`."""
+    G, P = hand_frames(model, angles, wrist_R, wrist_t)
+    pj = model.point_joint if idx is None else model.point_joint[idx]
+    pts = _like(model.points if idx is None else model.points[idx], P)
+    if isinstance(P, torch.Tensor):
+        pj = torch.as_tensor(pj, device=P.device)
+    return P[..., pj, :] + (G[..., pj, :, :] @ pts[..., None])[..., 0]
+
+
+def palm_contact_point(model: HandModel, where: str = "centre") -> np.ndarray:
+    """The point of the palm (3,), wrist frame, that goes against the object: the middle of the
+    palm ("centre", for flat faces) or the knuckle line ("knuckles", for a pole the fingers
+    wrap around). Its depth is the palm surface (the deepest palmar point of the wrist)."""
+    local = model.points[(model.point_joint == 0) & model.palm]
+    depth = local[:, 1].min()
+    if where == "centre":
+        return np.array([local[:, 0].mean(), depth, local[:, 2].mean()])
+    if where == "knuckles":
+        roots = model.offsets[[3 * f for f in range(len(FINGER_NAMES)) if FINGER_NAMES[f] != "thumb"]]
+        return np.array([KNUCKLE_CONTACT_FRACTION * roots[:, 0].mean(), depth, roots[:, 2].mean()])
+    raise ValueError(f"where must be 'centre' or 'knuckles', got {where!r}")

@@ -8,9 +8,9 @@ down; the pelvis rests at the origin, so `trans` is the pelvis world position.
 from __future__ import annotations
 
 import copy
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from dataclasses import dataclass
-from typing import NamedTuple
+from typing import NamedTuple, TypeVar
 
 import numpy as np
 import torch
@@ -259,12 +259,15 @@ class FootPoints(NamedTuple):
     names: tuple[str, ...]
 
 
+_T = TypeVar("_T")
+
+
 class BodyModel:
     """A skeleton's parameters: rest offsets, parents, capsules, stature; math is in functions.
 
     rest_offsets: (55, 3) child minus parent in the rest frame, metres; parents: (55,) long;
     capsules: `Capsules`; extra_points: name -> (joint index, (3,) local point); height_m: floor
-    to head top when standing.
+    to head top when standing. What other modules compute from it once is kept on it (`derived`).
     """
 
     def __init__(
@@ -293,6 +296,21 @@ class BodyModel:
     @property
     def dtype(self) -> torch.dtype:
         return self.rest_offsets.dtype
+
+    # --- data derived from the body ----------------------------------------------------------
+    def derived(self, key, build: Callable[[], _T]) -> _T:
+        """What `build()` computes from this body alone (hand points, the hand model, leg
+        geometry, the reach table), made on first use and kept on the body under `key`.
+        Copies (`to()`, copy.copy, pickling) start without it: their tensors may differ."""
+        cache = self.__dict__.setdefault("_derived", {})
+        if key not in cache:
+            cache[key] = build()
+        return cache[key]
+
+    def __getstate__(self) -> dict:
+        state = self.__dict__.copy()
+        state.pop("_derived", None)
+        return state
 
     def to(self, device=None, dtype=None) -> BodyModel:
         """A copy with all tensors on `device` (and of `dtype` if given)."""

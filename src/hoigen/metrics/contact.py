@@ -7,7 +7,6 @@ origin, the bottom-centre) and `object_rot: (T, 3, 3)` object-to-world rotations
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import asdict, dataclass, field
 
 import numpy as np
@@ -258,18 +257,6 @@ class MotionQuality:
         return d
 
 
-_HAND_POINTS: "weakref.WeakKeyDictionary" = weakref.WeakKeyDictionary()
-
-
-def _hand_points(body):
-    hp = _HAND_POINTS.get(body)
-    if hp is None:
-        from hoigen.body.hand import hand_points
-        hp = {s: hand_points(body, s) for s in ("left", "right")}
-        _HAND_POINTS[body] = hp
-    return hp
-
-
 def _support_error(geometries, name: str, frames, obj_index, object_trans, object_rot, centre_xy,
                    bottom) -> np.ndarray:
     """Per frame (F,) |bottom - support| for the support nearest in height to the object's bottom
@@ -311,7 +298,7 @@ def motion_quality(motion, body, scene_geometries=None, *, goals=None,
         joint_speed_violations,
         joint_speeds,
     )
-    from hoigen.body.hand import hand_points_world
+    from hoigen.body.hand import hand_points, hand_points_world
     from hoigen.body.skeleton import params_to_local_rotmats
     from hoigen.procedural.posture import foot_world_points
 
@@ -354,7 +341,7 @@ def motion_quality(motion, body, scene_geometries=None, *, goals=None,
             q.goal_errors[n] = goal_pose_error(object_trans[i, -1], object_rot[i, -1], pos, float(yaw))
     if not present or T == 0:
         return q
-    hp = _hand_points(body)
+    hp = {s: hand_points(body, s) for s in ("left", "right")}  # kept on the body
     pen = np.zeros(T)
     gap = {s: np.full(T, np.inf) for s in ("left", "right")}
     wrist_labels = np.zeros((T, 2), bool)

@@ -8,16 +8,13 @@ the hand.
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
 import numpy as np
 import trimesh
 
-from hoigen.body.hand import HAND_POSES_DEG, flexion_axes, hand_points, hand_pose
+from hoigen.body.hand import HandModel, hand_frames, hand_model, hand_points_from_angles
 from hoigen.body.skeleton import BodyModel
-from hoigen.conventions import FINGER_CHAINS, FINGER_NAMES, FPS, JOINTS_PER_FINGER, WRIST
+from hoigen.conventions import FINGER_NAMES, FPS, JOINTS_PER_FINGER
 from hoigen.geometry.interpolation import minimum_jerk
-from hoigen.geometry.rotations import axis_angle_to_matrix
 from hoigen.scene.mesh import MeshSDF
 
 # A phalanx "touches" the object once its closest surface point is this far from the surface.
@@ -30,108 +27,8 @@ FINGER_HYPEREXTENSION_DEG = 10.0
 THUMB_HYPEREXTENSION_DEG = 40.0  # the thumb can swing well away from the palm
 # Fingers blend between rest and grasp over this long before contact and after release.
 FINGER_BLEND_S = 0.4
-# The hand pose fingers rest in when nothing is held.
-REST_HAND_POSE = "relaxed"
-# Points whose rest normal has a y component above this (dorsal side) are skipped in the search.
-SEARCH_NORMAL_MAX_Y = 0.3
-# A pole is held this far along the palm toward the knuckles (fraction of the wrist-knuckle distance).
-KNUCKLE_CONTACT_FRACTION = 0.85
 # Triangles further than this from the wrist cannot touch the hand (hand length ~0.19 m).
 HAND_REACH_M = 0.26
-
-
-# --- a hand posed by its wrist -----------------------------------------------------------------
-
-
-@dataclass
-class HandModel:
-    """What the finger search needs of one hand of a body: rest offsets of its 15 finger joints
-    (wrist frame), flexion axes (15, 3), reference angles (15,) and surface points by joint."""
-
-    side: str
-    offsets: np.ndarray  # (15, 3) child minus parent, rest frame
-    axes: np.ndarray  # (15, 3) flexion axes, local
-    closed_rad: np.ndarray  # (15,) flexion of the "closed" reference pose
-    rest_pose: np.ndarray  # (45,) REST_HAND_POSE
-    points: np.ndarray  # (N, 3) hand surface points, local to point_joint
-    point_joint: np.ndarray  # (N,) 0 = wrist, 1 + k = finger joint k (FINGER_NAMES order x 3)
-    palm: np.ndarray  # (N,) bool
-    search: np.ndarray  # (N,) bool: points that can touch first when a finger closes
-
-
-_HAND_MODEL_CACHE: dict[tuple, HandModel] = {}
-
-
-def hand_model(body: BodyModel, side: str) -> HandModel:
-    """The HandModel of `side` for `body` (cached per body)."""
-    key = (id(body), side)
-    cached = _HAND_MODEL_CACHE.get(key)
-    if cached is not None and cached.side == side:
-        return cached
-    chain = [j for f in FINGER_NAMES for j in FINGER_CHAINS[side][f]]
-    offsets = body.rest_offsets.detach().cpu().double().numpy()[chain]
-    hp = hand_points(body, side)
-    joint_to_local = {WRIST[side]: 0, **{j: 1 + k for k, j in enumerate(chain)}}
-    pj = np.array([joint_to_local[int(j)] for j in hp.joint.tolist()])
-    closed = np.radians([a for f in FINGER_NAMES for a in HAND_POSES_DEG["closed"][f]])
-    normals = hp.normals.detach().cpu().double().numpy()
-    thumb = np.isin(pj, [1 + 3 * FINGER_NAMES.index("thumb") + k for k in range(JOINTS_PER_FINGER)])
-    # A closing finger leads with its palmar side (rest normals toward -y); the thumb also
-    # swings sideways, so all of its points count.
-    search = thumb | (normals[:, 1] < SEARCH_NORMAL_MAX_Y)
-    model = HandModel(side, offsets, flexion_axes(body, side), closed,
-                      hand_pose(body, side, REST_HAND_POSE), hp.points.detach().cpu().double().numpy(),
-                      pj, hp.palm.cpu().numpy().astype(bool), search)
-    if len(_HAND_MODEL_CACHE) > 64:
-        _HAND_MODEL_CACHE.clear()
-    _HAND_MODEL_CACHE[key] = model
-    model._body_ref = body  # keep the body alive so its id is not reused while cached
-    return model
-
-
-def hand_frames(model: HandModel, angles: np.ndarray, wrist_R: np.ndarray, wrist_t: np.ndarray
-                ) -> tuple[np.ndarray, np.ndarray]:
-    """Global rotations (..., 16, 3, 3) and positions (..., 16, 3) of the wrist (0) and the 15
-    finger joints for flexion angles (..., 15) and a wrist pose wrist_R (3, 3), wrist_t (3,)."""
-    angles = np.asarray(angles, dtype=float)
-    batch = angles.shape[:-1]
-    R_loc = axis_angle_to_matrix(model.axes * angles[..., None])  # (..., 15, 3, 3)
-    G = np.empty(batch + (16, 3, 3))
-    P = np.empty(batch + (16, 3))
-    G[..., 0, :, :] = wrist_R
-    P[..., 0, :] = wrist_t
-    for f in range(len(FINGER_NAMES)):
-        parent_G, parent_P = G[..., 0, :, :], P[..., 0, :]
-        for k in range(JOINTS_PER_FINGER):
-            j = 3 * f + k
-            P[..., 1 + j, :] = parent_P + parent_G @ model.offsets[j]
-            G[..., 1 + j, :, :] = parent_G @ R_loc[..., j, :, :]
-            parent_G, parent_P = G[..., 1 + j, :, :], P[..., 1 + j, :]
-    return G, P
-
-
-def hand_points_from_angles(model: HandModel, angles: np.ndarray, wrist_R: np.ndarray,
-                            wrist_t: np.ndarray, idx: np.ndarray | None = None) -> np.ndarray:
-    """Hand surface points (..., N, 3) (or only those in `idx`) for flexion angles (..., 15)
-    and a wrist pose wrist_R (3, 3), wrist_t (3,) (global rotation and position in any frame)."""
-    G, P = hand_frames(model, angles, wrist_R, wrist_t)
-    pj = model.point_joint if idx is None else model.point_joint[idx]
-    pts = model.points if idx is None else model.points[idx]
-    return P[..., pj, :] + (G[..., pj, :, :] @ pts[..., None])[..., 0]
-
-
-def palm_contact_point(model: HandModel, where: str = "centre") -> np.ndarray:
-    """The point of the palm (3,), wrist frame, that goes against the object: the middle of the
-    palm ("centre", for flat faces) or the knuckle line ("knuckles", for a pole the fingers
-    wrap around). Its depth is the palm surface (the deepest palmar point of the wrist)."""
-    local = model.points[(model.point_joint == 0) & model.palm]
-    depth = local[:, 1].min()
-    if where == "centre":
-        return np.array([local[:, 0].mean(), depth, local[:, 2].mean()])
-    if where == "knuckles":
-        roots = model.offsets[[3 * f for f in range(len(FINGER_NAMES)) if FINGER_NAMES[f] != "thumb"]]
-        return np.array([KNUCKLE_CONTACT_FRACTION * roots[:, 0].mean(), depth, roots[:, 2].mean()])
-    raise ValueError(f"where must be 'centre' or 'knuckles', got {where!r}")
 
 
 # --- the grasp search --------------------------------------------------------------------------

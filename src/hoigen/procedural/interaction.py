@@ -16,6 +16,7 @@ from dataclasses import dataclass, field, replace
 import numpy as np
 import trimesh
 
+from hoigen.body.hand import hand_model, hand_points_from_angles, palm_contact_point
 from hoigen.body.ik import solve_ik
 from hoigen.body.skeleton import BodyModel
 from hoigen.conventions import FPS, JOINT_INDEX, NUM_BODY_JOINTS, WRIST, facing_vector
@@ -27,9 +28,6 @@ from hoigen.procedural.fingers import (
     close_fingers,
     finger_track,
     grasp_clearance,
-    hand_model,
-    hand_points_from_angles,
-    palm_contact_point,
 )
 from hoigen.procedural.posture import (
     ARM_JOINTS,
@@ -313,7 +311,7 @@ def _ray_hit(mesh: trimesh.Trimesh, origin: np.ndarray, direction: np.ndarray):
 def _place_hand(body: BodyModel, side: str, R: np.ndarray, point: np.ndarray, normal_out: np.ndarray,
                 mesh: trimesh.Trimesh, full_sdf: MeshSDF, where: str = "centre") -> HandGrasp:
     """Put the palm of a hand with rotation R onto `point` (its middle, or its knuckle line for a
-    pole: fingers.palm_contact_point), then close the fingers on the mesh."""
+    pole: body.hand.palm_contact_point), then close the fingers on the mesh."""
     model = hand_model(body, side)
     sdf = full_sdf.restricted(point, HAND_REACH_M)  # the triangles the hand can touch
     open_angles = np.zeros(15)
