@@ -118,3 +118,20 @@ def test_fingers_close_before_contact_and_open_after_release(body):
     rest = right[0]
     assert np.abs(right[g - 20] - rest).max() < 1e-9  # still at rest 0.67 s before the grasp
     assert np.abs(right[-1] - rest).max() < 1e-9  # open again at the end
+
+
+def test_a_grasp_planned_on_the_objects_kept_sdf_is_the_same(body):
+    from hoigen.procedural.sequence import ObjectInfo
+    from hoigen.scene import object_geometry, parse_scene
+
+    scene = parse_scene({"name": "t", "room": {"size": [6.0, 5.0]}, "human": {"position": [0.5, 0.5], "yaw": 0},
+                         "objects": [{"name": "t", "category": "small_table", "position": [3.0, 2.5, 0.0]}]})
+    geo = object_geometry(scene, "t")
+    info = ObjectInfo.from_geometry(geo)
+    assert info.sdf is geo.sdf
+    kept = _grasp(body, "small_table", sdf=info.sdf)
+    own = _grasp(body, "small_table")
+    for side in own.sides:
+        a, b = kept.hand(side), own.hand(side)
+        assert np.array_equal(a.wrist_R, b.wrist_R) and np.array_equal(a.wrist_t, b.wrist_t)
+        assert np.array_equal(a.pose, b.pose)

@@ -86,6 +86,17 @@ def test_geometry_is_cached_and_follows_edits():
     assert np.allclose(object_geometry(scene, "b").size, 0.5)
 
 
+def test_geometry_keeps_one_signed_distance_of_its_mesh():
+    from hoigen.scene.mesh import signed_distance
+
+    scene = scene_with({"name": "c", "category": "wood_chair", "position": [3, 2, 0]})
+    geo = object_geometry(scene, "c")
+    assert geo.sdf is geo.sdf
+    pts = np.array([[0.0, 0.0, 0.2], [0.0, 0.0, 2.0], [0.5, 0.5, 0.5]])
+    assert np.array_equal(geo.sdf(pts), signed_distance(geo.mesh, pts))
+    assert geo.sdf(pts)[1] > 0
+
+
 def test_band_footprint_sees_only_the_legs_under_a_table():
     scene = scene_with({"name": "t", "category": "large_table", "position": [3.0, 2.5, 0.0]})
     geo = object_geometry(scene, "t")

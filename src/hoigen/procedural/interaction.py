@@ -10,7 +10,6 @@ with the feet planted (analytic leg IK), high ones by the arms alone (damped lea
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass, field, replace
 
 import numpy as np
@@ -242,14 +241,12 @@ class ReachTable:
     arm_length: float
 
 
-_REACH_TABLES: "weakref.WeakKeyDictionary[BodyModel, ReachTable]" = weakref.WeakKeyDictionary()
-
-
 def reach_table(body: BodyModel) -> ReachTable:
-    """The body's ReachTable (cached per body)."""
-    tab = _REACH_TABLES.get(body)
-    if tab is not None:
-        return tab
+    """The body's ReachTable (built once, kept on the body)."""
+    return body.derived("reach_table", lambda: _build_reach_table(body))
+
+
+def _build_reach_table(body: BodyModel) -> ReachTable:
     stance = Stance.of(body, standing_state(body, np.zeros(2), 0.0))
     tr, ro, pb = bent_body(body, stance, BEND_CANDIDATES)
     joints, _ = body.fk(tr, ro, pb, None)
@@ -257,10 +254,8 @@ def reach_table(body: BodyModel) -> ReachTable:
     knee = joints[:, [JOINT_INDEX["left_knee"], JOINT_INDEX["right_knee"]], 1].max(axis=1)
     off = body.rest_offsets.detach().cpu().double().numpy()
     arm = float(np.linalg.norm(off[JOINT_INDEX["left_elbow"]]) + np.linalg.norm(off[JOINT_INDEX["left_wrist"]]))
-    tab = ReachTable(joints[:, sh, 1].mean(axis=1), joints[:, sh, 2].mean(axis=1), -joints[:, sh, 0].T,
-                     knee, arm)
-    _REACH_TABLES[body] = tab
-    return tab
+    return ReachTable(joints[:, sh, 1].mean(axis=1), joints[:, sh, 2].mean(axis=1), -joints[:, sh, 0].T,
+                      knee, arm)
 
 
 def stand_distance(body: BodyModel, hands: list[tuple[str, float, float]], near_face_m: float,

@@ -7,7 +7,6 @@ All functions are numpy (float64); a `Clip` holds SMPL-X-style parameters (proce
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass, replace
 
 import numpy as np
@@ -120,14 +119,12 @@ class LegGeometry:
     leg_length: float
 
 
-_GEOMETRY: "weakref.WeakKeyDictionary[BodyModel, LegGeometry]" = weakref.WeakKeyDictionary()
-
-
 def leg_geometry(body: BodyModel) -> LegGeometry:
-    """The body's LegGeometry (cached per body)."""
-    g = _GEOMETRY.get(body)
-    if g is not None:
-        return g
+    """The body's LegGeometry (built once, kept on the body)."""
+    return body.derived("leg_geometry", lambda: _build_leg_geometry(body))
+
+
+def _build_leg_geometry(body: BodyModel) -> LegGeometry:
     off = body.rest_offsets.detach().cpu().double().numpy()
     caps = body.capsules
     radius = float(caps.radius[caps.index("left_heel")])
@@ -140,11 +137,9 @@ def leg_geometry(body: BodyModel) -> LegGeometry:
     s = "left"
     lowest = min(d["heel"][s][1], d["ball"][s][1], d["ball"][s][1] + d["toe_tip"][s][1]) - radius
     flat_ankle = FLOOR_Z - lowest
-    g = LegGeometry(**d, foot_radius=radius, flat_ankle_height=float(flat_ankle),
-                    standing_pelvis_height=float(body.standing_pelvis_height_m),
-                    leg_length=float(np.linalg.norm(d["knee"][s]) + np.linalg.norm(d["ankle"][s])))
-    _GEOMETRY[body] = g
-    return g
+    return LegGeometry(**d, foot_radius=radius, flat_ankle_height=float(flat_ankle),
+                       standing_pelvis_height=float(body.standing_pelvis_height_m),
+                       leg_length=float(np.linalg.norm(d["knee"][s]) + np.linalg.norm(d["ankle"][s])))
 
 
 def standing_pelvis_height(body: BodyModel) -> float:

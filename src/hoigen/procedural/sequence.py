@@ -54,7 +54,8 @@ def action_text(category: str) -> str:
 @dataclass
 class ObjectInfo:
     """What an interaction needs to know about an object: its mesh (object frame), bbox size
-    (3,), catalog category and the height of its own top (object frame) if it has one."""
+    (3,), catalog category, the height of its own top (object frame) if it has one, and the
+    mesh's MeshSDF (None: each grasp plan builds one)."""
 
     name: str
     category: str
@@ -67,7 +68,7 @@ class ObjectInfo:
     def from_geometry(cls, geom) -> "ObjectInfo":
         """From a scene.objects.ObjectGeometry."""
         top = None if geom.support is None else float(geom.support.z_m)
-        return cls(geom.name, geom.category, np.asarray(geom.size, float), geom.mesh, top)
+        return cls(geom.name, geom.category, np.asarray(geom.size, float), geom.mesh, top, geom.sdf)
 
 
 @dataclass
@@ -257,7 +258,8 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
         try:
             g = plan_grasp(body, obj.mesh, obj.size, obj.category, t, object_z_m=float(start_t[2]),
                            support_z_m=obj.support_z_m, style=variation.style, side=variation.side,
-                           height_frac=variation.height_frac, finger_pitch_deg=variation.finger_pitch_deg)
+                           height_frac=variation.height_frac, finger_pitch_deg=variation.finger_pitch_deg,
+                           sdf=obj.sdf)
         except ValueError as err:
             last_err = err
             continue

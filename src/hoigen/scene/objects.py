@@ -21,7 +21,7 @@ from shapely.geometry import Point, Polygon
 from hoigen.conventions import OBJECT_FRONT
 from hoigen.errors import SceneError
 from hoigen.scene.catalog import BOX_CATEGORY, CATEGORIES, SupportTop, catalog_mesh, support_top
-from hoigen.scene.mesh import fit_to_size, footprint_polygon, front_rotation, load_user_mesh, recentre
+from hoigen.scene.mesh import MeshSDF, fit_to_size, footprint_polygon, front_rotation, load_user_mesh, recentre
 from hoigen.scene.schema import STACK_TOLERANCE_M, Scene, SceneObject, _where_object
 
 # Mass of an object of unknown kind: a light piece of furniture, per m^3 of solid.
@@ -77,6 +77,11 @@ class ObjectGeometry:
     @property
     def height(self) -> float:
         return float(self.size[2])
+
+    @functools.cached_property
+    def sdf(self) -> MeshSDF:
+        """Signed distance to `mesh` (object frame, positive outside), built on first use."""
+        return MeshSDF(self.mesh)
 
     def transform(self, position, yaw_rad: float) -> np.ndarray:
         """4x4 object-to-world transform for `position` (3,) and `yaw_rad`."""
