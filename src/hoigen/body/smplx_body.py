@@ -16,7 +16,7 @@ import numpy as np
 import torch
 
 from hoigen.body.skeleton import BodyModel, build_body, default_body, dress_skeleton
-from hoigen.conventions import JOINT_INDEX, NUM_JOINTS, PARENTS
+from hoigen.conventions import JOINT_INDEX, NUM_JOINTS, PARENTS, hand_slice
 from hoigen.errors import HoigenError
 
 SMPLX_DIR_ENV = "HOIGEN_SMPLX_DIR"
@@ -55,8 +55,8 @@ class SmplxBody(BodyModel):
             betas=self.betas.expand(n, -1),
             global_orient=flat(root_orient, 3),
             body_pose=flat(pose_body, 63),
-            left_hand_pose=hand[:, :45],
-            right_hand_pose=hand[:, 45:],
+            left_hand_pose=hand[:, hand_slice("left")],
+            right_hand_pose=hand[:, hand_slice("right")],
             jaw_pose=zeros3,
             leye_pose=zeros3,
             reye_pose=zeros3,

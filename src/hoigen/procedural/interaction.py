@@ -10,30 +10,35 @@ with the feet planted (analytic leg IK), high ones by the arms alone (damped lea
 
 from __future__ import annotations
 
-import weakref
 from dataclasses import dataclass, field, replace
 
 import numpy as np
 import trimesh
 
+from hoigen.body.hand import hand_model, hand_points_from_angles, palm_contact_point
 from hoigen.body.ik import solve_ik
 from hoigen.body.skeleton import BodyModel
-from hoigen.conventions import FPS, JOINT_INDEX, NUM_BODY_JOINTS, REFERENCE_HEIGHT_M, SIDES, WRIST, facing_vector
+from hoigen.clip import Clip
+from hoigen.conventions import (
+    FPS,
+    JOINT_INDEX,
+    NUM_BODY_JOINTS,
+    REFERENCE_HEIGHT_M,
+    SIDES,
+    WRIST,
+    facing_vector,
+    hand_slice,
+)
 from hoigen.errors import NoGraspError
 from hoigen.geometry.interpolation import minimum_jerk
 from hoigen.geometry.rotations import axis_angle_to_matrix, heading_yaw_from_root, matrix_to_axis_angle, rot_z
 from hoigen.grasp.provider import GraspRequest
 from hoigen.grasp.types import Grasp, HandGrasp
-from hoigen.clip import Clip
 from hoigen.procedural.fingers import (
     HAND_REACH_M,
-    MeshSDF,
     close_fingers,
     finger_track,
     grasp_clearance,
-    hand_model,
-    hand_points_from_angles,
-    palm_contact_point,
 )
 from hoigen.procedural.posture import (
     ARM_JOINTS,
@@ -44,6 +49,7 @@ from hoigen.procedural.posture import (
     rx,
     standing_state,
 )
+from hoigen.scene.mesh import MeshSDF
 
 # --- grasp choice ------------------------------------------------------------------------------
 # Held with one hand: tall, thin things (a pole to hold). Unknown kinds are judged by shape.
@@ -200,14 +206,12 @@ class ReachTable:
     arm_length: float
 
 
-_REACH_TABLES: "weakref.WeakKeyDictionary[BodyModel, ReachTable]" = weakref.WeakKeyDictionary()
-
-
 def reach_table(body: BodyModel) -> ReachTable:
-    """The body's ReachTable (cached per body)."""
-    tab = _REACH_TABLES.get(body)
-    if tab is not None:
-        return tab
+    """The body's ReachTable (built once, kept on the body)."""
+    return body.derived("reach_table", lambda: _build_reach_table(body))
+
+
+def _build_reach_table(body: BodyModel) -> ReachTable:
     stance = Stance.of(body, standing_state(body, np.zeros(2), 0.0))
     tr, ro, pb = bent_body(body, stance, BEND_CANDIDATES)
     joints, _ = body.fk(tr, ro, pb, None)
@@ -215,10 +219,8 @@ def reach_table(body: BodyModel) -> ReachTable:
     knee = joints[:, [JOINT_INDEX["left_knee"], JOINT_INDEX["right_knee"]], 1].max(axis=1)
     off = body.rest_offsets.detach().cpu().double().numpy()
     arm = float(np.linalg.norm(off[JOINT_INDEX["left_elbow"]]) + np.linalg.norm(off[JOINT_INDEX["left_wrist"]]))
-    tab = ReachTable(joints[:, sh, 1].mean(axis=1), joints[:, sh, 2].mean(axis=1), -joints[:, sh, 0].T,
-                     knee, arm)
-    _REACH_TABLES[body] = tab
-    return tab
+    return ReachTable(joints[:, sh, 1].mean(axis=1), joints[:, sh, 2].mean(axis=1), -joints[:, sh, 0].T,
+                      knee, arm)
 
 
 def stand_distance(body: BodyModel, hands: list[tuple[str, float, float]], near_face_m: float,
@@ -269,7 +271,7 @@ def _ray_hit(mesh: trimesh.Trimesh, origin: np.ndarray, direction: np.ndarray):
 def _place_hand(body: BodyModel, side: str, R: np.ndarray, point: np.ndarray, normal_out: np.ndarray,
                 mesh: trimesh.Trimesh, full_sdf: MeshSDF, where: str = "centre") -> HandGrasp:
     """Put the palm of a hand with rotation R onto `point` (its middle, or its knuckle line for a
-    pole: fingers.palm_contact_point), then close the fingers on the mesh."""
+    pole: body.hand.palm_contact_point), then close the fingers on the mesh."""
     model = hand_model(body, side)
     sdf = full_sdf.restricted(point, HAND_REACH_M)  # the triangles the hand can touch
     open_angles = np.zeros(15)
@@ -613,7 +615,7 @@ def _splice(base_pose: np.ndarray, arm_pose: np.ndarray, joints) -> np.ndarray:
 @dataclass
 class Manipulation:
     """The interaction with one object: each block takes the previous clip's last frame and
-    returns a clip that starts exactly there (procedural.clip.concat joins them).
+    returns a clip that starts exactly there (hoigen.clip.concat joins them).
 
     obj_t (3,), obj_R (3, 3): the object's current pose (updated by the blocks); hold: the
     object's pose in the lead wrist's frame while carried (set by `lift`); bend: the current
@@ -644,22 +646,22 @@ class Manipulation:
         """pose_hand (90,) with the grasping hands in their grasp pose."""
         out = np.asarray(rest_hand, float).copy()
         for h in self.grasp.hands:
-            k = SIDES.index(h.side)
-            out[45 * k:45 * (k + 1)] = h.pose
+            hs = hand_slice(h.side)
+            out[hs] = h.pose
         return out
 
     def _fingers(self, start_hand: np.ndarray, T: int, grasp_frame: int | None, release_frame: int | None,
                  closed_from_start: bool = False) -> np.ndarray:
         out = np.repeat(np.asarray(start_hand, float)[None], T, axis=0)
         for h in self.grasp.hands:
-            k = SIDES.index(h.side)
-            rest = np.asarray(start_hand, float)[45 * k:45 * (k + 1)]
+            hs = hand_slice(h.side)
+            rest = np.asarray(start_hand, float)[hs]
             if closed_from_start:
                 rest = hand_model(self.body, h.side).rest_pose
             g = -1 if closed_from_start else grasp_frame
-            out[:, 45 * k:45 * (k + 1)] = finger_track(T, rest, h.pose, g if g is not None else -1, release_frame)
+            out[:, hs] = finger_track(T, rest, h.pose, g if g is not None else -1, release_frame)
             if closed_from_start and release_frame is None:
-                out[:, 45 * k:45 * (k + 1)] = h.pose
+                out[:, hs] = h.pose
         return out
 
     def _search_bend(self, targets_list: list[dict[str, tuple[np.ndarray, np.ndarray]]], stance: Stance,
@@ -937,14 +939,14 @@ class Manipulation:
         hand0 = s0.pose_hand[0]
         rest_hand = hand0.copy()
         for h in self.grasp.hands:
-            k = SIDES.index(h.side)
-            rest_hand[45 * k:45 * (k + 1)] = hand_model(body, h.side).rest_pose
+            hs = hand_slice(h.side)
+            rest_hand[hs] = hand_model(body, h.side).rest_pose
         hands = np.repeat(rest_hand[None], T, 0)
         for h in self.grasp.hands:
-            k = SIDES.index(h.side)
-            hands[:, 45 * k:45 * (k + 1)] = finger_track(T, rest_hand[45 * k:45 * (k + 1)], hand0[45 * k:45 * (k + 1)],
+            hs = hand_slice(h.side)
+            hands[:, hs] = finger_track(T, rest_hand[hs], hand0[hs],
                                                          -1, 0, blend_frames=no)
-            hands[0, 45 * k:45 * (k + 1)] = hand0[45 * k:45 * (k + 1)]
+            hands[0, hs] = hand0[hs]
         # The wrists leave along the surface normals, then draw back toward the body (so they do
         # not sweep through a table the object stands on), then the arms relax while standing up.
         nr = _frames(RETRACT_S, self.speed)

@@ -11,15 +11,15 @@ import numpy as np
 import trimesh
 
 from hoigen.body.skeleton import BodyModel
-from hoigen.conventions import FPS, REFERENCE_HEIGHT_M, SIDES, facing_vector
-from hoigen.geometry.rotations import heading_yaw_from_root, rot_z, wrap_angle, yaw_from_matrix
 from hoigen.clip import Clip, concat
-from hoigen.procedural.fingers import MeshSDF
+from hoigen.conventions import FPS, REFERENCE_HEIGHT_M, SIDES, facing_vector
 from hoigen.errors import NoGraspError
+from hoigen.geometry.rotations import heading_yaw_from_root, rot_z, wrap_angle, yaw_from_matrix
 from hoigen.grasp.provider import GraspProvider, GraspRequest, make_grasp_provider
 from hoigen.grasp.types import Grasp
 from hoigen.procedural.interaction import BODY_RADIUS_OF_STATURE, Manipulation, standing_pose
 from hoigen.procedural.locomotion import walk
+from hoigen.scene.mesh import MeshSDF
 
 # Carrying is slower than walking free.
 CARRY_SPEED_OF_WALK = 0.8
@@ -36,7 +36,8 @@ BODY_CLEARANCE_OF_STATURE = 0.08  # a standing point this close to furniture or 
 @dataclass
 class ObjectInfo:
     """What an interaction needs to know about an object: its mesh (object frame), bbox size
-    (3,), catalog category and the height of its own top (object frame) if it has one."""
+    (3,), catalog category, the height of its own top (object frame) if it has one, and the
+    mesh's MeshSDF (None: each grasp plan builds one)."""
 
     name: str
     category: str
@@ -49,7 +50,7 @@ class ObjectInfo:
     def from_geometry(cls, geom) -> "ObjectInfo":
         """From a scene.objects.ObjectGeometry."""
         top = None if geom.support is None else float(geom.support.z_m)
-        return cls(geom.name, geom.category, np.asarray(geom.size, float), geom.mesh, top)
+        return cls(geom.name, geom.category, np.asarray(geom.size, float), geom.mesh, top, geom.sdf)
 
 
 @dataclass
