@@ -4,6 +4,8 @@
 `contact`: hand-object penetration and gap, contact labels and scores, objects moving without
 contact or not resting on their support, goal pose errors, and `motion_quality`, the one summary
 of a whole Motion that the corpus statistics and the tests share.
+`layout`: a written plan's layout against what its instruction is expected to do (PE_p, PE_o,
+missed relations), from the scene and plan.json alone.
 """
 
 from hoigen.metrics.contact import (
@@ -18,6 +20,7 @@ from hoigen.metrics.contact import (
     object_moves_only_in_contact,
     object_resting_error,
 )
+from hoigen.metrics.layout import Expectation, ExpectedRelation, LayoutScore, score_layout
 from hoigen.metrics.motion import (
     ANGULAR_SPEED_LIMIT_RAD_S,
     FINGER_ANGULAR_SPEED_LIMIT_RAD_S,
@@ -42,7 +45,8 @@ __all__ = [
     "ANGULAR_SPEED_LIMIT_RAD_S", "FINGER_ANGULAR_SPEED_LIMIT_RAD_S", "HUMAN_JOINT_SPEED_LIMITS_MPS",
     "JOINT_SPEED_LIMIT_GROUPS_MPS", "MAX_FOOT_SLIDE_M_PER_CONTACT_FRAME", "MIN_FOOT_HEIGHT_M", "MotionQuality",
     "Violation", "angular_speed_violations", "angular_speeds", "contact_labels_from_kinematics",
-    "contact_precision_recall_f1", "estimate_floor_height", "foot_skating_chois", "foot_slide_per_contact_frame",
+    "contact_precision_recall_f1", "Expectation", "ExpectedRelation", "LayoutScore", "score_layout",
+    "estimate_floor_height", "foot_skating_chois", "foot_slide_per_contact_frame",
     "goal_pose_error", "h_feet", "hand_object_distances", "joint_speed_violations", "joint_speeds",
     "min_foot_height", "motion_quality", "mpjpe", "object_moves_only_in_contact", "object_resting_error",
     "root_xy_error_at_waypoints", "waypoint_frames",
