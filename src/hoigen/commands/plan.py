@@ -76,25 +76,55 @@ def register(app: typer.Typer) -> None:
     @eval_app.command("planner")
     def eval_planner(
         instructions: Path = typer.Option(
-            ..., "--instructions", help="JSONL file of {scene, instruction} lines."
+            ..., "--instructions",
+            help="JSONL evaluation file: scene, instruction, split, kind, expect per line.",
+        ),
+        out: Optional[Path] = typer.Option(  # noqa: UP007 - typer needs Optional
+            None, "--out", help="Folder for every plan.json (default: a temporary folder)."
+        ),
+        json_path: Optional[Path] = typer.Option(  # noqa: UP007
+            None, "--json", help="Write the per-instruction records here."
+        ),
+        limit: Optional[int] = typer.Option(  # noqa: UP007
+            None, "--limit", min=0, help="Print at most this many failures and errors."
         ),
         llm: str = typer.Option("offline", "--llm", help="offline, openai:MODEL or replay:FILE."),
         llm_base_url: Optional[str] = typer.Option(None, "--llm-base-url"),  # noqa: UP007
         seed: int = typer.Option(0, "--seed"),
+        force: bool = typer.Option(False, "--force", help="Overwrite plans in --out and --json."),
     ) -> None:
-        """PE_p / PE_o of ours (relations) and the direct-position baseline (paper §5.1)."""
+        """PE_p / PE_o / R_miss of ours (relations) and the direct-position baseline, per split,
+        scored from the written plans against the file's expectations (paper §5.1)."""
         from rich.progress import Progress
 
-        from hoigen.planner.evaluate import eval_table, evaluate_planner, failure_lines
+        from hoigen.io.atomic import check_writable, write_text
+        from hoigen.planner.evaluate import (
+            eval_table,
+            evaluate_planner,
+            paper_table,
+            problem_lines,
+            records_json,
+        )
 
+        if json_path is not None:
+            check_writable(json_path, force)
         with Progress(console=console, transient=True) as progress:
             task = progress.add_task("instructions", total=None)
 
             def tick(done: int, total: int, _text: str) -> None:
                 progress.update(task, completed=done, total=total)
 
-            result = evaluate_planner(instructions, llm=llm, llm_base_url=llm_base_url, seed=seed,
-                                      progress=tick)
+            result = evaluate_planner(instructions, out_dir=out, llm=llm, llm_base_url=llm_base_url,
+                                      seed=seed, force=force, progress=tick)
         console.print(eval_table(result))
-        for line in failure_lines(result):
-            console.print(f"  [dim]{line}[/]", highlight=False)
+        console.print(paper_table())
+        total = len(problem_lines(result))
+        lines = problem_lines(result, limit)
+        console.print(f"failures and errors ({total}):" if total else "no failures or errors.")
+        for line in lines:
+            console.print(f"  {line}", highlight=False, markup=False, soft_wrap=True)
+        if out is not None:
+            console.print(f"plans in {out}", highlight=False)
+        if json_path is not None:
+            write_text(json_path, records_json(result), force=force)
+            console.print(f"wrote {json_path}", highlight=False)
