@@ -110,6 +110,17 @@ def test_nonsense_is_refused_with_a_pointer_to_an_llm(scenes):
     assert "does not understand" in msg and "--llm openai:MODEL" in msg and "workspace" in msg
 
 
+def test_offline_refusal_says_it_was_asked_once(scenes):
+    """The offline planner cannot use feedback, so it is asked once and the error says so."""
+    from hoigen.planner.pipeline import make_plan
+
+    # A valid program that the solver rejects: the moving box does not fit on the file box.
+    with pytest.raises(PlanError) as err:
+        make_plan(scenes["office"], "put the moving box on the file box", make_backend("offline"))
+    msg = str(err.value)
+    assert "asked once" in msg and "cannot revise" in msg and "3 attempts" not in msg
+
+
 def test_renamed_objects(scenes):
     data = json.loads((EXAMPLES / "office.json").read_text())
     for obj in data["objects"]:

@@ -76,6 +76,16 @@ def test_all_invalid_reports_the_last_errors(tmp_path, request_):
     assert "replay planner" in msg and "after 3 attempts" in msg and "'lampp'" in msg
 
 
+def test_a_single_answer_is_not_asked_again(tmp_path, request_):
+    path = tmp_path / "program.json"
+    path.write_text(json.dumps(program("lampp")))
+    backend = ReplayBackend(path)
+    with pytest.raises(PlanError) as err:
+        ask(backend, request_, validator(request_))
+    msg = str(err.value)
+    assert backend.calls == 1 and "asked once" in msg and "attempts" not in msg and "'lampp'" in msg
+
+
 def test_raw_answer_with_fences(tmp_path, request_):
     path = tmp_path / "answer.txt"
     path.write_text("Here is my plan:\n```json\n" + json.dumps(program()) + "\n```\n")

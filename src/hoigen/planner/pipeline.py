@@ -108,13 +108,14 @@ def make_plan(
     Raises PlanError when no usable plan results.
     """
     from hoigen.planner.llm import PlannerRequest, ask
-    from hoigen.planner.llm.base import MAX_ATTEMPTS
+    from hoigen.planner.llm.base import attempt_limit
     from hoigen.planner.relations import validate_placements, validate_program
 
     mode = "placements" if baseline else "relations"
     request = PlannerRequest(scene=scene, instruction=instruction, mode=mode)
     solved: dict[int, tuple] = {}
     calls = [0]
+    last = attempt_limit(backend)
 
     def validate(program) -> list[str]:
         calls[0] += 1
@@ -124,7 +125,7 @@ def make_plan(
         if errors:
             return errors
         errors, solution = _solver_checks(
-            scene, program, seed, with_paths, last_attempt=calls[0] >= MAX_ATTEMPTS
+            scene, program, seed, with_paths, last_attempt=calls[0] >= last
         )
         if solution is not None:
             solved[id(program)] = solution

@@ -48,11 +48,14 @@ class LLMBackend(Protocol):
     """A source of planner answers. `propose` returns the raw JSON text of one program.
 
     feedback: the validation errors of the previous attempt (empty on the first attempt).
+    `revises`: whether a re-ask with feedback can give a different answer (an LLM can; the
+    offline planner and a single replayed answer cannot, so `ask` asks them once).
     `meta` is what goes into plan.json's "llm" record; it never holds secrets.
     """
 
     name: str
     model: str | None
+    revises: bool
 
     def propose(self, request: PlannerRequest, feedback: list[str]) -> str: ...
 
@@ -139,6 +142,11 @@ def backend_meta(backend: LLMBackend, attempts: int) -> dict:
     return {"backend": backend.name, "model": backend.model, "attempts": attempts}
 
 
+def attempt_limit(backend: LLMBackend, max_attempts: int = MAX_ATTEMPTS) -> int:
+    """How many times `ask` asks `backend`: once when it cannot revise its answer."""
+    return max_attempts if getattr(backend, "revises", True) else 1
+
+
 def ask(
     backend: LLMBackend,
     request: PlannerRequest,
@@ -148,16 +156,18 @@ def ask(
     """Ask `backend` until its answer parses and `validate` finds no errors.
 
     A rejected answer is re-asked with its errors as feedback, at most `max_attempts` times in
-    all; then PlanError lists the last answer's errors. `validate` defaults to the structural
-    checks (validate_program / validate_placements). Returns (program, attempts used).
+    all (once for a backend that cannot revise, see `attempt_limit`); then PlanError lists the
+    last answer's errors. `validate` defaults to the structural checks (validate_program /
+    validate_placements). Returns (program, attempts used).
     """
     if validate is None:
 
         def validate(program: Program) -> list[str]:
             return validate_any(program, request.scene)
 
+    limit = attempt_limit(backend, max_attempts)
     feedback: list[str] = []
-    for attempt in range(1, max_attempts + 1):
+    for attempt in range(1, limit + 1):
         text = backend.propose(request, list(feedback))
         try:
             program = parse_program(text, request.mode)
@@ -168,8 +178,14 @@ def ask(
         if not feedback:
             return program, attempt
     label = backend.name if backend.model is None else f"{backend.name}:{backend.model}"
+    problems = " ".join(f"({i + 1}) {e}" for i, e in enumerate(feedback))
+    instruction = request.instruction.strip()
+    if limit < max_attempts:
+        raise PlanError(
+            f"The {label} planner's answer for '{instruction}' is not usable, and it cannot revise "
+            f"an answer from feedback, so it was asked once; the answer's problems: {problems}"
+        )
     raise PlanError(
-        f"The {label} planner gave no usable program for '{request.instruction.strip()}' after "
-        f"{max_attempts} attempt{'s' if max_attempts != 1 else ''}; the last answer's problems: "
-        + " ".join(f"({i + 1}) {e}" for i, e in enumerate(feedback))
+        f"The {label} planner gave no usable program for '{instruction}' after {limit} "
+        f"attempt{'s' if limit != 1 else ''}; the last answer's problems: {problems}"
     )

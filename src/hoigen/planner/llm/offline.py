@@ -568,6 +568,7 @@ class OfflineBackend:
 
     name = "offline"
     model: str | None = None
+    revises = False  # deterministic: the same instruction always gets the same program
 
     @property
     def meta(self) -> dict:

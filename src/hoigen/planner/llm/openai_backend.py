@@ -30,6 +30,7 @@ class OpenAIBackend:
     """Chat-completions client for one model; `meta` records the model and the format that worked."""
 
     name = "openai"
+    revises = True
 
     def __init__(
         self,

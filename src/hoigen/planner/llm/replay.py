@@ -39,6 +39,8 @@ class ReplayBackend:
         else:
             self.answers = [data if isinstance(data, str) else json.dumps(data)]
         self.calls = 0
+        # Only a list of answers can answer a re-ask differently.
+        self.revises = len(self.answers) > 1
 
     def propose(self, request: PlannerRequest, feedback: list[str]) -> str:
         answer = self.answers[min(self.calls, len(self.answers) - 1)]
