@@ -229,3 +229,69 @@ def test_layout_errors_find_penetration_floating_and_wrong_facing(tmp_path):
     assert ("monitor", "facing") in kinds
     poses["box"] = Pose((1.0, 2.5, 0.6), 0.0)  # through the desk top
     assert ("box", "penetration") in {(e.object, e.kind) for e in layout_errors(scene, poses)}
+
+
+# --- same-support clearance, walls and corners ------------------------------------------------------
+
+
+def _table_and_boxes(tmp_path, box_width):
+    return make_scene(tmp_path, [
+        {"name": "table", "category": "desk", "size": [1.4, 0.6, 0.75], "position": [3.0, 2.5, 0.0]},
+        {"name": "a", "category": "crate", "size": [0.4, 0.3, 0.2], "position": [1.0, 4.0, 0.0]},
+        {"name": "b", "category": "crate", "size": [box_width, 0.3, 0.2],
+         "position": [5.0, 4.0, 0.0]},
+    ])
+
+
+def test_things_on_one_top_keep_5cm_apart_when_it_has_room(tmp_path):
+    # 'a' (0.4 m) lands in the middle of the 1.4 m top; 0.5 m is left on each side of it.
+    scene = _table_and_boxes(tmp_path, 0.4)
+    smap = solve_scene_map(scene, program([on("a", "table"), on("b", "table")]))
+    gap = footprint(scene, smap, "a").distance(footprint(scene, smap, "b"))
+    assert 0.05 <= gap < 0.15 and smap.notes == []
+
+
+def test_things_on_one_top_stand_closer_only_when_it_has_no_room(tmp_path):
+    # 0.48 m fits into the 0.5 m left beside 'a', but not with 5 cm to spare.
+    scene = _table_and_boxes(tmp_path, 0.48)
+    smap = solve_scene_map(scene, program([on("a", "table"), on("b", "table")]))
+    gap = footprint(scene, smap, "a").distance(footprint(scene, smap, "b"))
+    assert gap < 0.05 and layout_errors(scene, smap.poses, objects=["a", "b"]) == []
+    assert any("no room to keep 5 cm" in note for note in smap.notes)
+
+
+def against(o, d, g):
+    return {"relation": "against", "object": o, "reference": "wall", "direction": d, "distance": g}
+
+
+def test_against_a_wall_and_into_a_corner(tmp_path):
+    scene = make_scene(tmp_path, [
+        {"name": "box", "category": "crate", "size": [0.6, 0.4, 0.5], "position": [3.0, 2.5, 0.0],
+         "yaw": 90},
+    ])
+    smap = solve_scene_map(scene, program([against("box", "north", 0.1)]))
+    x0, y0, x1, y1 = footprint(scene, smap, "box").bounds
+    # Turned 90°, its 0.6 m side runs north-south; it keeps its x and yaw.
+    assert y1 == pytest.approx(4.9, abs=1e-6) and (x0 + x1) / 2 == pytest.approx(3.0)
+    assert smap.poses["box"].yaw_deg() == pytest.approx(90.0)
+    smap = solve_scene_map(scene, program([against("box", "south", 0.0), against("box", "west", 0.05)]))
+    x0, y0, x1, y1 = footprint(scene, smap, "box").bounds
+    assert (x0, y0) == pytest.approx((0.05, 0.0), abs=1e-6)
+
+
+def test_against_a_wall_of_an_l_shaped_room(tmp_path):
+    from hoigen.planner.solver import wall_gaps
+
+    room = room_polygon(make_scene(tmp_path, [], room=(4.0, 4.0)))
+    square = np.array([[[1.0, 1.0], [1.5, 1.0], [1.5, 1.5], [1.0, 1.5]]])
+    assert wall_gaps(room, square, np.array([0.0, 1.0]))[0] == pytest.approx(2.5)
+    # A vertex on the east wall slides along it: its gap is to the south wall, not 0.
+    on_wall = np.array([[[3.5, 2.0], [4.0, 2.0], [4.0, 2.5], [3.5, 2.5]]])
+    assert wall_gaps(room, on_wall, np.array([0.0, -1.0]))[0] == pytest.approx(2.0)
+    from shapely.geometry import Polygon
+
+    ell = Polygon([(0, 0), (4, 0), (4, 2), (2, 2), (2, 4), (0, 4)])
+    # From x = 3 the north wall is the inner one at y = 2; from x = 1 it is the outer one at 4.
+    assert wall_gaps(ell, square + [2.0, 0.0], np.array([0.0, 1.0]))[0] == pytest.approx(0.5)
+    assert wall_gaps(ell, square, np.array([0.0, 1.0]))[0] == pytest.approx(2.5)
+    assert wall_gaps(ell, square + [5.0, 0.0], np.array([0.0, 1.0]))[0] == 0.0  # outside

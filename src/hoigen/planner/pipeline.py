@@ -143,7 +143,7 @@ def make_plan(
                 raise PlanError(f"The baseline's placements cannot be executed: {err}") from None
     else:
         scene_map, steps, notes, paths = solved[id(program)]
-    notes = list(scene_map.notes) + list(notes)
+    notes = list(getattr(program, "notes", [])) + list(scene_map.notes) + list(notes)
     for sp in paths or []:
         notes.extend(sp.notes)
     return PlanResult(

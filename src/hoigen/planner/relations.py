@@ -22,13 +22,16 @@ from hoigen.errors import PlanError
 if TYPE_CHECKING:
     from hoigen.scene import Scene
 
-RelationKind = Literal["on", "adjacent", "facing"]
+RelationKind = Literal["on", "adjacent", "against", "facing"]
 Direction = Literal["north", "south", "east", "west", "front", "behind", "left", "right"]
 DIRECTIONS: tuple[str, ...] = tuple(WORLD_DIRECTIONS) + tuple(LOCAL_DIRECTIONS)
 ProgramKind = Literal["relations", "placements"]
 
 # Position relations fix where an object goes; `facing` only turns it.
-POSITION_RELATIONS = ("on", "adjacent")
+POSITION_RELATIONS = ("on", "adjacent", "against")
+# The reference of every `against` relation: the room's walls, not a scene object.
+WALL = "wall"
+_OPPOSITE = {"north": "south", "south": "north", "east": "west", "west": "east"}
 
 
 class _Strict(BaseModel):
@@ -51,7 +54,13 @@ class Relation(_Strict):
 
     @model_validator(mode="after")
     def _check_arguments(self) -> Relation:
-        if self.relation == "adjacent":
+        if self.relation == "against":
+            if self.reference != WALL or self.direction not in WORLD_DIRECTIONS:
+                raise ValueError(
+                    f"against {self.object} needs reference 'wall' and the wall's direction, one "
+                    f"of {', '.join(WORLD_DIRECTIONS)}"
+                )
+        if self.relation in ("adjacent", "against"):
             if self.direction is None:
                 raise ValueError(
                     f"adjacent {self.object} → {self.reference} needs a direction, one of "
@@ -74,8 +83,11 @@ class Relation(_Strict):
 
     def describe(self) -> str:
         """Short human form, e.g. 'adjacent(chair, desk, south, 0.2)'."""
-        if self.relation == "adjacent":
-            return f"adjacent({self.object}, {self.reference}, {self.direction}, {self.distance:g})"
+        if self.relation in ("adjacent", "against"):
+            return (
+                f"{self.relation}({self.object}, {self.reference}, {self.direction}, "
+                f"{self.distance:g})"
+            )
         return f"{self.relation}({self.object}, {self.reference})"
 
 
@@ -87,11 +99,16 @@ class PlanItem(_Strict):
 
 
 class RelationProgram(_Strict):
-    """Our planner's answer: relations from which the solver computes the scene map, plus the plan."""
+    """Our planner's answer: relations from which the solver computes the scene map, plus the plan.
+
+    notes: optional sentences about choices the planner made that a person should see (e.g. a
+    taken side replaced by another); they go into plan.json's notes.
+    """
 
     reasoning: str = ""
     relations: list[Relation]
     plan: list[PlanItem]
+    notes: list[str] = Field(default_factory=list)
 
 
 class Placement(_Strict):
@@ -143,19 +160,23 @@ def relation_program_schema() -> dict[str, Any]:
     relation = {
         "type": "object",
         "properties": {
-            "relation": {"type": "string", "enum": ["on", "adjacent", "facing"]},
+            "relation": {"type": "string", "enum": ["on", "adjacent", "against", "facing"]},
             "object": {"type": "string", "description": "The movable object being placed."},
-            "reference": {"type": "string", "description": "The object it is placed against."},
+            "reference": {
+                "type": "string",
+                "description": "The object it is placed relative to; 'wall' for against.",
+            },
             "direction": {
                 "type": ["string", "null"],
                 "enum": [*DIRECTIONS, None],
-                "description": "adjacent only (null otherwise): world north|south|east|west or "
-                "front|behind|left|right in the reference's frame.",
+                "description": "adjacent: world north|south|east|west or front|behind|left|right "
+                "in the reference's frame; against: which wall (north|south|east|west); null "
+                "otherwise.",
             },
             "distance": {
                 "type": ["number", "null"],
-                "description": "adjacent only (null otherwise): free gap in metres between the "
-                "footprints, 0 = touching.",
+                "description": "adjacent / against (null otherwise): free gap in metres between "
+                "the footprints, or to the wall; 0 = touching.",
             },
         },
         "required": ["relation", "object", "reference", "direction", "distance"],
@@ -167,8 +188,14 @@ def relation_program_schema() -> dict[str, Any]:
             "reasoning": {"type": "string"},
             "relations": {"type": "array", "items": relation},
             "plan": _PLAN_SCHEMA,
+            "notes": {
+                "type": "array",
+                "items": {"type": "string"},
+                "description": "Choices a person should know about, e.g. a side used because the "
+                "asked one is taken; usually empty.",
+            },
         },
-        "required": ["reasoning", "relations", "plan"],
+        "required": ["reasoning", "relations", "plan", "notes"],
         "additionalProperties": False,
     }
 
@@ -380,7 +407,7 @@ def validate_program(program: RelationProgram, scene: Scene) -> list[str]:
     for i, rel in enumerate(program.relations):
         label = f"Relation {i + 1} ({rel.describe()})"
         bad = False
-        for name in (rel.object, rel.reference):
+        for name in (rel.object,) if rel.relation == "against" else (rel.object, rel.reference):
             if name not in facts:
                 errors.append(facts.unknown(name, label))
                 bad = True
@@ -404,7 +431,7 @@ def validate_program(program: RelationProgram, scene: Scene) -> list[str]:
                     f"can be placed (use '{rel.object}' as the reference instead)."
                 )
             continue
-        if rel.relation == "adjacent" and rel.distance > facts.room_span_m:
+        if rel.relation in ("adjacent", "against") and rel.distance > facts.room_span_m:
             errors.append(
                 f"{label}: a gap of {rel.distance:g} m is larger than the room "
                 f"({facts.room_span_m:.1f} m across); use the free gap between the two objects in "
@@ -441,6 +468,19 @@ def validate_program(program: RelationProgram, scene: Scene) -> list[str]:
             errors.append(
                 f"'{name}' faces {refs}; it can face one thing, keep one 'facing' relation."
             )
+        walls = [r.direction for r in kinds.get("against", [])]
+        if ons and walls:
+            errors.append(
+                f"'{name}' is both on '{ons[0].reference}' and against the {walls[0]} wall; an "
+                "object on a support stays on it, keep one of the two relations."
+            )
+        for k, wall in enumerate(walls):
+            clash = next((w for w in walls[:k] if w in (wall, _OPPOSITE[wall])), None)
+            if clash is not None:
+                errors.append(
+                    f"'{name}' is against the {clash} wall and the {wall} wall; keep one wall, or "
+                    "two that meet in a corner."
+                )
         adjacents = kinds.get("adjacent", [])
         supports = {r.reference for r in ons}
         for rel in adjacents:
@@ -462,7 +502,7 @@ def validate_program(program: RelationProgram, scene: Scene) -> list[str]:
 
     graph = nx.DiGraph()
     for rel in known:
-        if rel.relation in POSITION_RELATIONS:
+        if rel.relation in ("on", "adjacent"):
             graph.add_edge(rel.object, rel.reference)
     for cycle in sorted(nx.simple_cycles(graph), key=lambda c: (len(c), c)):
         start = cycle.index(min(cycle))

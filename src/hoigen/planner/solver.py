@@ -3,8 +3,9 @@
 The paper's Algorithm 1 (supplement §A), made robust: a scene graph with edges reference →
 object for `on`/`adjacent`, visited in topological order from the static and unmoved objects;
 `on` samples a free spot on the support's top, `adjacent` keeps the free gap between the two
-footprints, several predecessors are averaged, and a leftover overlap is resolved by the smallest
-move that keeps the relations. `facing` turns objects once all positions are known.
+footprints, `against` slides an object to its gap from a wall (two walls: a corner), several
+predecessors are averaged, and a leftover overlap is resolved by the smallest move that keeps
+the relations. `facing` turns objects once all positions are known.
 `layout_errors` checks a finished layout against the real meshes (used by tests and evaluation).
 """
 
@@ -56,6 +57,7 @@ FACING_TOLERANCE_RAD = math.radians(30.0)  # layout check: front within 30° of 
 PENETRATION_VOLUME_M3 = 1e-6  # layout check: 1 cm³ of intersection ...
 PENETRATION_DEPTH_M = 0.01  # ... or 1 cm deep (fallback when a boolean is impossible)
 FACING_ITERATIONS = 4
+SAME_SUPPORT_CLEARANCE_M = 0.05  # free gap between things on one top, where the top has room
 
 
 @dataclass(frozen=True)
@@ -262,6 +264,33 @@ def direction_vector(direction: str, reference_yaw_rad: float) -> np.ndarray:
     )
 
 
+_WALL_SLACK_M = 1e-7
+
+
+def wall_gaps(room: Polygon, rings: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """(K,) free gap (m) from each footprint to the room's boundary along unit direction d (2,).
+
+    rings: (K, N, 2) footprint vertices, world frame. A vertex's gap is how far it can travel
+    along d inside the room (sliding along a wall parallel to d is free); a vertex outside the
+    room has gap 0. A footprint's gap is its vertices' smallest.
+    """
+    rings = np.asarray(rings, dtype=float)
+    starts = rings.reshape(-1, 2)
+    x0, y0, x1, y1 = room.bounds
+    ends = starts + np.asarray(d, dtype=float) * (math.hypot(x1 - x0, y1 - y0) + 1.0)
+    points = shapely.points(starts)
+    # A hair of slack, so that a vertex on a wall (after rounding) still slides along it.
+    grown = room.buffer(_WALL_SLACK_M, join_style="mitre")
+    free = shapely.intersection(shapely.linestrings(np.stack([starts, ends], axis=1)), grown)
+    gaps = np.where(shapely.get_num_geometries(free) == 1, shapely.length(free), 0.0)
+    gaps[shapely.distance(points, free) > _WALL_SLACK_M] = 0.0  # outside the room (or empty)
+    for i in np.nonzero(shapely.get_num_geometries(free) > 1)[0]:  # a room that is not convex
+        gaps[i] = max(
+            (p.length for p in free[i].geoms if p.distance(points[i]) <= _WALL_SLACK_M), default=0.0
+        )
+    return np.maximum(gaps - _WALL_SLACK_M, 0.0).reshape(rings.shape[:2]).min(axis=1)
+
+
 def footprint_gap(ref_poly: Polygon, obj_poly: Polygon, d: np.ndarray) -> float:
     """Free gap along unit direction d from the reference footprint to the object's (m)."""
     ref = np.asarray(ref_poly.exterior.coords)[:, :2] @ d
@@ -288,7 +317,7 @@ class _Solver:
         self.position_rels: dict[str, list] = {}
         self.facing: dict[str, Any] = {}
         for rel in self.relations:
-            for n in (rel.object, rel.reference):
+            for n in (rel.object,) if rel.relation == "against" else (rel.object, rel.reference):
                 if n not in self.bodies:
                     raise PlanError(f"Relation {_describe(rel)} names '{n}', which is not in the scene.")
             if rel.object == rel.reference:
@@ -394,6 +423,11 @@ class _Solver:
         rels = self.constraints(name)
         out = np.zeros((len(xys), len(rels)))
         for j, rel in enumerate(rels):
+            if rel.relation == "against":
+                d = direction_vector(rel.direction, 0.0)
+                rings = rotate_xy(self.bodies[name].footprint, yaw_rad)[None] + xys[:, None, :]
+                out[:, j] = np.abs(wall_gaps(self.room, rings, d) - float(rel.distance or 0.0))
+                continue
             ref_body, ref_pose = self.bodies[rel.reference], self.poses[rel.reference]
             if rel.relation == "on":
                 _, top = ref_body.support_at(ref_pose)
@@ -436,6 +470,7 @@ class _Solver:
         rels = self.position_rels[name]
         ons = [r for r in rels if r.relation == "on"]
         adjacents = [r for r in rels if r.relation == "adjacent"]
+        walls = [r for r in rels if r.relation == "against"]
         current = self.poses[name]
         yaw = self.poses[adjacents[0].reference].yaw_rad if adjacents else current.yaw_rad
         preferred = None
@@ -456,11 +491,27 @@ class _Solver:
                     f"{name} is adjacent to {r.reference}, which stands above the floor; {name} is "
                     f"placed on the floor (add on({name}, …) to put it up there)."
                 )
-        pose = make_pose(preferred, z, yaw)
-        pose = self.clamp_into_room(name, pose)
+        if preferred is None:  # only walls: slide it from where it stands
+            yaw = self.facing_yaw(name, current.xy, yaw)
+            preferred = current.xy
+        pose = self.clamp_into_room(name, make_pose(preferred, z, yaw))
+        if walls:
+            pose = self.push_to_walls(name, pose, walls)
         if self.feasible(name, pose):
             return pose
         return self.resolve(name, pose, describe=", ".join(_describe(r) for r in rels))
+
+    def push_to_walls(self, name: str, pose: Pose, walls: Sequence) -> Pose:
+        """`pose` slid along each `against` relation's direction to its gap from that wall (the
+        second pass settles a corner of a room that is not a rectangle)."""
+        ring = rotate_xy(self.bodies[name].footprint, pose.yaw_rad)
+        xy = pose.xy
+        for _ in range(2):
+            for rel in walls:
+                d = direction_vector(rel.direction, 0.0)
+                gap = wall_gaps(self.room, (ring + xy)[None], d)[0]
+                xy = xy + d * (gap - float(rel.distance or 0.0))
+        return make_pose(xy, pose.z, pose.yaw_rad)
 
     def clamp_into_room(self, name: str, pose: Pose) -> Pose:
         body = self.bodies[name]
@@ -519,22 +570,32 @@ class _Solver:
         order = np.argsort(np.linalg.norm(cands - preferred, axis=1), kind="stable")
         cands = cands[order]
         obstacles = self.obstacles(name)
-        for chunk in range(0, len(cands), 64):
-            xys = cands[chunk : chunk + 64]
-            for xy in xys:
-                cyaw = self.facing_yaw(name, xy, yaw)
-                poly = np.array([body.footprint_at(xy, cyaw)])
-                if not shapely.contains(top.buffer(ROOM_TOLERANCE_M, join_style="mitre"), poly[0]):
-                    continue
-                if not self.inside_room(poly)[0]:
-                    continue
-                if self.blocked(name, poly, z_top, obstacles)[0]:
-                    continue
-                return make_pose(xy, z_top, cyaw)
         taken = [
             o for o in obstacles
             if standing_on(self.bodies, self.poses, o, HEIGHT_TOLERANCE_M) == support
         ]
+        neighbours = [self.bodies[o].footprint_at(self.poses[o].xy, self.poses[o].yaw_rad)
+                      for o in taken]
+        inside_top = top.buffer(ROOM_TOLERANCE_M, join_style="mitre")
+        # First with room to spare between things on the same top, then touching if need be.
+        for clearance in (SAME_SUPPORT_CLEARANCE_M, 0.0):
+            for xy in cands:
+                cyaw = self.facing_yaw(name, xy, yaw)
+                poly = body.footprint_at(xy, cyaw)
+                if not inside_top.contains(poly) or not self.inside_room(np.array([poly]))[0]:
+                    continue
+                if clearance and any(poly.distance(n) < clearance for n in neighbours):
+                    continue
+                if self.blocked(name, np.array([poly]), z_top, obstacles)[0]:
+                    continue
+                if not clearance and neighbours:
+                    self.notes.append(
+                        f"{name}: '{support}' has no room to keep {SAME_SUPPORT_CLEARANCE_M * 100:.0f}"
+                        f" cm from {_join(taken)}, so they stand closer."
+                    )
+                return make_pose(xy, z_top, cyaw)
+            if not neighbours:
+                break
         what = f"it is taken by {_join(taken)}" if taken else "nothing free is large enough"
         raise PlanError(
             f"There is no free spot for '{name}' on top of '{support}': {what}; put '{name}' "
@@ -612,7 +673,8 @@ class _Solver:
         graph.add_nodes_from(self.names)
         for name, rels in self.position_rels.items():
             for rel in rels:
-                graph.add_edge(rel.reference, name, relation=rel.relation)
+                if rel.relation != "against":  # the walls are no node: they never move
+                    graph.add_edge(rel.reference, name, relation=rel.relation)
         try:
             order = list(nx.lexicographical_topological_sort(graph, key=self.index.__getitem__))
         except nx.NetworkXUnfeasible:
@@ -713,8 +775,11 @@ def _sample_region(region: Polygon, rng: np.random.Generator, preferred: np.ndar
 
 
 def _describe(rel) -> str:
-    if getattr(rel, "relation", None) == "adjacent":
-        return f"adjacent({rel.object}, {rel.reference}, {rel.direction}, {float(rel.distance or 0):g})"
+    if getattr(rel, "relation", None) in ("adjacent", "against"):
+        return (
+            f"{rel.relation}({rel.object}, {rel.reference}, {rel.direction}, "
+            f"{float(rel.distance or 0):g})"
+        )
     return f"{rel.relation}({rel.object}, {rel.reference})"
 
 
