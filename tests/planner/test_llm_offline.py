@@ -89,9 +89,9 @@ def test_clause_grammar():
         "Please put the lamp and the chair next to the sofa, then turn the tv toward the sofa"
     )
     assert [(c.relation, c.obj, c.ref) for c in clauses] == [
-        ("adjacent", "the lamp", "the sofa"),
-        ("adjacent", "the chair", "the sofa"),
-        ("facing", "the tv", "the sofa"),
+        ("adjacent", "lamp", "sofa"),
+        ("adjacent", "chair", "sofa"),
+        ("facing", "tv", "sofa"),
     ]
     assert rest == []
     (c,), _ = parse_clauses("move the chair 2 feet to the north of the table")
@@ -163,3 +163,113 @@ def test_offline_backend_through_ask(scenes):
         backend, PlannerRequest(scenes["office"], "put the moving box next to the door")
     )
     assert attempts == 1 and prog.plan[0].object == "moving_box"
+
+
+# --- what people write without thinking (issue 8's list, our own examples) -------------------------
+
+
+def relations_of(scene, instruction):
+    program = plan_offline(scene, instruction)
+    assert validate_program(program, scene) == []
+    return program, {r.describe() for r in program.relations}
+
+
+@pytest.mark.parametrize("verb", ["push", "slide", "move", "bring", "drag", "shove", "carry"])
+def test_everyday_verbs(scenes, verb):
+    _, described = relations_of(scenes["office"], f"{verb} the moving box next to the door")
+    assert any(d.startswith("adjacent(moving_box, door") for d in described), described
+
+
+def test_a_particle_glued_to_the_noun(scenes):
+    for text in ("push the big box over to the shelf", "bring the big box back over by the shelf"):
+        _, described = relations_of(scenes["office"], text)
+        assert any(d.startswith("adjacent(moving_box, shelf") for d in described), described
+
+
+def test_closer_to_keeps_the_side_and_shrinks_the_gap(scenes):
+    from hoigen.planner.goals import ProgramBuilder, SceneIndex
+    from hoigen.planner.solver import scene_bodies, solve_scene_map
+
+    scene = scenes["office"]
+    side_now, gap_now = ProgramBuilder(SceneIndex(scene)).side_of("chair", "desk")
+    program, _ = relations_of(scene, "slide the chair closer to the desk")
+    (rel,) = program.relations
+    assert (rel.relation, rel.reference, rel.direction, rel.distance) == (
+        "adjacent", "desk", side_now, 0.1)
+    smap = solve_scene_map(scene, program)
+    bodies = scene_bodies(scene)
+    chair, desk = (bodies[n].footprint_at(smap.poses[n].xy, smap.poses[n].yaw_rad)
+                   for n in ("chair", "desk"))
+    assert chair.distance(desk) < gap_now and chair.distance(desk) == pytest.approx(0.1, abs=0.02)
+
+
+def test_against_the_wall_and_into_the_corner(scenes):
+    from hoigen.planner.solver import scene_bodies, solve_scene_map
+
+    scene = scenes["office"]
+    box = scene_bodies(scene)["moving_box"]
+    # The moving box (4.2, 3.0) is nearest to the east wall; the north-east corner is the shelf's,
+    # so the nearest free corner is the south-east one.
+    for text, walls, bounds in (
+        ("push the moving box against the wall", {"east"}, {2: 5.95}),
+        ("push the moving box against the north wall", {"north"}, {3: 4.95}),
+        ("drag the moving box into the corner", {"south", "east"}, {1: 0.05, 2: 5.95}),
+    ):
+        program, _ = relations_of(scene, text)
+        assert {r.direction for r in program.relations if r.relation == "against"} == walls
+        pose = solve_scene_map(scene, program).poses["moving_box"]
+        got = box.footprint_at(pose.xy, pose.yaw_rad).bounds
+        for k, value in bounds.items():
+            assert got[k] == pytest.approx(value, abs=1e-3), (text, got)
+
+
+@pytest.mark.parametrize("text, expected", [
+    ("take the file box and put it on the desk", ["on(file_box, desk)"]),
+    ("pick up the monitor and put it on the desk", ["on(monitor, desk)"]),
+    ("grab the moving box and bring it next to the door", ["adjacent(moving_box, door"]),
+])
+def test_take_x_and_put_it(scenes, text, expected):
+    program, described = relations_of(scenes["office"], text)
+    assert len(program.relations) == len(expected)
+    for want in expected:
+        assert any(d.startswith(want) for d in described), described
+
+
+@pytest.mark.parametrize("scene_name, text, movers", [
+    ("office", "move the boxes next to the door", {"file_box", "moving_box"}),
+    ("living_room", "put both boxes next to the sofa", {"box", "storage_bin"}),
+    ("dining_room", "push all the chairs closer to the table",
+     {"chair_south_1", "chair_south_2", "chair_north", "armchair"}),
+    ("dining_room", "move both chairs next to the sideboard",  # the two nearest it
+     {"chair_south_2", "chair_north"}),
+])
+def test_plurals_and_quantifiers(scenes, scene_name, text, movers):
+    program, _ = relations_of(scenes[scene_name], text)
+    assert {r.object for r in program.relations} == movers
+
+
+def test_a_taken_side_is_replaced_by_a_free_one_with_a_note(tmp_path):
+    from hoigen.planner.pipeline import plan_scene
+
+    scene = {
+        "name": "blocked", "room": {"size": [6.0, 6.0]}, "human": {"position": [0.5, 0.5]},
+        "objects": [
+            {"name": "desk", "category": "desk", "position": [3.0, 3.0, 0.0], "yaw": 0},
+            {"name": "bench", "category": "crate", "size": [1.6, 0.4, 0.5],
+             "position": [3.0, 3.7, 0.0], "static": True},  # along the desk's whole front (north)
+            {"name": "chair", "category": "wood_chair", "position": [1.0, 1.5, 0.0]},
+        ],
+    }
+    path = tmp_path / "blocked.json"
+    path.write_text(json.dumps(scene))
+    program, described = relations_of(load_scene(path), "put the chair in front of the desk")
+    # The chair stands south-west of the desk: of the two sides beside the front, left (west)
+    # is the nearer.
+    assert described == {"adjacent(chair, desk, left, 0.2)"}
+    assert program.notes == ["The front side of 'desk' is taken, so 'chair' goes to its left side."]
+    doc = json.loads(plan_scene(path, "put the chair in front of the desk", out_dir=tmp_path / "p")
+                     .read_text())
+    assert program.notes[0] in doc["notes"]
+    # A free side is used as asked, without a note.
+    program, described = relations_of(load_scene(path), "put the chair behind the desk")
+    assert described == {"adjacent(chair, desk, behind, 0.2)"} and program.notes == []

@@ -20,7 +20,13 @@ from shapely.geometry import LineString, Point, Polygon
 
 from hoigen.conventions import LOCAL_DIRECTIONS, WORLD_DIRECTIONS, yaw_of_vector
 from hoigen.errors import PlanError
-from hoigen.planner.relations import PlanItem, Relation, RelationProgram
+from hoigen.planner.relations import (
+    POSITION_RELATIONS,
+    WALL,
+    PlanItem,
+    Relation,
+    RelationProgram,
+)
 
 if TYPE_CHECKING:
     from hoigen.scene import Scene
@@ -119,6 +125,8 @@ PUSHED_IN_MAX_GAP_M = 0.15  # a chair this close to its desk, facing it, is alre
 SEATED_MAX_GAP_M = 0.3  # a chair this close to a dining table, facing it, already has a place
 BESIDE_MAX_GAP_M = 0.5  # a lamp or side table this close to a seat is already beside it
 CHAIR_PITCH_M = 0.6  # table edge length per chair
+WALL_GAP_M = 0.05  # "against the wall": this much free floor to the wall
+SLIDE_STEP_M = 0.05  # a taken side is searched along its edge in these steps
 FACING_TOLERANCE_DEG = 20.0
 CLUTTER_KINDS = ("box", "suitcase", "trash_can", "tripod", "clothes_stand")
 
@@ -230,6 +238,16 @@ class SceneIndex:
 # --- building a program ---------------------------------------------------------------------------
 
 
+# The other sides of a reference, the two beside a side first.
+_OTHER_SIDES: dict[str, tuple[str, str, str]] = {
+    "front": ("left", "right", "behind"), "behind": ("left", "right", "front"),
+    "left": ("front", "behind", "right"), "right": ("front", "behind", "left"),
+    "north": ("east", "west", "south"), "south": ("east", "west", "north"),
+    "east": ("north", "south", "west"), "west": ("north", "south", "east"),
+}
+_CORNERS = (("north", "east"), ("north", "west"), ("south", "east"), ("south", "west"))
+
+
 def _direction_vector(direction: str, reference_yaw_deg: float) -> np.ndarray:
     if direction in WORLD_DIRECTIONS:
         return np.array(WORLD_DIRECTIONS[direction], dtype=float)
@@ -265,6 +283,7 @@ class ProgramBuilder:
     poses: dict[str, Pose] = field(default_factory=dict)
     reasons: list[str] = field(default_factory=list)
     reserved: set[str] = field(default_factory=set)  # will move later: never an anchor
+    notes: list[str] = field(default_factory=list)  # choices a person should see in plan.json
 
     def __post_init__(self) -> None:
         for t in self.index.things:
@@ -314,6 +333,19 @@ class ProgramBuilder:
         xy = ref.xy + d * reach
         final_yaw = own.yaw_deg if yaw_deg is None else yaw_deg
         return Pose(xy, final_yaw, self.footprint_at(name, xy, final_yaw))
+
+    def predict_against(self, name: str, walls: Sequence[str], gap_m: float) -> Pose:
+        """Where against(name, wall, direction, gap) for each of `walls` puts `name`: slid from
+        its predicted spot to `gap_m` from each wall."""
+        from hoigen.planner.solver import wall_gaps
+
+        own = self.poses[name]
+        xy = own.xy.copy()
+        for direction in walls:
+            d = _direction_vector(direction, 0.0)
+            ring = np.asarray(self.footprint_at(name, xy, own.yaw_deg).exterior.coords)[:-1, :2]
+            xy = xy + d * (float(wall_gaps(self.index.room, ring[None], d)[0]) - gap_m)
+        return Pose(xy, own.yaw_deg, self.footprint_at(name, xy, own.yaw_deg))
 
     def facing_yaw(self, xy: np.ndarray, target: str) -> float:
         return float(math.degrees(yaw_of_vector(self.poses[target].xy - xy)))
@@ -366,6 +398,17 @@ class ProgramBuilder:
         self._mover(name)
         self.poses[name] = self.predict_adjacent(name, reference, direction, gap_m)
 
+    def against(self, name: str, walls: Sequence[str], gap_m: float) -> None:
+        """`name` goes `gap_m` from each of the walls (world directions; two make a corner)."""
+        pose = self.predict_against(name, walls, gap_m)
+        for direction in walls:
+            self.relations.append(
+                Relation(relation="against", object=name, reference=WALL, direction=direction,
+                         distance=round(float(gap_m), 3))
+            )
+        self._mover(name)
+        self.poses[name] = pose
+
     def facing(self, name: str, reference: str) -> None:
         self.relations.append(Relation(relation="facing", object=name, reference=reference))
         self._mover(name)
@@ -404,6 +447,74 @@ class ProgramBuilder:
                     self.facing(name, face)
                 return direction
         return None
+
+    def free_along(self, name: str, reference: str, direction: str, gap_m: float) -> Pose | None:
+        """A free predicted spot for adjacent(name, reference, direction, gap): centred, else
+        slid along that side as far as the solver keeps it on that side; None when it is taken."""
+        pose = self.predict_adjacent(name, reference, direction, gap_m)
+        ref = self.poses[reference]
+        d = _direction_vector(direction, ref.yaw_deg)
+        across = np.array([-d[1], d[0]])
+        ref_shape = ref.footprint or self.footprint_at(reference, ref.xy, ref.yaw_deg)
+        reach = max(np.ptp(np.asarray(shape.exterior.coords)[:, :2] @ across)
+                    for shape in (ref_shape, pose.footprint)) / 2
+        steps = np.arange(SLIDE_STEP_M, reach + 1e-9, SLIDE_STEP_M)
+        for offset in (0.0, *(v for step in steps for v in (step, -step))):
+            xy = pose.xy + across * offset
+            shape = self.footprint_at(name, xy, pose.yaw_deg)
+            if self.is_free(name, shape):
+                return Pose(xy, pose.yaw_deg, shape)
+        return None
+
+    def adjacent_or_other_side(
+        self, name: str, reference: str, direction: str, gap_m: float
+    ) -> str:
+        """adjacent(name, reference, direction, gap); when that side is taken, the free side
+        nearest to where `name` stands (the two beside it first, the opposite one last), with a
+        note saying which. Returns the side used; with no side free, the asked one (the solver
+        then looks for room or says why there is none)."""
+        here = self.poses[name].xy
+        beside = sorted(
+            _OTHER_SIDES[direction][:2],
+            key=lambda side: float(np.linalg.norm(
+                self.predict_adjacent(name, reference, side, gap_m).xy - here)),
+        )
+        for side in (direction, *beside, _OTHER_SIDES[direction][2]):
+            pose = self.free_along(name, reference, side, gap_m)
+            if pose is None:
+                continue
+            self.adjacent(name, reference, side, gap_m)
+            self.poses[name] = pose
+            if side != direction:
+                self.notes.append(
+                    f"The {direction} side of '{reference}' is taken, so '{name}' goes to its "
+                    f"{side} side."
+                )
+            return side
+        self.adjacent(name, reference, direction, gap_m)
+        return direction
+
+    def against_walls(
+        self, name: str, walls: Sequence[str] = (), corner: bool = False, near: str | None = None
+    ) -> tuple[str, ...]:
+        """Put `name` against the named walls (world sides), or — when they are not named — the
+        free wall or corner nearest to `near` (an object), else to where `name` stands; a corner
+        named by one side ('the north corner') is one of the two on it. Returns the walls used;
+        with none free, the nearest (the solver then looks for room or says why there is none)."""
+        if corner:
+            options = [c for c in _CORNERS if set(walls) <= set(c)] if len(walls) < 2 else [
+                tuple(walls)]
+        else:
+            options = [tuple(walls)] if walls else [(w,) for w in WORLD_DIRECTIONS]
+        origin = self.poses[near if near is not None else name].xy
+        predicted = sorted(
+            ((self.predict_against(name, option, WALL_GAP_M), option) for option in options),
+            key=lambda pair: float(np.linalg.norm(pair[0].xy - origin)),
+        )
+        chosen = next((o for pose, o in predicted if self.is_free(name, pose.footprint)),
+                      predicted[0][1])
+        self.against(name, chosen, WALL_GAP_M)
+        return chosen
 
     def relocate(
         self,
@@ -496,7 +607,7 @@ class ProgramBuilder:
     def unload(self) -> None:
         """What stands on an object that moves is taken off first (like the paper's vase on a
         table) and put on the floor nearby, clear of where the mover goes."""
-        placed = {r.object for r in self.relations if r.relation in ("on", "adjacent")}
+        placed = {r.object for r in self.relations if r.relation in POSITION_RELATIONS}
         for name in list(self.movers):
             if name not in placed:
                 continue
@@ -519,7 +630,9 @@ class ProgramBuilder:
         text = " ".join([reasoning, *self.reasons]).strip()
         if plan:
             text += " Order: " + ", then ".join(plan_item.object for plan_item in plan) + "."
-        return RelationProgram(reasoning=text, relations=list(self.relations), plan=plan)
+        return RelationProgram(
+            reasoning=text, relations=list(self.relations), plan=plan, notes=list(self.notes)
+        )
 
 
 # --- goals ------------------------------------------------------------------------------------------

@@ -1,12 +1,14 @@
 """`--llm offline` (the default): a built-in planner that needs no server and no network.
 
 It understands explicit placements ("put the lamp next to the sofa", "place the monitor on the
-desk", "move the chair to the north of the table", "put the box 0.5 m east of the door", "face
-the chair to the desk", clauses joined by 'and', ',' or 'then') and the everyday goals of
-`hoigen.planner.goals` ("set up a workspace", "I want to do yoga in front of the TV", ...).
-Instructions are matched to goals, and object mentions to scene objects, by exact and fuzzy word
-matches combined with cosine similarity of the bundled all-MiniLM-L6-v2 sentence embeddings.
-It writes the same relation program an LLM would.
+desk", "move the chair to the north of the table", "put the box 0.5 m east of the door", "push
+the box into the corner", "slide the chair closer to the desk", "take the box and put it on the
+shelf", "put both chairs at the table", "face the chair to the desk"; the clause grammar is
+`hoigen.planner.llm.grammar`) and the everyday goals of `hoigen.planner.goals` ("set up a
+workspace", "I want to do yoga in front of the TV", ...). Instructions are matched to goals, and
+object mentions to scene objects, by exact and fuzzy word matches combined with cosine similarity
+of the bundled all-MiniLM-L6-v2 sentence embeddings. It writes the same relation program an LLM
+would; when an asked-for side is taken it uses a free one and says so in the program's notes.
 
 In 'placements' mode it stands in for the paper's direct-position baseline (§6.1): it answers
 like a naive LLM doing the coordinates in its head. It derives positions from the same relations
@@ -41,7 +43,21 @@ from hoigen.planner.goals import (
     Thing,
 )
 from hoigen.planner.llm.base import PlannerRequest
+from hoigen.planner.llm.grammar import (
+    DETERMINERS,
+    PEOPLE,
+    PRONOUNS,
+    Clause,
+    clean_phrase,
+    is_pronoun,
+    parse_clauses,
+    quantity,
+    singular,
+    words,
+)
 from hoigen.planner.relations import (
+    POSITION_RELATIONS,
+    WALL,
     Placement,
     PlacementProgram,
     RelationProgram,
@@ -54,6 +70,10 @@ GOAL_KEYWORD_BONUS = 0.1
 # Cosine similarity a phrase needs to name an object when no word of it matches.
 OBJECT_THRESHOLD = 0.55
 YAW_STEP_DEG = 90.0
+# A plural noun fits an object when its head word is one of the object's words (score >= 2).
+NOUN_FITS_SCORE = 2.0
+NEAR_GAP_M = 0.3  # "near the sofa": a looser gap than "next to"
+CLOSER_GAP_M = 0.1  # "closer to the desk": this gap, or half the present one if that is less
 
 # --- the sentence-embedding model -----------------------------------------------------------------
 
@@ -99,134 +119,117 @@ def goal_scores(text: str) -> list[tuple[float, Goal]]:
     when one of its keywords is in the text."""
     matrix, owner = _goal_embeddings()
     sims = matrix @ embed([text])[0]
-    words = set(_words(text))
+    said = set(words(text))
     out = []
     for i, goal in enumerate(GOALS):
         best = max(float(s) for s, o in zip(sims, owner) if o == i)
-        if words & set(goal.keywords):
+        if said & set(goal.keywords):
             best += GOAL_KEYWORD_BONUS
         out.append((best, goal))
     out.sort(key=lambda pair: -pair[0])
     return out
 
 
-# --- words and object mentions --------------------------------------------------------------------
-
-_DETERMINERS = {
-    "the",
-    "a",
-    "an",
-    "my",
-    "your",
-    "our",
-    "this",
-    "that",
-    "these",
-    "those",
-    "some",
-    "his",
-    "her",
-    "their",
-}
-_PRONOUNS = {"it", "them", "itself"}
-_PEOPLE = {"me", "us", "myself", "ourselves", "you", "yourself"}
-_FILLER_TAIL = re.compile(r"\s+(?:for me|please|thanks|thank you|now|too|as well)$")
-
-
-def _words(text: str) -> list[str]:
-    return re.findall(r"[a-z]+|\d+(?:\.\d+)?", text.lower().replace("_", " "))
-
-
-def _singular(word: str) -> str:
-    if len(word) > 4 and word.endswith("es") and word[:-2].endswith(("x", "s", "ch", "sh")):
-        return word[:-2]
-    if len(word) > 3 and word.endswith("s") and not word.endswith("ss"):
-        return word[:-1]
-    return word
+# --- object mentions ------------------------------------------------------------------------------
 
 
 def _vocabulary(thing: Thing) -> set[str]:
-    vocab = set(_words(thing.name)) | set(_words(thing.category)) | set(_words(thing.word))
+    vocab = set(words(thing.name)) | set(words(thing.category)) | set(words(thing.word))
     for phrase in SYNONYMS.get(thing.kind, ()):
-        vocab |= set(_words(phrase))
+        vocab |= set(words(phrase))
     for adjective, alternatives in ADJECTIVES.items():
         if adjective in vocab:
             vocab |= set(alternatives)
-    return {_singular(w) for w in vocab} | vocab
+    return {singular(w) for w in vocab} | vocab
 
 
 def _phrases(thing: Thing) -> list[str]:
     """Whole phrases that name `thing` in running text."""
-    out = {" ".join(_words(thing.name)), " ".join(_words(thing.category)), thing.word}
+    out = {" ".join(words(thing.name)), " ".join(words(thing.category)), thing.word}
     out |= set(SYNONYMS.get(thing.kind, ()))
     return sorted((p for p in out if p), key=len, reverse=True)
 
 
-def _clean_phrase(phrase: str) -> str:
-    phrase = _FILLER_TAIL.sub("", phrase.strip().lower().rstrip(".!?"))
-    words = phrase.split()
-    while words and words[0] in _DETERMINERS:
-        words = words[1:]
-    return " ".join(words)
-
-
 class Resolver:
     """Finds the scene object a phrase means: exact name, words of name/category/synonyms (with
-    fuzzy spelling), then embedding similarity of the phrase to each object's name+category."""
+    fuzzy spelling), then embedding similarity of the phrase to each object's name+category.
+    A plural or quantified phrase ('the boxes', 'both chairs') means every object its noun fits.
+    `last` holds what the latest phrase meant, for a following 'it' / 'them'."""
 
     def __init__(self, index: SceneIndex):
         self.index = index
         self.vocab = {t.name: _vocabulary(t) for t in index.things}
-        self.last: Thing | None = None
+        self.last: list[Thing] = []
 
-    def _word_score(self, thing: Thing, words: list[str]) -> float:
-        if not words:
+    def _word_score(self, thing: Thing, phrase_words: list[str]) -> float:
+        if not phrase_words:
             return 0.0
-        joined = " ".join(words)
-        name = " ".join(_words(thing.name))
+        joined = " ".join(phrase_words)
+        name = " ".join(words(thing.name))
         if joined == name or joined == thing.name.lower():
             return 10.0
         if len(joined) >= 3 and re.search(rf"\b{re.escape(joined)}\b", name):
             return 5.0
         vocab = self.vocab[thing.name]
-        head = _singular(words[-1])
+        head = singular(phrase_words[-1])
 
         def known(word: str) -> bool:
-            word = _singular(word)
+            word = singular(word)
             return word in vocab or bool(difflib.get_close_matches(word, vocab, n=1, cutoff=0.85))
 
         if not known(head):
             return 0.0
-        hits = sum(known(w) for w in words)
-        return 2.0 + hits / len(words) + (0.5 if head in set(_words(thing.name)) else 0.0)
+        hits = sum(known(w) for w in phrase_words)
+        return 2.0 + hits / len(phrase_words) + (0.5 if head in set(words(thing.name)) else 0.0)
+
+    def _not_found(self, phrase: str) -> PlanError:
+        names = ", ".join(t.name for t in self.index.things)
+        return PlanError(
+            f"The offline planner cannot find '{clean_phrase(phrase) or phrase}' in the scene; its "
+            f"objects are {names}."
+        )
+
+    def _antecedent(self, phrase: str) -> list[Thing]:
+        if not self.last:
+            raise PlanError(
+                f"The offline planner cannot tell what '{phrase}' refers to; name the object."
+            )
+        return self.last
 
     def resolve(self, phrase: str, mover: bool = False, exclude: tuple[str, ...] = ()) -> Thing:
-        text = _clean_phrase(phrase)
-        if text in _PRONOUNS:
-            if self.last is None:
-                raise PlanError(
-                    f"The offline planner cannot tell what '{phrase}' refers to; name the object."
-                )
-            return self.last
-        words = [w for w in _words(text) if w not in _DETERMINERS]
+        """The one object `phrase` names (movable ones first when `mover`)."""
+        text = clean_phrase(phrase)
+        if text in PRONOUNS:
+            return self._antecedent(phrase)[0]
+        phrase_words = [w for w in words(text) if w not in DETERMINERS]
         candidates = [t for t in self.index.things if t.name not in exclude]
-        scored = [(self._word_score(t, words), t) for t in candidates]
+        scored = [(self._word_score(t, phrase_words), t) for t in candidates]
         best = max((s for s, _ in scored), default=0.0)
         if best > 0:
             pool = [t for s, t in scored if s == best]
         else:
             pool = self._by_embedding(text, candidates)
         if not pool:
-            names = ", ".join(t.name for t in self.index.things)
-            raise PlanError(
-                f"The offline planner cannot find '{text or phrase}' in the scene; its objects are "
-                f"{names}."
-            )
+            raise self._not_found(phrase)
         if mover:
             pool.sort(key=lambda t: (t.static, t.index))
-        thing = pool[0]
-        self.last = thing
-        return thing
+        self.last = [pool[0]]
+        return pool[0]
+
+    def resolve_movers(self, phrase: str) -> list[Thing]:
+        """The objects a mover phrase names: one, or every movable object its plural noun fits
+        ('the boxes', 'all the chairs'), in scene order; 'it' / 'them': the previous phrase's."""
+        if clean_phrase(phrase) in PRONOUNS:
+            return self._antecedent(phrase)
+        asked = quantity(phrase)
+        if not asked.plural:
+            return [self.resolve(phrase, mover=True)]
+        fits = [t for t in self.index.things
+                if not t.static and self._word_score(t, asked.words) >= NOUN_FITS_SCORE]
+        if not fits:
+            raise self._not_found(phrase)
+        self.last = fits
+        return fits
 
     def _by_embedding(self, text: str, candidates: list[Thing]) -> list[Thing]:
         if not text or not candidates:
@@ -238,7 +241,7 @@ class Resolver:
 
     def mentions(self, text: str) -> list[Thing]:
         """Scene objects that `text` names, in the order they are first mentioned."""
-        lowered = " " + " ".join(_words(text)) + " "
+        lowered = " " + " ".join(words(text)) + " "
         found = []
         for t in self.index.things:
             positions = []
@@ -253,149 +256,57 @@ class Resolver:
 
 # --- explicit placements --------------------------------------------------------------------------
 
-_LEAD = re.compile(
-    r"^(?:(?:please|kindly|now|also|first|next|finally|then|and|ok|okay)\s+|"
-    r"(?:could|can|would|will)\s+you\s+(?:please\s+)?|i\s+(?:want|would like|need)\s+(?:you\s+)?to\s+|"
-    r"let'?s\s+|let\s+us\s+)+"
-)
-_VERB = re.compile(
-    r"^(?P<verb>put|place|move|set|bring|carry|take|push|pull|slide|drag|position|stand|shift|"
-    r"relocate|lay|get)\s+(?P<rest>.+)$"
-)
-_NUMBER = r"(?:\d+(?:\.\d+)?|\.\d+|a|one|two|three|half a)"
-_UNIT = r"(?:m|meters?|metres?|cm|centimet(?:er|re)s?|ft|feet|foot)"
-_DIST = rf"(?:{_NUMBER}\s*{_UNIT}\s+(?:away\s+)?(?:to\s+the\s+|on\s+the\s+)?)"
-# (pattern, relation, direction or None for "pick a free side"); the longest match wins a tie.
-_PREPOSITIONS: tuple[tuple[str, str, str | None], ...] = (
-    (r"on\s+top\s+of|onto|on\s+to|upon|on", "on", None),
-    *(
-        (rf"{_DIST}?(?:to\s+the\s+|on\s+the\s+)?{d}(?:\s+side)?\s+of", "adjacent", d)
-        for d in ("north", "south", "east", "west", "left", "right")
-    ),
-    (rf"{_DIST}?in\s+front\s+of", "adjacent", "front"),
-    (rf"{_DIST}?(?:behind|in\s+back\s+of|at\s+the\s+back\s+of)", "adjacent", "behind"),
-    (rf"{_DIST}(?:away\s+)?from", "adjacent", None),
-    (
-        r"(?:right\s+)?next\s+to|beside|besides|alongside|close\s+to|near|by|against|to",
-        "adjacent",
-        None,
-    ),
-)
-_FACING_TAIL = re.compile(
-    r"\s+(?:facing|so\s+(?:that\s+)?it\s+faces|to\s+face|and\s+(?:face|turn)\s+it\s+(?:to|toward|towards|at))\s+(?P<face>.+)$"
-)
-_FACE_PATTERNS = (
-    re.compile(
-        r"^(?:face|turn|rotate|point|orient|angle|spin)\s+(?P<obj>.+?)\s+(?:so\s+(?:that\s+)?it\s+faces|"
-        r"so\s+it\s+is\s+facing|to\s+face|towards|toward|facing|to|at)\s+(?P<ref>.+)$"
-    ),
-    re.compile(r"^(?:make|have|let)\s+(?P<obj>.+?)\s+face\s+(?P<ref>.+)$"),
-    re.compile(r"^(?P<obj>.+?)\s+(?:should\s+)?(?:faces?|facing)\s+(?P<ref>.+)$"),
-)
-_CLAUSE_SPLIT = re.compile(r"\s*(?:,|;|\.(?=\s|$)|\band\s+then\b|\bthen\b|\band\b)\s*")
+
+def _clause_objects(clause: Clause, resolver: Resolver) -> tuple[list[Thing], Thing | None]:
+    """The objects a clause moves and its reference (None for a wall or corner that names none);
+    'both' / 'two' keep the movers nearest the reference."""
+    movers = resolver.resolve_movers(clause.obj)
+    ref = None
+    if clause.ref or clause.relation not in ("wall", "corner"):
+        exclude = (movers[0].name,) if len(movers) == 1 else ()
+        ref = resolver.resolve(clause.ref, exclude=exclude)
+        movers = [t for t in movers if t.name != ref.name]
+    count = quantity(clause.obj).count
+    if count is not None and len(movers) > count:
+        origin = ref.xy if ref is not None else resolver.index.human_xy
+        nearest = sorted(movers, key=lambda t: float(np.linalg.norm(t.xy - origin)))[:count]
+        movers = [t for t in movers if t in nearest]
+    return movers, ref
 
 
-def _metres(text: str) -> float | None:
-    m = re.search(rf"({_NUMBER})\s*({_UNIT})\b", text)
-    if not m:
-        return None
-    number, unit = m.group(1), m.group(2)
-    value = {"a": 1.0, "one": 1.0, "two": 2.0, "three": 3.0, "half a": 0.5}.get(number)
-    value = float(number) if value is None else value
-    if unit.startswith("c"):
-        value /= 100.0
-    elif unit.startswith(("f",)):
-        value *= 0.3048
-    return value
-
-
-@dataclass
-class Clause:
-    relation: str  # on | adjacent | facing
-    obj: str
-    ref: str
-    direction: str | None = None
-    distance: float | None = None
-    loose: bool = False  # "near": a larger default gap
-    face: str | None = None
-    text: str = ""  # the clause as written
-
-
-def _parse_placement(rest: str) -> Clause | None:
-    padded = f" {rest} "
-    best = None
-    for pattern, relation, direction in _PREPOSITIONS:
-        for m in re.finditer(rf"\s({pattern})\s", padded):
-            start, end = m.start(1), m.end(1)
-            if start <= 1:
-                continue  # needs an object before it
-            key = (start, -(end - start))
-            if best is None or key < best[0]:
-                best = (key, start, end, relation, direction, m.group(1))
-            break
-    if best is None:
-        return None
-    _, start, end, relation, direction, matched = best
-    obj = padded[:start].strip()
-    ref = padded[end:].strip()
-    if not obj or not ref:
-        return None
-    face = None
-    m = _FACING_TAIL.search(" " + ref)
-    if m:
-        face = m.group("face").strip()
-        ref = (" " + ref)[: m.start()].strip()
-    return Clause(
-        relation=relation,
-        obj=obj,
-        ref=ref,
-        direction=direction,
-        distance=_metres(matched),
-        loose=matched.startswith(("near", "close")),
-        face=face,
+def _place(c: Clause, obj: Thing, ref: Thing | None, builder: ProgramBuilder) -> str:
+    """Add the relations that put `obj` where clause `c` says; returns a note for the reasoning."""
+    if c.relation == "on":
+        builder.on(obj.name, ref.name)
+        return f"'{obj.name}' goes on '{ref.name}'"
+    if c.relation in ("wall", "corner"):
+        walls = builder.against_walls(obj.name, c.walls, corner=c.relation == "corner",
+                                      near=None if ref is None else ref.name)
+        where = " and ".join(walls)
+        return f"'{obj.name}' goes " + (f"into the {'-'.join(walls)} corner" if len(walls) > 1
+                                        else f"against the {where} wall")
+    if c.relation == "facing":
+        builder.facing(obj.name, ref.name)
+        return f"'{obj.name}' turns to face '{ref.name}'"
+    if c.relation == "closer":
+        side, gap_now = builder.side_of(obj.name, ref.name)
+        gap = min(CLOSER_GAP_M, 0.5 * gap_now)
+        side = builder.adjacent_or_other_side(obj.name, ref.name, side, gap)
+        return f"'{obj.name}' goes closer to '{ref.name}', {gap:g} m from its {side}"
+    gap = c.distance if c.distance is not None else (DEFAULT_GAP_M if c.direction else NEXT_TO_GAP_M)
+    if c.loose and c.distance is None:
+        gap = NEAR_GAP_M
+    if c.direction is not None:
+        side = builder.adjacent_or_other_side(obj.name, ref.name, c.direction, gap)
+        return f"'{obj.name}' goes {gap:g} m {side} of '{ref.name}'"
+    sides = ("right", "left", "front", "behind")
+    side = builder.try_adjacent(
+        obj.name, ref.name, sides, (gap, gap + 0.2, gap + 0.5), closest_first=True
     )
-
-
-def parse_clauses(text: str) -> tuple[list[Clause], list[str]]:
-    """Explicit placement clauses in `text`, and the clauses that are not placements."""
-    clauses: list[Clause] = []
-    leftovers: list[str] = []
-    pending: list[
-        str
-    ] = []  # "put the lamp and the chair next to the sofa": objects waiting for a place
-    last_verb = None
-    for raw in _CLAUSE_SPLIT.split(text.strip().lower()):
-        part = _LEAD.sub("", raw.strip()).strip()
-        if not part:
-            continue
-        face = next((p.match(part) for p in _FACE_PATTERNS if p.match(part)), None)
-        if face and not _VERB.match(part):
-            clauses.append(Clause("facing", face.group("obj"), face.group("ref"), text=raw.strip()))
-            continue
-        verb = _VERB.match(part)
-        if verb is None and last_verb is not None:
-            verb = _VERB.match(f"{last_verb} {part}")
-        if verb is None:
-            leftovers.append(raw.strip())
-            continue
-        last_verb = verb.group("verb")
-        placement = _parse_placement(verb.group("rest"))
-        if placement is None:
-            rest = verb.group("rest")
-            if len(_words(rest)) <= 4 and not re.search(
-                r"\b(?:up|away|out|ready|down|for)\b", rest
-            ):
-                pending.append(rest)
-            else:
-                leftovers.append(raw.strip())
-            continue
-        placement.text = raw.strip()
-        for obj in pending:
-            clauses.append(Clause(**{**placement.__dict__, "obj": obj}))
-        pending = []
-        clauses.append(placement)
-    leftovers.extend(pending)
-    return clauses, leftovers
+    if side is None:
+        builder.adjacent(obj.name, ref.name, sides[0], gap)
+        side = sides[0]
+    return f"'{obj.name}' goes next to '{ref.name}' at its {side}"
 
 
 def _apply_clauses(
@@ -407,45 +318,19 @@ def _apply_clauses(
     unresolved = []
     for c in clauses:
         try:
-            obj = resolver.resolve(c.obj, mover=True)
-            ref = resolver.resolve(c.ref, exclude=(obj.name,))
+            objs, ref = _clause_objects(c, resolver)
         except PlanError as err:
-            if _clean_phrase(c.obj) not in _PEOPLE:
+            if clean_phrase(c.obj) not in PEOPLE:
                 raise
             unresolved.append((c, err))  # "get me to the door" is a goal, not a placement
             continue
-        resolver.last = obj  # "... and face it to the desk": "it" is the moved object
-        if c.relation == "on":
-            builder.on(obj.name, ref.name)
-            notes.append(f"'{obj.name}' goes on '{ref.name}'")
-        elif c.relation == "adjacent":
-            gap = (
-                c.distance
-                if c.distance is not None
-                else (DEFAULT_GAP_M if c.direction else NEXT_TO_GAP_M)
-            )
-            if c.loose and c.distance is None:
-                gap = 0.3
-            if c.direction is not None:
-                builder.adjacent(obj.name, ref.name, c.direction, gap)
-                notes.append(f"'{obj.name}' goes {gap:g} m {c.direction} of '{ref.name}'")
-            else:
-                sides = ("right", "left", "front", "behind")
-                side = builder.try_adjacent(
-                    obj.name, ref.name, sides, (gap, gap + 0.2, gap + 0.5), closest_first=True
-                )
-                if side is None:
-                    builder.adjacent(obj.name, ref.name, sides[0], gap)
-                    side = sides[0]
-                notes.append(f"'{obj.name}' goes next to '{ref.name}' at its {side}")
-        else:
-            builder.facing(obj.name, ref.name)
-            notes.append(f"'{obj.name}' turns to face '{ref.name}'")
-        if c.face is not None:
-            target = resolver.resolve(c.face, exclude=(obj.name,))
-            builder.facing(obj.name, target.name)
-            notes.append(f"'{obj.name}' faces '{target.name}'")
-            resolver.last = obj
+        for obj in objs:
+            notes.append(_place(c, obj, ref, builder))
+            if c.face is not None:
+                target = resolver.resolve(c.face, exclude=(obj.name,))
+                builder.facing(obj.name, target.name)
+                notes.append(f"'{obj.name}' faces '{target.name}'")
+        resolver.last = objs  # "... and face it to the desk": "it" is what was moved
     return notes, unresolved
 
 
@@ -505,14 +390,19 @@ def _round_yaw(yaw_deg: float) -> float:
 def naive_placements(program: RelationProgram, scene) -> PlacementProgram:
     """The direct-position baseline's answer for the same relations, computed the naive way (see
     the module docstring): centre offsets = gap, catalog-default top heights, yaw to 90°."""
+    from hoigen.planner.solver import wall_gaps
     from hoigen.scene.catalog import CATEGORIES
 
     index = SceneIndex(scene)
     xyz = {t.name: t.position.astype(float).copy() for t in index.things}
     yaw = {t.name: t.yaw_deg for t in index.things}
-    position_rel = [r for r in program.relations if r.relation in ("on", "adjacent")]
+    # Walls last, so that a wall slides an object from where its other relations put it.
+    position_rel = sorted(
+        (r for r in program.relations if r.relation in POSITION_RELATIONS),
+        key=lambda r: r.relation == "against",
+    )
     movers = list(dict.fromkeys(r.object for r in program.relations))
-    done: set[str] = {
+    done: set[str] = {WALL} | {
         t.name for t in index.things if t.name not in {r.object for r in position_rel}
     }
     pending = list(position_rel)
@@ -522,7 +412,13 @@ def naive_placements(program: RelationProgram, scene) -> PlacementProgram:
             ready = pending[:1]
         for rel in ready:
             ref = rel.reference
-            if rel.relation == "on":
+            if rel.relation == "against":  # the centre, not the footprint, goes to the gap
+                d = np.array(WORLD_DIRECTIONS[rel.direction], dtype=float)
+                centre = xyz[rel.object][:2]
+                reach = float(wall_gaps(index.room, centre[None, None], d)[0])
+                x, y = centre + d * (reach - float(rel.distance or 0.0))
+                xyz[rel.object] = np.array([x, y, 0.0])
+            elif rel.relation == "on":
                 category = index[ref].category
                 cat = CATEGORIES.get(category)
                 if cat is not None and cat.support_top is not None:
