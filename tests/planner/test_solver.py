@@ -295,3 +295,17 @@ def test_against_a_wall_of_an_l_shaped_room(tmp_path):
     assert wall_gaps(ell, square + [2.0, 0.0], np.array([0.0, 1.0]))[0] == pytest.approx(0.5)
     assert wall_gaps(ell, square, np.array([0.0, 1.0]))[0] == pytest.approx(2.5)
     assert wall_gaps(ell, square + [5.0, 0.0], np.array([0.0, 1.0]))[0] == 0.0  # outside
+
+
+def test_a_monitor_turned_to_its_chair_keeps_clear_of_a_box_on_the_same_desk():
+    """The case that was placed 3 cm apart, the box under the monitor's overhang."""
+    from pathlib import Path
+
+    from hoigen.planner.llm import make_backend
+    from hoigen.planner.pipeline import make_plan
+
+    scene = load_scene(Path(__file__).resolve().parents[2] / "examples" / "office.json")
+    result = make_plan(scene, "set up a workspace and put the file box on the desk",
+                       make_backend("offline"), with_paths=False)
+    monitor, box = (footprint(scene, result.scene_map, n) for n in ("monitor", "file_box"))
+    assert monitor.distance(box) >= 0.05

@@ -394,6 +394,28 @@ class _Solver:
     def inside_room(self, polys: np.ndarray) -> np.ndarray:
         return shapely.contains(self.room_check, polys)
 
+    def support_of(self, name: str) -> str | None:
+        """The object whose top `name` goes on (None: the floor)."""
+        return next((r.reference for r in self.constraints(name) if r.relation == "on"), None)
+
+    def neighbours(self, name: str) -> list[str]:
+        """Settled objects standing on the top `name` goes on (none for the floor)."""
+        support = self.support_of(name)
+        if support is None:
+            return []
+        return [o for o in self.obstacles(name)
+                if standing_on(self.bodies, self.poses, o, HEIGHT_TOLERANCE_M) == support]
+
+    def crowded(self, name: str, polys: np.ndarray, clearance_m: float) -> np.ndarray:
+        """(K,) whether each candidate footprint comes closer than `clearance_m` to something
+        on the same top."""
+        others = [self.bodies[o].footprint_at(self.poses[o].xy, self.poses[o].yaw_rad)
+                  for o in self.neighbours(name)]
+        if not others or clearance_m <= 0:
+            return np.zeros(len(polys), dtype=bool)
+        gaps = shapely.distance(np.asarray(polys)[:, None], np.asarray(others, dtype=object)[None])
+        return gaps.min(axis=1) < clearance_m
+
     def adjacent_target(self, rel, yaw_rad: float) -> np.ndarray:
         """Centre (2,) that puts the object at the relation's gap, centred on the reference."""
         ref_body, ref_pose = self.bodies[rel.reference], self.poses[rel.reference]
@@ -448,11 +470,14 @@ class _Solver:
             out[:, j] = np.where(gap < -POSITION_TOLERANCE_M, np.inf, err)
         return out
 
-    def feasible(self, name: str, pose: Pose, allowed: np.ndarray | None = None) -> bool:
-        """Inside the room, free of obstacles and, given `allowed` (R,), within those deviations
-        from the relations."""
+    def feasible(
+        self, name: str, pose: Pose, allowed: np.ndarray | None = None,
+        clearance_m: float = SAME_SUPPORT_CLEARANCE_M,
+    ) -> bool:
+        """Inside the room, free of obstacles, `clearance_m` from the things on the same top and,
+        given `allowed` (R,), within those deviations from the relations."""
         poly = np.array([self.bodies[name].footprint_at(pose.xy, pose.yaw_rad)])
-        if not self.inside_room(poly)[0]:
+        if not self.inside_room(poly)[0] or self.crowded(name, poly, clearance_m)[0]:
             return False
         if allowed is not None:
             errs = self.relation_errors(name, pose.xy[None], pose.yaw_rad, poly)[0]
@@ -570,43 +595,59 @@ class _Solver:
         order = np.argsort(np.linalg.norm(cands - preferred, axis=1), kind="stable")
         cands = cands[order]
         obstacles = self.obstacles(name)
-        taken = [
-            o for o in obstacles
-            if standing_on(self.bodies, self.poses, o, HEIGHT_TOLERANCE_M) == support
-        ]
-        neighbours = [self.bodies[o].footprint_at(self.poses[o].xy, self.poses[o].yaw_rad)
-                      for o in taken]
+        taken = self.neighbours(name)
         inside_top = top.buffer(ROOM_TOLERANCE_M, join_style="mitre")
         # First with room to spare between things on the same top, then touching if need be.
-        for clearance in (SAME_SUPPORT_CLEARANCE_M, 0.0):
+        for clearance in (SAME_SUPPORT_CLEARANCE_M, 0.0) if taken else (0.0,):
             for xy in cands:
                 cyaw = self.facing_yaw(name, xy, yaw)
-                poly = body.footprint_at(xy, cyaw)
-                if not inside_top.contains(poly) or not self.inside_room(np.array([poly]))[0]:
+                poly = np.array([body.footprint_at(xy, cyaw)])
+                if not inside_top.contains(poly[0]) or not self.inside_room(poly)[0]:
                     continue
-                if clearance and any(poly.distance(n) < clearance for n in neighbours):
+                if self.crowded(name, poly, clearance)[0]:
                     continue
-                if self.blocked(name, np.array([poly]), z_top, obstacles)[0]:
+                if self.blocked(name, poly, z_top, obstacles)[0]:
                     continue
-                if not clearance and neighbours:
-                    self.notes.append(
-                        f"{name}: '{support}' has no room to keep {SAME_SUPPORT_CLEARANCE_M * 100:.0f}"
-                        f" cm from {_join(taken)}, so they stand closer."
-                    )
+                if taken and not clearance:
+                    self.notes.append(self._crowded_note(name, support, taken))
                 return make_pose(xy, z_top, cyaw)
-            if not neighbours:
-                break
         what = f"it is taken by {_join(taken)}" if taken else "nothing free is large enough"
         raise PlanError(
             f"There is no free spot for '{name}' on top of '{support}': {what}; put '{name}' "
             "somewhere else or move those first."
         )
 
+    def _crowded_note(self, name: str, support: str, others: Sequence[str]) -> str:
+        return (f"{name}: '{support}' has no room to keep {SAME_SUPPORT_CLEARANCE_M * 100:.0f} cm "
+                f"from {_join(others)}, so they stand closer.")
+
     def resolve(self, name: str, pose: Pose, describe: str, allowed: np.ndarray | None = None) -> Pose:
-        """The smallest move (rings of growing radius) to a free spot that keeps the relations."""
+        """The smallest move (rings of growing radius) to a free spot that keeps the relations,
+        first keeping clear of the things on the same top, then (if need be) touching them."""
+        allowed = self.allowed_errors(name, pose) if allowed is None else allowed
+        crowd = self.neighbours(name)
+        for clearance in (SAME_SUPPORT_CLEARANCE_M, 0.0) if crowd else (0.0,):
+            if crowd and not clearance and self.feasible(name, pose, allowed, clearance_m=0.0):
+                self.notes.append(self._crowded_note(name, self.support_of(name), crowd))
+                return pose
+            found = self._ring_search(name, pose, allowed, clearance)
+            if found is not None:
+                return found
+        body = self.bodies[name]
+        blockers = self.blockers(name, pose)
+        poly = body.footprint_at(pose.xy, pose.yaw_rad)
+        if not self.room_check.contains(poly):
+            blockers.append("the walls")
+        raise PlanError(
+            f"There is no free spot for '{name}' ({describe}): the space is taken by "
+            f"{_join(blockers) or 'other objects'}; choose another direction, distance or "
+            "reference, or move those objects too."
+        )
+
+    def _ring_search(self, name: str, pose: Pose, allowed: np.ndarray, clearance_m: float):
+        """The nearest free pose on rings around `pose` within `allowed`, or None."""
         body = self.bodies[name]
         obstacles = self.obstacles(name)
-        allowed = self.allowed_errors(name, pose) if allowed is None else allowed
         n_rings = int(round(MAX_DISPLACEMENT_M / RING_STEP_M))
         for k in range(1, n_rings + 1):
             r = k * RING_STEP_M
@@ -623,6 +664,7 @@ class _Solver:
                 continue
             idx = np.nonzero(ok)[0]
             free = ~self.blocked(name, polys[idx], pose.z, obstacles)
+            free &= ~self.crowded(name, polys[idx], clearance_m)
             if free.any():
                 # Among the ring's free spots, the one that keeps the relations best.
                 cand = idx[free]
@@ -632,15 +674,7 @@ class _Solver:
                     f"{_join(self.blockers(name, pose)) or 'a collision'}."
                 )
                 return make_pose(xys[best], pose.z, pose.yaw_rad)
-        blockers = self.blockers(name, pose)
-        poly = body.footprint_at(pose.xy, pose.yaw_rad)
-        if not self.room_check.contains(poly):
-            blockers.append("the walls")
-        raise PlanError(
-            f"There is no free spot for '{name}' ({describe}): the space is taken by "
-            f"{_join(blockers) or 'other objects'}; choose another direction, distance or "
-            "reference, or move those objects too."
-        )
+        return None
 
     # -- facing --
     def apply_facing(self) -> None:
