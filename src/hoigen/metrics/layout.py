@@ -276,7 +276,11 @@ def intersection_volume_m3(a: trimesh.Trimesh, b: trimesh.Trimesh) -> float:
     solid is measured by its convex hull, which can only overstate an overlap."""
     solids = [m if m.is_volume else m.convex_hull for m in (a, b)]
     common = trimesh.boolean.intersection(solids, engine="manifold")
-    return float(common.volume) if len(common.faces) else 0.0
+    if not len(common.faces):
+        return 0.0
+    with np.errstate(invalid="ignore", divide="ignore"):  # a sliver of zero volume
+        volume = float(common.volume)
+    return volume if math.isfinite(volume) and volume > 0.0 else 0.0
 
 
 def _angle_deg(u: np.ndarray, v: np.ndarray) -> float | None:
@@ -449,7 +453,9 @@ def _pair_problem(layout: _Layout, rel: ExpectedRelation, obj: str, ref: str) ->
         wanted = _direction_xy(rel.direction, ref_pose.yaw_rad)
         angle = _angle_deg(wanted, pose.xy - ref_pose.xy)
         if angle is None or angle > DIRECTION_SECTOR_DEG / 2:
-            return f"'{obj}' is not {rel.direction} of '{ref}'"
+            where = {"front": "in front of", "behind": "behind"}.get(rel.direction,
+                                                                    f"{rel.direction} of")
+            return f"'{obj}' is not {where} '{ref}'"
     return None
 
 
