@@ -129,3 +129,41 @@ def test_cli_prints_rows_per_split_the_paper_apart_and_every_problem(tmp_path, e
         capture_output=True, text=True, env=env,
     )
     assert bad.returncode != 0 and "does not exist" in bad.stderr and "Traceback" not in bad.stderr
+
+
+def test_the_example_evaluation_file_is_split_and_labelled():
+    from hoigen.metrics.layout import check_names
+    from hoigen.scene import load_scene
+
+    items = load_instructions(EXAMPLES / "instructions.jsonl")
+    held_out = [i for i in items if i.split == "held_out"]
+    assert len(held_out) >= 40 and len(items) - len(held_out) >= 25
+    scenes = {}
+    for item in items:
+        scene = scenes.setdefault(item.scene_path, load_scene(item.scene_path))
+        assert check_names(scene, item.expect) == [], item.line
+
+
+def test_every_seen_example_plans_with_paths_and_no_position_error():
+    """The whole pipeline (solver checks, ordering, A*) on the lines the goal library was written
+    from, scored by the layout metric from the written plan."""
+    from hoigen.metrics.layout import score_layout
+    from hoigen.planner.llm import make_backend
+    from hoigen.planner.pipeline import make_plan, plan_document
+    from hoigen.scene import load_scene
+
+    scenes = {}
+    failed = []
+    for item in load_instructions(EXAMPLES / "instructions.jsonl"):
+        if item.split != "seen":
+            continue
+        scene = scenes.setdefault(item.scene_path, load_scene(item.scene_path))
+        try:
+            result = make_plan(scene, item.instruction, make_backend("offline"))
+        except HoigenError as err:
+            failed.append(f"line {item.line} '{item.instruction}': {err}")
+            continue
+        assert result.scene_map.moved() and len(result.paths) == len(result.steps)
+        doc = json.loads(json.dumps(plan_document(result)))
+        assert score_layout(scene, doc, item.expect).position_errors == 0, item.line
+    assert failed == []
