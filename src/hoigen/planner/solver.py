@@ -3,8 +3,9 @@
 The paper's Algorithm 1 (supplement §A), made robust: a scene graph with edges reference →
 object for `on`/`adjacent`, visited in topological order from the static and unmoved objects;
 `on` samples a free spot on the support's top, `adjacent` keeps the free gap between the two
-footprints, several predecessors are averaged, and a leftover overlap is resolved by the smallest
-move that keeps the relations. `facing` turns objects once all positions are known.
+footprints, `against` slides an object to its gap from a wall (two walls: a corner), several
+predecessors are averaged, and a leftover overlap is resolved by the smallest move that keeps
+the relations. `facing` turns objects once all positions are known.
 `layout_errors` checks a finished layout against the real meshes (used by tests and evaluation).
 """
 
@@ -56,6 +57,7 @@ FACING_TOLERANCE_RAD = math.radians(30.0)  # layout check: front within 30° of 
 PENETRATION_VOLUME_M3 = 1e-6  # layout check: 1 cm³ of intersection ...
 PENETRATION_DEPTH_M = 0.01  # ... or 1 cm deep (fallback when a boolean is impossible)
 FACING_ITERATIONS = 4
+SAME_SUPPORT_CLEARANCE_M = 0.05  # free gap between things on one top, where the top has room
 
 
 @dataclass(frozen=True)
@@ -262,6 +264,33 @@ def direction_vector(direction: str, reference_yaw_rad: float) -> np.ndarray:
     )
 
 
+_WALL_SLACK_M = 1e-7
+
+
+def wall_gaps(room: Polygon, rings: np.ndarray, d: np.ndarray) -> np.ndarray:
+    """(K,) free gap (m) from each footprint to the room's boundary along unit direction d (2,).
+
+    rings: (K, N, 2) footprint vertices, world frame. A vertex's gap is how far it can travel
+    along d inside the room (sliding along a wall parallel to d is free); a vertex outside the
+    room has gap 0. A footprint's gap is its vertices' smallest.
+    """
+    rings = np.asarray(rings, dtype=float)
+    starts = rings.reshape(-1, 2)
+    x0, y0, x1, y1 = room.bounds
+    ends = starts + np.asarray(d, dtype=float) * (math.hypot(x1 - x0, y1 - y0) + 1.0)
+    points = shapely.points(starts)
+    # A hair of slack, so that a vertex on a wall (after rounding) still slides along it.
+    grown = room.buffer(_WALL_SLACK_M, join_style="mitre")
+    free = shapely.intersection(shapely.linestrings(np.stack([starts, ends], axis=1)), grown)
+    gaps = np.where(shapely.get_num_geometries(free) == 1, shapely.length(free), 0.0)
+    gaps[shapely.distance(points, free) > _WALL_SLACK_M] = 0.0  # outside the room (or empty)
+    for i in np.nonzero(shapely.get_num_geometries(free) > 1)[0]:  # a room that is not convex
+        gaps[i] = max(
+            (p.length for p in free[i].geoms if p.distance(points[i]) <= _WALL_SLACK_M), default=0.0
+        )
+    return np.maximum(gaps - _WALL_SLACK_M, 0.0).reshape(rings.shape[:2]).min(axis=1)
+
+
 def footprint_gap(ref_poly: Polygon, obj_poly: Polygon, d: np.ndarray) -> float:
     """Free gap along unit direction d from the reference footprint to the object's (m)."""
     ref = np.asarray(ref_poly.exterior.coords)[:, :2] @ d
@@ -288,7 +317,7 @@ class _Solver:
         self.position_rels: dict[str, list] = {}
         self.facing: dict[str, Any] = {}
         for rel in self.relations:
-            for n in (rel.object, rel.reference):
+            for n in (rel.object,) if rel.relation == "against" else (rel.object, rel.reference):
                 if n not in self.bodies:
                     raise PlanError(f"Relation {_describe(rel)} names '{n}', which is not in the scene.")
             if rel.object == rel.reference:
@@ -365,6 +394,28 @@ class _Solver:
     def inside_room(self, polys: np.ndarray) -> np.ndarray:
         return shapely.contains(self.room_check, polys)
 
+    def support_of(self, name: str) -> str | None:
+        """The object whose top `name` goes on (None: the floor)."""
+        return next((r.reference for r in self.constraints(name) if r.relation == "on"), None)
+
+    def neighbours(self, name: str) -> list[str]:
+        """Settled objects standing on the top `name` goes on (none for the floor)."""
+        support = self.support_of(name)
+        if support is None:
+            return []
+        return [o for o in self.obstacles(name)
+                if standing_on(self.bodies, self.poses, o, HEIGHT_TOLERANCE_M) == support]
+
+    def crowded(self, name: str, polys: np.ndarray, clearance_m: float) -> np.ndarray:
+        """(K,) whether each candidate footprint comes closer than `clearance_m` to something
+        on the same top."""
+        others = [self.bodies[o].footprint_at(self.poses[o].xy, self.poses[o].yaw_rad)
+                  for o in self.neighbours(name)]
+        if not others or clearance_m <= 0:
+            return np.zeros(len(polys), dtype=bool)
+        gaps = shapely.distance(np.asarray(polys)[:, None], np.asarray(others, dtype=object)[None])
+        return gaps.min(axis=1) < clearance_m
+
     def adjacent_target(self, rel, yaw_rad: float) -> np.ndarray:
         """Centre (2,) that puts the object at the relation's gap, centred on the reference."""
         ref_body, ref_pose = self.bodies[rel.reference], self.poses[rel.reference]
@@ -394,6 +445,11 @@ class _Solver:
         rels = self.constraints(name)
         out = np.zeros((len(xys), len(rels)))
         for j, rel in enumerate(rels):
+            if rel.relation == "against":
+                d = direction_vector(rel.direction, 0.0)
+                rings = rotate_xy(self.bodies[name].footprint, yaw_rad)[None] + xys[:, None, :]
+                out[:, j] = np.abs(wall_gaps(self.room, rings, d) - float(rel.distance or 0.0))
+                continue
             ref_body, ref_pose = self.bodies[rel.reference], self.poses[rel.reference]
             if rel.relation == "on":
                 _, top = ref_body.support_at(ref_pose)
@@ -414,11 +470,14 @@ class _Solver:
             out[:, j] = np.where(gap < -POSITION_TOLERANCE_M, np.inf, err)
         return out
 
-    def feasible(self, name: str, pose: Pose, allowed: np.ndarray | None = None) -> bool:
-        """Inside the room, free of obstacles and, given `allowed` (R,), within those deviations
-        from the relations."""
+    def feasible(
+        self, name: str, pose: Pose, allowed: np.ndarray | None = None,
+        clearance_m: float = SAME_SUPPORT_CLEARANCE_M,
+    ) -> bool:
+        """Inside the room, free of obstacles, `clearance_m` from the things on the same top and,
+        given `allowed` (R,), within those deviations from the relations."""
         poly = np.array([self.bodies[name].footprint_at(pose.xy, pose.yaw_rad)])
-        if not self.inside_room(poly)[0]:
+        if not self.inside_room(poly)[0] or self.crowded(name, poly, clearance_m)[0]:
             return False
         if allowed is not None:
             errs = self.relation_errors(name, pose.xy[None], pose.yaw_rad, poly)[0]
@@ -436,6 +495,7 @@ class _Solver:
         rels = self.position_rels[name]
         ons = [r for r in rels if r.relation == "on"]
         adjacents = [r for r in rels if r.relation == "adjacent"]
+        walls = [r for r in rels if r.relation == "against"]
         current = self.poses[name]
         yaw = self.poses[adjacents[0].reference].yaw_rad if adjacents else current.yaw_rad
         preferred = None
@@ -456,11 +516,27 @@ class _Solver:
                     f"{name} is adjacent to {r.reference}, which stands above the floor; {name} is "
                     f"placed on the floor (add on({name}, …) to put it up there)."
                 )
-        pose = make_pose(preferred, z, yaw)
-        pose = self.clamp_into_room(name, pose)
+        if preferred is None:  # only walls: slide it from where it stands
+            yaw = self.facing_yaw(name, current.xy, yaw)
+            preferred = current.xy
+        pose = self.clamp_into_room(name, make_pose(preferred, z, yaw))
+        if walls:
+            pose = self.push_to_walls(name, pose, walls)
         if self.feasible(name, pose):
             return pose
         return self.resolve(name, pose, describe=", ".join(_describe(r) for r in rels))
+
+    def push_to_walls(self, name: str, pose: Pose, walls: Sequence) -> Pose:
+        """`pose` slid along each `against` relation's direction to its gap from that wall (the
+        second pass settles a corner of a room that is not a rectangle)."""
+        ring = rotate_xy(self.bodies[name].footprint, pose.yaw_rad)
+        xy = pose.xy
+        for _ in range(2):
+            for rel in walls:
+                d = direction_vector(rel.direction, 0.0)
+                gap = wall_gaps(self.room, (ring + xy)[None], d)[0]
+                xy = xy + d * (gap - float(rel.distance or 0.0))
+        return make_pose(xy, pose.z, pose.yaw_rad)
 
     def clamp_into_room(self, name: str, pose: Pose) -> Pose:
         body = self.bodies[name]
@@ -519,33 +595,59 @@ class _Solver:
         order = np.argsort(np.linalg.norm(cands - preferred, axis=1), kind="stable")
         cands = cands[order]
         obstacles = self.obstacles(name)
-        for chunk in range(0, len(cands), 64):
-            xys = cands[chunk : chunk + 64]
-            for xy in xys:
+        taken = self.neighbours(name)
+        inside_top = top.buffer(ROOM_TOLERANCE_M, join_style="mitre")
+        # First with room to spare between things on the same top, then touching if need be.
+        for clearance in (SAME_SUPPORT_CLEARANCE_M, 0.0) if taken else (0.0,):
+            for xy in cands:
                 cyaw = self.facing_yaw(name, xy, yaw)
                 poly = np.array([body.footprint_at(xy, cyaw)])
-                if not shapely.contains(top.buffer(ROOM_TOLERANCE_M, join_style="mitre"), poly[0]):
+                if not inside_top.contains(poly[0]) or not self.inside_room(poly)[0]:
                     continue
-                if not self.inside_room(poly)[0]:
+                if self.crowded(name, poly, clearance)[0]:
                     continue
                 if self.blocked(name, poly, z_top, obstacles)[0]:
                     continue
+                if taken and not clearance:
+                    self.notes.append(self._crowded_note(name, support, taken))
                 return make_pose(xy, z_top, cyaw)
-        taken = [
-            o for o in obstacles
-            if standing_on(self.bodies, self.poses, o, HEIGHT_TOLERANCE_M) == support
-        ]
         what = f"it is taken by {_join(taken)}" if taken else "nothing free is large enough"
         raise PlanError(
             f"There is no free spot for '{name}' on top of '{support}': {what}; put '{name}' "
             "somewhere else or move those first."
         )
 
+    def _crowded_note(self, name: str, support: str, others: Sequence[str]) -> str:
+        return (f"{name}: '{support}' has no room to keep {SAME_SUPPORT_CLEARANCE_M * 100:.0f} cm "
+                f"from {_join(others)}, so they stand closer.")
+
     def resolve(self, name: str, pose: Pose, describe: str, allowed: np.ndarray | None = None) -> Pose:
-        """The smallest move (rings of growing radius) to a free spot that keeps the relations."""
+        """The smallest move (rings of growing radius) to a free spot that keeps the relations,
+        first keeping clear of the things on the same top, then (if need be) touching them."""
+        allowed = self.allowed_errors(name, pose) if allowed is None else allowed
+        crowd = self.neighbours(name)
+        for clearance in (SAME_SUPPORT_CLEARANCE_M, 0.0) if crowd else (0.0,):
+            if crowd and not clearance and self.feasible(name, pose, allowed, clearance_m=0.0):
+                self.notes.append(self._crowded_note(name, self.support_of(name), crowd))
+                return pose
+            found = self._ring_search(name, pose, allowed, clearance)
+            if found is not None:
+                return found
+        body = self.bodies[name]
+        blockers = self.blockers(name, pose)
+        poly = body.footprint_at(pose.xy, pose.yaw_rad)
+        if not self.room_check.contains(poly):
+            blockers.append("the walls")
+        raise PlanError(
+            f"There is no free spot for '{name}' ({describe}): the space is taken by "
+            f"{_join(blockers) or 'other objects'}; choose another direction, distance or "
+            "reference, or move those objects too."
+        )
+
+    def _ring_search(self, name: str, pose: Pose, allowed: np.ndarray, clearance_m: float):
+        """The nearest free pose on rings around `pose` within `allowed`, or None."""
         body = self.bodies[name]
         obstacles = self.obstacles(name)
-        allowed = self.allowed_errors(name, pose) if allowed is None else allowed
         n_rings = int(round(MAX_DISPLACEMENT_M / RING_STEP_M))
         for k in range(1, n_rings + 1):
             r = k * RING_STEP_M
@@ -562,6 +664,7 @@ class _Solver:
                 continue
             idx = np.nonzero(ok)[0]
             free = ~self.blocked(name, polys[idx], pose.z, obstacles)
+            free &= ~self.crowded(name, polys[idx], clearance_m)
             if free.any():
                 # Among the ring's free spots, the one that keeps the relations best.
                 cand = idx[free]
@@ -571,15 +674,7 @@ class _Solver:
                     f"{_join(self.blockers(name, pose)) or 'a collision'}."
                 )
                 return make_pose(xys[best], pose.z, pose.yaw_rad)
-        blockers = self.blockers(name, pose)
-        poly = body.footprint_at(pose.xy, pose.yaw_rad)
-        if not self.room_check.contains(poly):
-            blockers.append("the walls")
-        raise PlanError(
-            f"There is no free spot for '{name}' ({describe}): the space is taken by "
-            f"{_join(blockers) or 'other objects'}; choose another direction, distance or "
-            "reference, or move those objects too."
-        )
+        return None
 
     # -- facing --
     def apply_facing(self) -> None:
@@ -612,7 +707,8 @@ class _Solver:
         graph.add_nodes_from(self.names)
         for name, rels in self.position_rels.items():
             for rel in rels:
-                graph.add_edge(rel.reference, name, relation=rel.relation)
+                if rel.relation != "against":  # the walls are no node: they never move
+                    graph.add_edge(rel.reference, name, relation=rel.relation)
         try:
             order = list(nx.lexicographical_topological_sort(graph, key=self.index.__getitem__))
         except nx.NetworkXUnfeasible:
@@ -713,8 +809,11 @@ def _sample_region(region: Polygon, rng: np.random.Generator, preferred: np.ndar
 
 
 def _describe(rel) -> str:
-    if getattr(rel, "relation", None) == "adjacent":
-        return f"adjacent({rel.object}, {rel.reference}, {rel.direction}, {float(rel.distance or 0):g})"
+    if getattr(rel, "relation", None) in ("adjacent", "against"):
+        return (
+            f"{rel.relation}({rel.object}, {rel.reference}, {rel.direction}, "
+            f"{float(rel.distance or 0):g})"
+        )
     return f"{rel.relation}({rel.object}, {rel.reference})"
 
 
