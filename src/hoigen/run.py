@@ -15,7 +15,15 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from hoigen import __version__
-from hoigen.conventions import GLB_FILE, MOTION_FILE, PLAN_FILE, PLAN_PICTURE, PREVIEW_FILE, RUN_MANIFEST, SCENE_FILE
+from hoigen.conventions import (
+    GLB_FILE,
+    MOTION_FILE,
+    PLAN_FILE,
+    PLAN_PICTURE,
+    PREVIEW_FILE,
+    RUN_MANIFEST,
+    SCENE_FILE,
+)
 from hoigen.errors import HoigenError
 from hoigen.io.atomic import write_text
 

@@ -22,7 +22,13 @@ import numpy as np
 from hoigen import __version__
 from hoigen.clip import Clip, concat, scene_object_tracks
 from hoigen.conventions import MOTION_FILE, PLAN_FILE, SCENE_FILE
-from hoigen.errors import HoigenError, NoGraspError, PlanError, SceneError, SynthesisError
+from hoigen.errors import (
+    HoigenError,
+    NoGraspError,
+    PlanError,
+    SceneError,
+    SynthesisError,
+)
 from hoigen.io.atomic import check_writable
 from hoigen.io.plan import Plan, PlanStep, load_plan
 from hoigen.registry import Registry

@@ -13,7 +13,6 @@ from hoigen.procedural.fingers import (
     grasp_clearance,
 )
 from hoigen.procedural.interaction import wrist_rotation, wrist_rotation_thumb
-from hoigen.scene.catalog import catalog_mesh
 from hoigen.scene.mesh import MeshSDF
 
 

@@ -16,7 +16,13 @@ import numpy as np
 import torch
 
 from hoigen.body.skeleton import BodyModel, local_points_world
-from hoigen.conventions import FINGER_CHAINS, FINGER_NAMES, JOINTS_PER_FINGER, NUM_HAND_JOINTS, WRIST
+from hoigen.conventions import (
+    FINGER_CHAINS,
+    FINGER_NAMES,
+    JOINTS_PER_FINGER,
+    NUM_HAND_JOINTS,
+    WRIST,
+)
 from hoigen.geometry.rotations import axis_angle_to_matrix
 
 PALM_NORMAL_REST = np.array([0.0, -1.0, 0.0])  # palmar direction of both hands at rest

@@ -8,9 +8,9 @@ down; the pelvis rests at the origin, so `trans` is the pelvis world position.
 from __future__ import annotations
 
 import copy
-from collections.abc import Callable, Sequence
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import NamedTuple, TypeVar
+from typing import NamedTuple
 
 import numpy as np
 import torch
@@ -27,6 +27,7 @@ from hoigen.conventions import (
     PARENTS,
     REFERENCE_HEIGHT_M,
 )
+from hoigen.derived import Derived
 from hoigen.geometry.rotations import axis_angle_to_matrix, matrix_to_axis_angle, rot_z
 
 # The tables below describe an adult of conventions.REFERENCE_HEIGHT_M.
@@ -260,10 +261,9 @@ class FootPoints(NamedTuple):
     names: tuple[str, ...]
 
 
-_T = TypeVar("_T")
 
 
-class BodyModel:
+class BodyModel(Derived):
     """A skeleton's parameters: rest offsets, parents, capsules, stature; math is in functions.
 
     rest_offsets: (55, 3) child minus parent in the rest frame, metres; parents: (55,) long;
@@ -298,16 +298,8 @@ class BodyModel:
     def dtype(self) -> torch.dtype:
         return self.rest_offsets.dtype
 
-    # --- data derived from the body ----------------------------------------------------------
-    def derived(self, key, build: Callable[[], _T]) -> _T:
-        """What `build()` computes from this body alone (hand points, the hand model, leg
-        geometry, the reach table), made on first use and kept on the body under `key`.
-        Copies (`to()`, copy.copy, pickling) start without it: their tensors may differ."""
-        cache = self.__dict__.setdefault("_derived", {})
-        if key not in cache:
-            cache[key] = build()
-        return cache[key]
-
+    # --- data derived from the body (Derived.derived: hand points, the hand model, leg geometry,
+    # the reach table); copies (`to()`, copy.copy, pickling) start without it.
     def __getstate__(self) -> dict:
         state = self.__dict__.copy()
         state.pop("_derived", None)

@@ -15,7 +15,13 @@ def _data_group(app: typer.Typer) -> typer.Typer:
 
 
 def _progress(label: str):
-    from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeElapsedColumn
+    from rich.progress import (
+        BarColumn,
+        MofNCompleteColumn,
+        Progress,
+        TextColumn,
+        TimeElapsedColumn,
+    )
 
     return Progress(TextColumn(label), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(), console=console,
                     transient=True)
@@ -41,8 +47,8 @@ def register(app: typer.Typer) -> None:
     ) -> None:
         """Check a run's motion against the quality bounds (foot sliding, contact, goals, speeds)."""
         from hoigen.data.stats import quality_figures, sequence_quality
-        from hoigen.metrics.bounds import QUALITY_BOUNDS, meets_bound
         from hoigen.io.rundir import load_run
+        from hoigen.metrics.bounds import QUALITY_BOUNDS, meets_bound
 
         run = load_run(run_dir)
         motion = run.pick(tracked)

@@ -32,8 +32,8 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, "--force", help="Overwrite an existing plan."),
     ) -> None:
         """Plan an instruction: LLM relations → scene map → ordered steps → A* paths."""
+        from hoigen.conventions import PLAN_PICTURE
         from hoigen.planner.pipeline import (
-            PLAN_PICTURE,
             existing_plan_hash,
             plan_input_hash,
             plan_scene,

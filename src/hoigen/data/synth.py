@@ -20,9 +20,9 @@ from pathlib import Path
 import numpy as np
 
 from hoigen.conventions import FPS, MOTION_FILE_VERSION, action_text, object_noun
-from hoigen.segments import interaction_segment, navigation_segment
 from hoigen.errors import HoigenError, OutputExistsError
 from hoigen.io.atomic import write_text
+from hoigen.segments import interaction_segment, navigation_segment
 
 INDEX_FILE = "index.json"
 CORPUS_VERSION = 1
@@ -108,8 +108,8 @@ def _place_support(rng, centre_xy: np.ndarray, obj_size: np.ndarray):
 
 
 def _interaction(index: int, seed: int, rng: np.random.Generator):
-    from hoigen.io.motion import motion_from_params
     from hoigen.clip import scene_object_tracks
+    from hoigen.io.motion import motion_from_params
     from hoigen.procedural.posture import standing_state
     from hoigen.procedural.sequence import (
         GraspVariation,
@@ -233,9 +233,9 @@ def _slice_motion(motion, a: int, b: int, kind: str, action: str):
 
 
 def _locomotion(index: int, seed: int, rng: np.random.Generator):
+    from hoigen.clip import concat
     from hoigen.io.motion import motion_from_params
     from hoigen.planner.paths import resample
-    from hoigen.clip import concat
     from hoigen.procedural.locomotion import turn_in_place, walk
     from hoigen.procedural.posture import standing_state
 

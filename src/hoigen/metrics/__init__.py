@@ -20,7 +20,12 @@ from hoigen.metrics.contact import (
     object_moves_only_in_contact,
     object_resting_error,
 )
-from hoigen.metrics.layout import Expectation, ExpectedRelation, LayoutScore, score_layout
+from hoigen.metrics.layout import (
+    Expectation,
+    ExpectedRelation,
+    LayoutScore,
+    score_layout,
+)
 from hoigen.metrics.motion import (
     ANGULAR_SPEED_LIMIT_RAD_S,
     FINGER_ANGULAR_SPEED_LIMIT_RAD_S,

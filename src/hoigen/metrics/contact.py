@@ -14,7 +14,7 @@ import trimesh
 from scipy.spatial import cKDTree
 
 from hoigen.conventions import FLOOR_Z, HAND_CONTACT_DISTANCE_M, WRIST
-from hoigen.geometry.rotations import yaw_from_matrix
+from hoigen.geometry.rotations import wrap_angle, yaw_from_matrix
 from hoigen.metrics.bounds import QUALITY_BOUNDS, meets_bound
 from hoigen.metrics.motion import Violation, rotation_angle
 from hoigen.scene.mesh import signed_distance
@@ -177,8 +177,7 @@ def goal_pose_error(final_trans: np.ndarray, final_rot: np.ndarray, goal_positio
     goal = np.asarray(goal_position, dtype=float)
     pos_err = float(np.linalg.norm(np.asarray(final_trans, dtype=float)[: len(goal)] - goal))
     yaw = float(yaw_from_matrix(np.asarray(final_rot, dtype=float)))
-    d = (yaw - goal_yaw_rad + np.pi) % (2 * np.pi) - np.pi
-    return pos_err, float(abs(np.degrees(d)))
+    return pos_err, float(abs(np.degrees(wrap_angle(yaw - goal_yaw_rad))))
 
 
 # --- one summary for a whole motion ---------------------------------------------------------------
@@ -290,6 +289,8 @@ def motion_quality(motion, body, scene_geometries=None, *, goals=None,
     missing are skipped); goals: name -> (goal position (3,), goal yaw radians) for goal_errors.
     Body figures use the FK of the motion's parameters (float64).
     """
+    from hoigen.body.hand import hand_points, hand_points_world
+    from hoigen.body.skeleton import params_to_local_rotmats
     from hoigen.metrics.motion import (
         HUMAN_JOINT_SPEED_LIMITS_MPS,
         angular_speed_violations,
@@ -299,8 +300,6 @@ def motion_quality(motion, body, scene_geometries=None, *, goals=None,
         joint_speed_violations,
         joint_speeds,
     )
-    from hoigen.body.hand import hand_points, hand_points_world
-    from hoigen.body.skeleton import params_to_local_rotmats
     from hoigen.procedural.posture import foot_world_points
 
     fps = float(motion.fps)

@@ -15,9 +15,13 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 import trimesh
-from shapely.geometry import Point
 
-from hoigen.conventions import FLOOR_Z, LOCAL_DIRECTIONS, WORLD_DIRECTIONS, facing_vector
+from hoigen.conventions import (
+    FLOOR_Z,
+    LOCAL_DIRECTIONS,
+    WORLD_DIRECTIONS,
+    facing_vector,
+)
 from hoigen.errors import HoigenError
 
 if TYPE_CHECKING:

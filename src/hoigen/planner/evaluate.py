@@ -207,9 +207,10 @@ def _check_expectations(items: list[EvalItem], scenes: dict) -> None:
 def _plan_once(item: EvalItem, scene, method: str, llm: str, llm_base_url: str | None, seed: int,
                folder: Path) -> InstructionRecord:
     """Plan `item` with `method`, write its plan.json into `folder`, and score that file."""
+    from hoigen.conventions import PLAN_FILE
     from hoigen.io.atomic import write_text
     from hoigen.planner.llm import make_backend
-    from hoigen.planner.pipeline import PLAN_FILE, make_plan, plan_document
+    from hoigen.planner.pipeline import make_plan, plan_document
 
     record = dict(line=item.line, scene=item.scene_path.name, instruction=item.instruction,
                   split=item.split, kind=item.kind, method=method)

@@ -18,7 +18,13 @@ import numpy as np
 from shapely.affinity import rotate, translate
 from shapely.geometry import LineString, Point, Polygon
 
-from hoigen.conventions import LOCAL_DIRECTIONS, WORLD_DIRECTIONS, yaw_of_vector
+from hoigen.conventions import (
+    LOCAL_DIRECTIONS,
+    WORLD_DIRECTIONS,
+    action_text,
+    object_noun,
+    yaw_of_vector,
+)
 from hoigen.errors import PlanError
 from hoigen.planner.relations import (
     POSITION_RELATIONS,
@@ -56,26 +62,6 @@ KIND_OF_CATEGORY: dict[str, str] = {
     "shelf": "shelf",
     "door": "door",
     "yoga_mat": "mat",
-}
-# The word used in action text ("lift the box, ..."), in the style of the training data.
-WORD_OF_KIND: dict[str, str] = {
-    "box": "box",
-    "chair": "chair",
-    "table": "table",
-    "side_table": "table",
-    "desk": "desk",
-    "monitor": "monitor",
-    "lamp": "lamp",
-    "clothes_stand": "clothes stand",
-    "tripod": "tripod",
-    "trash_can": "trash can",
-    "suitcase": "suitcase",
-    "tv": "tv",
-    "sofa": "sofa",
-    "bed": "bed",
-    "shelf": "shelf",
-    "door": "door",
-    "mat": "yoga mat",
 }
 # Words people use for each kind (for matching mentions in instructions).
 SYNONYMS: dict[str, tuple[str, ...]] = {
@@ -143,11 +129,6 @@ def kind_of(category: str) -> str:
     return category.lower()
 
 
-def action_text(word: str) -> str:
-    """The execution-plan action in the training data's style."""
-    return f"lift the {word}, move the {word}, put down the {word}"
-
-
 # --- the scene as goals see it ------------------------------------------------------------------
 
 
@@ -207,7 +188,7 @@ class SceneIndex:
                     name=obj.name,
                     category=str(geometry.category),
                     kind=kind,
-                    word=WORD_OF_KIND.get(kind, str(geometry.category).replace("_", " ")),
+                    word=object_noun(str(geometry.category)),
                     static=bool(geometry.static),
                     size=np.asarray(geometry.size, dtype=float),
                     position=position,

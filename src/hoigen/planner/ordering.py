@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING
 import networkx as nx
 import shapely
 
+from hoigen.conventions import action_text, object_noun
 from hoigen.errors import PlanError
 from hoigen.planner.relations import PlanItem
 from hoigen.planner.solver import (
@@ -25,11 +26,6 @@ from hoigen.planner.solver import (
 
 if TYPE_CHECKING:
     from hoigen.scene import Scene
-
-
-def default_action(name: str) -> str:
-    """The action text of the training data's style for handling `name`."""
-    return f"lift the {name}, move the {name}, put down the {name}"
 
 
 def unchanged_objects(plan: list[PlanItem], scene_map: SceneMap) -> list[str]:
@@ -88,7 +84,7 @@ def order_steps(scene: Scene, program, scene_map: SceneMap) -> tuple[list[PlanIt
         items.append(item)
     for name in scene_map.moved():
         if name not in seen:
-            items.append(PlanItem(object=name, action=default_action(name)))
+            items.append(PlanItem(object=name, action=action_text(object_noun(scene.object(name).category))))
             notes.append(f"added a plan step for {name}, which moves but was not in the plan.")
 
     bodies = scene_bodies(scene)

@@ -9,13 +9,13 @@ from __future__ import annotations
 
 import hashlib
 import json
-import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from hoigen.conventions import PLAN_FILE, PLAN_PICTURE, SCENE_FILE
 from hoigen.errors import OutputExistsError, PlanError
 from hoigen.io.atomic import atomic_path, check_writable, write_text
 from hoigen.planner.ordering import order_steps, unchanged_error, unchanged_objects
@@ -32,8 +32,6 @@ if TYPE_CHECKING:
     from hoigen.planner.relations import PlanItem
     from hoigen.scene import Scene
 
-PLAN_FILE = "plan.json"
-PLAN_PICTURE = "plan.png"
 PLAN_FORMAT_VERSION = 1
 _DECIMALS_M = 4
 _DECIMALS_DEG = 3
@@ -248,9 +246,6 @@ def existing_plan_hash(out_dir: str | Path) -> str | None:
         return None
 
 
-SCENE_COPY = "scene.json"
-
-
 def scene_copy_text(scene_path: Path) -> str:
     """The scene file as JSON text with mesh paths made absolute, so that a plan folder is
     self-contained for `hoigen synthesize` and the output commands wherever the scene lives."""
@@ -284,7 +279,7 @@ def plan_scene(
 
     out_dir = Path(out_dir)
     json_path, png_path = out_dir / PLAN_FILE, out_dir / PLAN_PICTURE
-    scene_copy = out_dir / SCENE_COPY
+    scene_copy = out_dir / SCENE_FILE
     scene_path = Path(scene_path)
     if not instruction or not instruction.strip():
         raise PlanError("The instruction is empty; say what should happen, e.g. --instruction "
@@ -323,42 +318,14 @@ def plan_scene(
 
 
 def check_plan_document(doc: dict) -> list[str]:
-    """Problems of a plan.json against DESIGN §3 (empty when it is well formed)."""
-    problems: list[str] = []
-    for key, kind in (("instruction", str), ("scene", str), ("relations", list),
-                      ("scene_map", list), ("steps", list), ("llm", dict)):
-        if not isinstance(doc.get(key), kind):
-            problems.append(f"'{key}' is missing or not a {kind.__name__}")
-    if problems:
-        return problems
+    """Problems of a plan.json as `hoigen plan` writes it (empty when it is well formed): the
+    typed plan's checks (hoigen.io.plan) and, since the plan stage always finds paths, both
+    paths of every step."""
+    from hoigen.io.plan import plan_problems
 
-    def pose_ok(p) -> bool:
-        return (
-            isinstance(p, dict) and isinstance(p.get("position"), list) and len(p["position"]) == 3
-            and all(isinstance(v, (int, float)) and math.isfinite(v) for v in p["position"])
-            and isinstance(p.get("yaw"), (int, float)) and math.isfinite(p["yaw"])
-        )
-
-    for k, entry in enumerate(doc["scene_map"]):
-        if not isinstance(entry, dict) or not isinstance(entry.get("object"), str) or not pose_ok(entry):
-            problems.append(f"scene_map[{k}] needs object, position [x, y, z] and yaw")
-    for k, step in enumerate(doc["steps"]):
-        if not isinstance(step, dict):
-            problems.append(f"steps[{k}] is not an object")
-            continue
-        for key in ("object", "action"):
-            if not isinstance(step.get(key), str):
-                problems.append(f"steps[{k}].{key} is missing")
-        for key in ("start", "goal"):
-            if not pose_ok(step.get(key)):
-                problems.append(f"steps[{k}].{key} needs position [x, y, z] and yaw")
+    problems = plan_problems(doc)
+    for k, step in enumerate(doc.get("steps", []) if isinstance(doc, dict) else []):
         for key in ("approach_path", "carry_path"):
-            path = step.get(key)
-            if not isinstance(path, list) or len(path) < 2 or not all(
-                isinstance(p, list) and len(p) == 2 for p in path
-            ):
-                problems.append(f"steps[{k}].{key} needs at least two [x, y] waypoints")
-    for key in ("backend", "model", "attempts"):
-        if key not in doc["llm"]:
-            problems.append(f"llm.{key} is missing")
+            if isinstance(step, dict) and step.get(key) is None:
+                problems.append(f"steps[{k}].{key} is missing")
     return problems

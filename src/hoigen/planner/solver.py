@@ -12,7 +12,6 @@ the relations. `facing` turns objects once all positions are known.
 from __future__ import annotations
 
 import math
-import weakref
 from collections.abc import Iterable, Mapping, Sequence
 from dataclasses import dataclass, field
 from typing import TYPE_CHECKING, Any
@@ -32,6 +31,7 @@ from hoigen.conventions import (
     yaw_of_vector,
 )
 from hoigen.errors import PlanError
+from hoigen.geometry.rotations import wrap_angle
 
 if TYPE_CHECKING:
     import trimesh
@@ -110,13 +110,6 @@ class SceneMap:
     def moved(self) -> list[str]:
         """Names whose pose changes (more than 1 cm or 1°), in scene order."""
         return [n for n, p in self.poses.items() if p.changed_from(self.start[n])]
-
-
-def wrap_angle(a: float | np.ndarray) -> Any:
-    """Angle(s) wrapped to (-pi, pi]."""
-    w = np.mod(np.asarray(a, dtype=float) + np.pi, 2 * np.pi) - np.pi
-    w = np.where(w <= -np.pi + 1e-12, np.pi, w)
-    return float(w) if np.ndim(w) == 0 else w
 
 
 # --- scene access ---------------------------------------------------------------------------------
@@ -201,26 +194,18 @@ def _local_footprint(geometry) -> Polygon:
     return local if local is not None else geometry.footprint((0.0, 0.0, 0.0), 0.0)
 
 
-# Body per ObjectGeometry (which the scene caches per object and rebuilds when an entry changes).
-_BODIES: weakref.WeakKeyDictionary = weakref.WeakKeyDictionary()
-
-
 def _body(geom) -> Body:
-    body = _BODIES.get(geom)
-    if body is None:
+    """The solver's view of an ObjectGeometry, kept on the geometry (which the scene caches per
+    object and rebuilds when an entry changes)."""
+
+    def build() -> Body:
         support = None
         if geom.support is not None:
             support = (float(geom.support.z_m), _exterior(geom.support.polygon))
-        body = Body(
-            name=geom.name,
-            static=bool(geom.static),
-            height=float(geom.size[2]),
-            footprint=_exterior(_local_footprint(geom)),
-            support=support,
-            geometry=geom,
-        )
-        _BODIES[geom] = body
-    return body
+        return Body(name=geom.name, static=bool(geom.static), height=float(geom.size[2]),
+                    footprint=_exterior(_local_footprint(geom)), support=support, geometry=geom)
+
+    return geom.derived("planner.body", build)
 
 
 def scene_bodies(scene: Scene) -> dict[str, Body]:

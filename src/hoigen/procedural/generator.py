@@ -10,7 +10,14 @@ import numpy as np
 from hoigen.clip import Clip
 from hoigen.grasp.provider import make_grasp_provider
 from hoigen.procedural.posture import standing_state
-from hoigen.procedural.sequence import Approach, Interaction, ObjectInfo, choose_approach, interact, navigate
+from hoigen.procedural.sequence import (
+    Approach,
+    Interaction,
+    ObjectInfo,
+    choose_approach,
+    interact,
+    navigate,
+)
 
 
 class ProceduralGenerator:

@@ -31,7 +31,12 @@ from hoigen.conventions import (
 )
 from hoigen.errors import NoGraspError
 from hoigen.geometry.interpolation import minimum_jerk
-from hoigen.geometry.rotations import axis_angle_to_matrix, heading_yaw_from_root, matrix_to_axis_angle, rot_z
+from hoigen.geometry.rotations import (
+    axis_angle_to_matrix,
+    heading_yaw_from_root,
+    matrix_to_axis_angle,
+    rot_z,
+)
 from hoigen.grasp.provider import GraspRequest
 from hoigen.grasp.types import Grasp, HandGrasp
 from hoigen.procedural.fingers import (

@@ -21,10 +21,23 @@ from scipy.ndimage import gaussian_filter1d
 
 from hoigen.body.hand import reference_pose_hand
 from hoigen.body.skeleton import BodyModel, params_to_local_rotmats
-from hoigen.conventions import ANKLE, FPS, JOINT_INDEX, NUM_BODY_JOINTS, REFERENCE_HEIGHT_M, SIDES, facing_vector
-from hoigen.geometry.interpolation import slerp_matrices, smoothstep
-from hoigen.geometry.rotations import heading_rotation, heading_yaw_from_root, matrix_to_axis_angle, wrap_angle
 from hoigen.clip import Clip
+from hoigen.conventions import (
+    ANKLE,
+    FPS,
+    JOINT_INDEX,
+    NUM_BODY_JOINTS,
+    REFERENCE_HEIGHT_M,
+    SIDES,
+    facing_vector,
+)
+from hoigen.geometry.interpolation import slerp_matrices, smoothstep
+from hoigen.geometry.rotations import (
+    heading_rotation,
+    heading_yaw_from_root,
+    matrix_to_axis_angle,
+    wrap_angle,
+)
 from hoigen.procedural.posture import (
     ARM_JOINTS,
     LEG_JOINTS,

@@ -13,9 +13,22 @@ import numpy as np
 
 from hoigen.body.hand import reference_pose_hand
 from hoigen.body.skeleton import BodyModel, standing_root_orient
-from hoigen.conventions import ANKLE, BODY_TO_WORLD, FLOOR_Z, FOOT, JOINT_INDEX, NUM_BODY_JOINTS, SIDES, facing_vector
-from hoigen.geometry.rotations import axis_angle_to_matrix, heading_rotation, heading_yaw_from_root, matrix_to_axis_angle, rot_z
 from hoigen.clip import Clip
+from hoigen.conventions import (
+    ANKLE,
+    FLOOR_Z,
+    FOOT,
+    JOINT_INDEX,
+    NUM_BODY_JOINTS,
+    SIDES,
+    facing_vector,
+)
+from hoigen.geometry.rotations import (
+    axis_angle_to_matrix,
+    heading_rotation,
+    heading_yaw_from_root,
+    matrix_to_axis_angle,
+)
 
 # Relaxed standing: knees this much short of straight (pelvis lowered by it), so the legs are
 # never at the singular, fully stretched IK configuration.

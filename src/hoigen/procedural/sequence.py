@@ -12,12 +12,21 @@ import trimesh
 
 from hoigen.body.skeleton import BodyModel
 from hoigen.clip import Clip, concat
-from hoigen.conventions import FPS, REFERENCE_HEIGHT_M, SIDES, facing_vector
+from hoigen.conventions import REFERENCE_HEIGHT_M, facing_vector
 from hoigen.errors import NoGraspError
-from hoigen.geometry.rotations import heading_yaw_from_root, rot_z, wrap_angle, yaw_from_matrix
+from hoigen.geometry.rotations import (
+    heading_yaw_from_root,
+    rot_z,
+    wrap_angle,
+    yaw_from_matrix,
+)
 from hoigen.grasp.provider import GraspProvider, GraspRequest, make_grasp_provider
 from hoigen.grasp.types import Grasp
-from hoigen.procedural.interaction import BODY_RADIUS_OF_STATURE, Manipulation, standing_pose
+from hoigen.procedural.interaction import (
+    BODY_RADIUS_OF_STATURE,
+    Manipulation,
+    standing_pose,
+)
 from hoigen.procedural.locomotion import walk
 from hoigen.scene.mesh import MeshSDF
 

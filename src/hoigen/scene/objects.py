@@ -19,9 +19,23 @@ import trimesh
 from shapely.geometry import Point, Polygon
 
 from hoigen.conventions import OBJECT_FRONT
+from hoigen.derived import Derived
 from hoigen.errors import SceneError
-from hoigen.scene.catalog import BOX_CATEGORY, CATEGORIES, SupportTop, catalog_mesh, support_top
-from hoigen.scene.mesh import MeshSDF, fit_to_size, footprint_polygon, front_rotation, load_user_mesh, recentre
+from hoigen.scene.catalog import (
+    BOX_CATEGORY,
+    CATEGORIES,
+    SupportTop,
+    catalog_mesh,
+    support_top,
+)
+from hoigen.scene.mesh import (
+    MeshSDF,
+    fit_to_size,
+    footprint_polygon,
+    front_rotation,
+    load_user_mesh,
+    recentre,
+)
 from hoigen.scene.schema import STACK_TOLERANCE_M, Scene, SceneObject, _where_object
 
 # Mass of an object of unknown kind: a light piece of furniture, per m^3 of solid.
@@ -59,7 +73,7 @@ def _pose_polygon(poly: Polygon, position, yaw_rad: float) -> Polygon:
 
 
 @dataclass(eq=False)
-class ObjectGeometry:
+class ObjectGeometry(Derived):
     """One scene entry's geometry. Everything here is in the object frame (bottom-centre origin,
     front +y); pose it with the methods. size: (3,) bbox width x, depth y, height z in metres."""
 

@@ -24,7 +24,6 @@ import functools
 import math
 import os
 import re
-from dataclasses import dataclass
 
 import numpy as np
 
@@ -49,7 +48,6 @@ from hoigen.planner.llm.grammar import (
     PRONOUNS,
     Clause,
     clean_phrase,
-    is_pronoun,
     parse_clauses,
     quantity,
     singular,
