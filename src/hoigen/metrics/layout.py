@@ -153,16 +153,18 @@ class ObjectPose:
 
 
 def _pose(entry: Any, where: str) -> ObjectPose:
+    """A plan.json pose entry, validated by the typed plan's pose model (hoigen.io.plan)."""
+    import pydantic
+
+    from hoigen.io.plan import PlanPose
+
     try:
-        position = [float(v) for v in entry["position"]]
-        yaw = float(entry["yaw"])
-        if len(position) != 3 or not all(map(math.isfinite, [*position, yaw])):
-            raise ValueError
-    except (TypeError, KeyError, ValueError):
+        pose = PlanPose.model_validate(entry)
+    except pydantic.ValidationError:
         raise HoigenError(
             f"{where} needs a position [x, y, z] and a yaw in degrees; fix the plan file."
         ) from None
-    return ObjectPose(np.array(position), math.radians(yaw))
+    return ObjectPose(pose.t, pose.yaw_rad)
 
 
 def start_layout(scene: Scene) -> dict[str, ObjectPose]:
