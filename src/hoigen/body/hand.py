@@ -294,6 +294,10 @@ class HandModel:
     point_joint: np.ndarray  # (N,) 0 = wrist, 1 + k = finger joint k (FINGER_NAMES order x 3)
     palm: np.ndarray  # (N,) bool
     search: np.ndarray  # (N,) bool: points that can touch first when a finger closes
+    # The hand's capsules (palm pieces, thumb base, phalanges), each fixed in one local frame:
+    capsule_frame: np.ndarray  # (C,) 0 = wrist, 1 + k = finger joint k
+    capsule_ends: np.ndarray  # (C, 2, 3) start and end, local to capsule_frame
+    capsule_radius: np.ndarray  # (C,) metres
 
 
 def hand_model(body: BodyModel, side: str) -> HandModel:
@@ -315,9 +319,15 @@ def _build_hand_model(body: BodyModel, side: str) -> HandModel:
     # A closing finger leads with its palmar side (rest normals toward -y); the thumb also
     # swings sideways, so all of its points count.
     search = thumb | (normals[:, 1] < SEARCH_NORMAL_MAX_Y)
+    caps = body.capsules
+    idx = _hand_capsules(body, side)
+    cap_frame = np.array([joint_to_local[int(caps.joint[i])] for i in idx])
+    cap_ends = np.stack([caps.start.detach().cpu().double().numpy()[idx],
+                         caps.end.detach().cpu().double().numpy()[idx]], 1)
     return HandModel(side, offsets, flexion_axes(body, side), closed,
                      hand_pose(body, side, REST_HAND_POSE), hp.points.detach().cpu().double().numpy(),
-                     pj, hp.palm.cpu().numpy().astype(bool), search)
+                     pj, hp.palm.cpu().numpy().astype(bool), search, cap_frame, cap_ends,
+                     caps.radius.detach().cpu().double().numpy()[idx])
 
 
 def _like(a, ref):

@@ -1,8 +1,9 @@
 """Grasps of large objects: what a grasp is (`Grasp`, `HandGrasp`, object frame), what an
 interaction asks for (`GraspRequest`), and the providers that answer (`make_grasp_provider`).
 
-Today's provider is the procedural rule-based choice ("rule"); the DexGraspNet-style optimizer
-of the paper (§5.2.2) will be another entry of the same registry.
+Two providers: the procedural rule-based choice ("rule", the procedural generator's default)
+and the DexGraspNet-style optimizer of the paper (§5.2.2, "optimized": `grasp.optimizer`, on
+the hand of `grasp.hand` and the energy of `grasp.energy`), which starts from the rule's wrists.
 """
 
 from hoigen.grasp.provider import (

@@ -63,7 +63,8 @@ class GraspProvider(Protocol):
 
 # name -> factory() -> GraspProvider
 GRASP_REGISTRY: Registry[GraspProvider] = Registry(
-    "grasp provider", {"rule": "hoigen.procedural.interaction:RuleGraspProvider"})
+    "grasp provider", {"rule": "hoigen.procedural.interaction:RuleGraspProvider",
+                       "optimized": "hoigen.grasp.optimizer:OptimizedGraspProvider"})
 GRASP_PROVIDERS = GRASP_REGISTRY.factories
 register_grasp_provider = GRASP_REGISTRY.register
 grasp_provider_names = GRASP_REGISTRY.names

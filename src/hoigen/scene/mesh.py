@@ -55,6 +55,8 @@ _MESH_SDF_MAX_FACES = 5000
 # Slack (metres) taken off the per-triangle lower bounds, far above their float rounding: a
 # looser bound only adds pairs to test exactly, so the answer does not depend on it.
 _LOWER_BOUND_SLACK_M = 1e-9
+# Closer than this a point's normal is its closest feature's pseudonormal (the offset is noise).
+_ON_SURFACE_M = 1e-9
 
 
 class MeshSDF:
@@ -122,13 +124,19 @@ class MeshSDF:
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
         """Signed distances (...,) of points (..., 3)."""
+        return self.nearest(points)[0]
+
+    def nearest(self, points: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Signed distances (...,) of points (..., 3) and the outward unit normals (..., 3) there:
+        the gradient of the signed distance (the direction from the closest surface point, or the
+        closest feature's pseudonormal for a point on the surface)."""
         p = np.asarray(points, dtype=float)
         flat = p.reshape(-1, 3)
-        out = np.empty(len(flat))
+        out, normal = np.empty(len(flat)), np.empty((len(flat), 3))
         step = max(1, self._CHUNK_PAIRS // max(len(self.tri), 1))
         for s in range(0, len(flat), step):
-            out[s:s + step] = self._query(flat[s:s + step])
-        return out.reshape(p.shape[:-1])
+            out[s:s + step], normal[s:s + step] = self._query(flat[s:s + step])
+        return out.reshape(p.shape[:-1]), normal.reshape(p.shape)
 
     def _lower_bounds(self, p: np.ndarray) -> np.ndarray:
         """(N, F) lower bounds of the distance from points p (N, 3) to each triangle: the larger
@@ -150,7 +158,7 @@ class MeshSDF:
         box2 -= _LOWER_BOUND_SLACK_M
         return box2
 
-    def _query(self, p: np.ndarray) -> np.ndarray:
+    def _query(self, p: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         lower = self._lower_bounds(p)
         k = min(self._PROBE, lower.shape[1])
         probe = np.argpartition(lower, k - 1, axis=1)[:, :k] if k < lower.shape[1] else \
@@ -167,7 +175,11 @@ class MeshSDF:
                      np.where((f < 6)[:, None], self.edge_normal[face, np.clip(f - 3, 0, 2)],
                               self.face_normal[face]))
         sign = np.where((diff[first] * n).sum(-1) >= 0, 1.0, -1.0)
-        return sign * np.sqrt(dist2[first])
+        dist = np.sqrt(dist2[first])
+        on_surface = dist < _ON_SURFACE_M
+        normal = np.where(on_surface[:, None], n, sign[:, None] * diff[first])
+        normal /= np.maximum(np.linalg.norm(normal, axis=1, keepdims=True), 1e-300)
+        return sign * dist, normal
 
     def _pairs(self, q: np.ndarray, cols: np.ndarray):
         """Squared distance (P,), offset from the closest point (P, 3) and its feature code (P,)

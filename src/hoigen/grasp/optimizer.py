@@ -1,0 +1,390 @@
+"""The grasp optimizer of the paper (§5.2.2, supplement §B.2, after DexGraspNet): annealed
+gradient steps on the grasp energy of a batch of candidate hand poses, one or two hands at once,
+from a start wrist pose (the rule provider's, or a predicted one) and the rest finger pose.
+
+Each iteration takes an RMSProp-scaled gradient step on every candidate's wrist pose and finger
+angles, resamples its contact points (each with probability 0.5) among the palm-side points,
+and keeps the proposal by Metropolis acceptance at a temperature that decays. The object's
+signed distance at the contact points is the exact one (`scene.mesh.MeshSDF.nearest`, value and
+gradient), linearised for autograd: only 4 points per hand are asked per step, so no SDF grid
+(and its interpolation error at edges) is needed. Penetration counts 20,000 object surface
+samples (those within reach of the start wrists) inside the hand's capsules.
+A candidate passes when every contact lies within 5 mm of the surface and nothing penetrates by
+more than 2 mm (hand surface points inside the object by the exact SDF, object samples inside
+the hand's capsules); the lowest-energy passing candidate wins, else the best one with a warning.
+"""
+
+from __future__ import annotations
+
+import time
+import warnings
+from dataclasses import dataclass, field
+
+import numpy as np
+import torch
+
+from hoigen.body.skeleton import BodyModel
+from hoigen.conventions import SIDES
+from hoigen.errors import NoGraspError
+from hoigen.geometry.rotations import axis_angle_to_matrix
+from hoigen.grasp.energy import (
+    EnergyWeights,
+    capsule_depth,
+    contact_distance_energy,
+    force_closure_energy,
+    pose_prior_energy,
+    self_penetration_energy,
+    total_energy,
+    wrist_move_energy,
+)
+from hoigen.grasp.hand import GraspHand, HandPose, grasp_hand, pose_hand, surface_points
+from hoigen.grasp.provider import GraspRequest
+from hoigen.grasp.types import Grasp, HandGrasp
+from hoigen.scene.mesh import MeshSDF, sample_surface
+
+CONTACT_TOL_M = 0.005  # success: every contact point this close to the surface
+PENETRATION_TOL_M = 0.002  # success: nothing deeper than this inside the other
+REACH_MARGIN_M = 0.05  # object samples and triangles kept within the hand's reach plus this
+
+
+class GraspWarning(UserWarning):
+    """No optimized candidate met the success thresholds; the best one was returned."""
+
+
+@dataclass(frozen=True)
+class OptimizerConfig:
+    """The annealing schedule and batch. The paper runs 6000 iterations of 128 candidates on a
+    GPU (~3 min); the defaults here fit ~10 s on 2 CPU cores from a good start pose: the step
+    size keeps the paper's schedule, the temperature's is compressed to the run's length so it
+    cools as far as the paper's does."""
+
+    candidates: int = 12
+    iterations: int = 200
+    contacts: int = 4
+    surface_samples: int = 20_000
+    # RMSProp-scaled steps per parameter group (each parameter moves about this far per step):
+    # wrist position (m), wrist turn (rad), finger angles (rad). The paper's one step of 0.005
+    # over 6000 iterations lets a finger travel ~5 rad; 200 iterations need larger finger steps,
+    # and the wrist's must stay well under the 2 mm penetration threshold.
+    step_m: float = 0.002
+    step_rad: float = 0.01
+    step_finger_rad: float = 0.02
+    step_decay: float = 0.95
+    final_step_fraction: float = 0.1  # the steps decay x0.95 per period down to this at the end
+    rmsprop_mu: float = 0.98
+    temperature: float = 18.0
+    temperature_decay: float = 0.95
+    temperature_period: float | None = None  # None: 30 steps of the paper's 6000, scaled
+    switch_probability: float = 0.5
+    switch_until: float = 0.75  # contacts are resampled in this first share of the run, then settle
+    init_jitter_m: float = 0.01  # start wrist positions of candidates 1.. scattered this much
+    init_jitter_rad: float = 0.08
+    wrist_scale_m: float = 0.05  # E_wrist = 1 for a 5 cm move ...
+    wrist_scale_rad: float = 0.35  # ... or a 20 deg turn
+    weights: EnergyWeights = field(default_factory=EnergyWeights)
+    # CPU threads while optimizing: the tensors are small, so one thread beats several (and on a
+    # shared machine by far); None keeps torch's setting.
+    threads: int | None = 1
+
+    def temperature_at(self, it: int) -> float:
+        period = self.temperature_period or 30.0 * self.iterations / 6000.0
+        return self.temperature * self.temperature_decay ** (it / period)
+
+    def step_scale_at(self, it: int) -> float:
+        """The steps' decay factor at iteration `it`: x step_decay every period, the period set
+        so that it reaches final_step_fraction at the end."""
+        period = self.iterations * np.log(self.step_decay) / np.log(self.final_step_fraction)
+        return self.step_decay ** (it // max(period, 1.0))
+
+    def steps(self) -> np.ndarray:
+        """(21,) base step per parameter of one hand: move (3), turn (3), fingers (15)."""
+        return np.r_[np.full(3, self.step_m), np.full(3, self.step_rad), np.full(15, self.step_finger_rad)]
+
+
+@dataclass
+class HandOutcome:
+    """One optimized hand, object frame: contacts (K, 3), their signed distances (K,) metres,
+    penetration_m (the deeper of hand-in-object and object-in-hand)."""
+
+    side: str
+    contacts: np.ndarray
+    contact_distance_m: np.ndarray
+    penetration_m: float
+
+
+@dataclass
+class GraspResult:
+    """What the optimizer found: the grasp, whether it passed the thresholds, its energy terms
+    (unweighted) and total, per-hand outcomes, how many candidates passed, the minimum energy
+    per iteration, and the wall time in seconds."""
+
+    grasp: Grasp
+    passed: bool
+    energy: float
+    terms: dict[str, float]
+    start_energy: float
+    hands: list[HandOutcome]
+    candidates_passed: int
+    history: np.ndarray
+    wall_s: float
+
+    @property
+    def max_contact_m(self) -> float:
+        return max(float(np.abs(h.contact_distance_m).max()) for h in self.hands)
+
+    @property
+    def mean_contact_m(self) -> float:
+        return float(np.mean([np.abs(h.contact_distance_m).mean() for h in self.hands]))
+
+    @property
+    def penetration_m(self) -> float:
+        return max(h.penetration_m for h in self.hands)
+
+
+class _Problem:
+    """The object-side data of one optimization: per hand the exact SDF near its start, and the
+    object surface samples within its reach (torch)."""
+
+    def __init__(self, mesh, sdf: MeshSDF, hands: list[tuple[np.ndarray, float]], samples: int, seed: int,
+                 device, dtype):
+        pts, _ = sample_surface(mesh, samples, seed)
+        self.sdf, self.samples = [], []
+        for centre, radius in hands:
+            radius = radius + REACH_MARGIN_M
+            self.sdf.append(sdf.restricted(centre, radius))
+            near = pts[np.linalg.norm(pts - centre, axis=1) < radius]
+            self.samples.append(torch.as_tensor(near, dtype=dtype, device=device))
+
+
+def _hand_ball(hand: GraspHand, wrist_R: np.ndarray, wrist_t: np.ndarray) -> tuple[np.ndarray, float]:
+    """Centre (3,) and radius of a ball around the hand at a wrist pose: the flat hand's
+    bounding ball (bent fingers stay inside it)."""
+    with torch.no_grad():
+        eye = torch.eye(3, dtype=hand.points.dtype, device=hand.points.device)
+        flat = pose_hand(hand, eye, torch.zeros_like(eye[0]), torch.zeros_like(hand.rest))
+        pts = surface_points(hand, flat).cpu().double().numpy()
+    centre = 0.5 * (pts.min(0) + pts.max(0))
+    return wrist_t + wrist_R @ centre, float(np.linalg.norm(pts - centre, axis=1).max())
+
+
+def _signed_distance(sdf: MeshSDF, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
+    """Signed distance (...,) of points x (..., 3) with its exact gradient for autograd (the
+    value at x, linear in x around it), and the outward normals (..., 3) (no gradient)."""
+    d0, n0 = sdf.nearest(x.detach().cpu().double().numpy())
+    d0 = torch.as_tensor(d0, dtype=x.dtype, device=x.device)
+    n = torch.as_tensor(n0, dtype=x.dtype, device=x.device)
+    return d0 + ((x - x.detach()) * n).sum(-1), n
+
+
+def _sample_depth(samples: torch.Tensor, capsules: torch.Tensor, radius: torch.Tensor) -> torch.Tensor:
+    """Summed depth (B,) of the object samples (M, 3) inside each candidate's hand capsules
+    (B, C, 2, 3), radii (C,): the same as `capsule_depth` over all samples, at a fraction of the
+    cost. Only samples in the bounding box of a candidate's capsules can be inside; of those, the
+    gradient is taken only through the ones that are."""
+    B = capsules.shape[0]
+    with torch.no_grad():
+        r = radius[:, None, None]
+        lo = (capsules - r).amin(dim=(-3, -2))  # (B, 3)
+        hi = (capsules + r).amax(dim=(-3, -2))
+        inside = ((samples[None] >= lo[:, None]) & (samples[None] <= hi[:, None])).all(-1)  # (B, M)
+        b, m = inside.nonzero(as_tuple=True)
+        deep = capsule_depth(samples[m][:, None], capsules.detach()[b], radius)[:, 0] > 0
+        b, m = b[deep], m[deep]
+    depth = capsule_depth(samples[m][:, None], capsules[b], radius)[:, 0]
+    return torch.zeros(B, dtype=capsules.dtype, device=capsules.device).index_add(0, b, depth)
+
+
+def grasp_terms(hands: list[GraspHand], problem: _Problem, wrist_R0: torch.Tensor, wrist_t0: torch.Tensor,
+                params: torch.Tensor, contact_idx: torch.Tensor, config: OptimizerConfig,
+                ) -> tuple[dict[str, torch.Tensor], list[HandPose], torch.Tensor]:
+    """Energy terms (B,) of candidates params (B, H, 21) = wrist move (3), wrist turn (3,
+    axis-angle, applied in the start wrist's frame), finger angles (15), contacts (B, H, K) indices
+    into each hand's candidates; starts wrist_R0 (H, 3, 3), wrist_t0 (H, 3). Also the posed hands
+    and the contact points (B, H, K, 3)."""
+    terms = {k: 0.0 for k in ("dis", "pen", "spen", "prior", "wrist")}
+    posed, contacts, normals = [], [], []
+    for h, hand in enumerate(hands):
+        p = params[:, h]
+        R = wrist_R0[h] @ axis_angle_to_matrix(p[:, 3:6])
+        pose = pose_hand(hand, R, wrist_t0[h] + p[:, :3], p[:, 6:])
+        x = surface_points(hand, pose, hand.candidates[contact_idx[:, h]])  # (B, K, 3)
+        d, n = _signed_distance(problem.sdf[h], x)
+        terms["dis"] = terms["dis"] + contact_distance_energy(d)
+        terms["pen"] = terms["pen"] + _sample_depth(problem.samples[h], pose.capsules, hand.capsule_radius)
+        terms["spen"] = terms["spen"] + self_penetration_energy(pose.spheres, hand.sphere_radius, hand.sphere_pairs)
+        terms["prior"] = terms["prior"] + pose_prior_energy(p[:, 6:], hand.prior_mean, hand.prior_std,
+                                                            hand.lower, hand.upper)
+        terms["wrist"] = terms["wrist"] + wrist_move_energy(p[:, :3], p[:, 3:6], config.wrist_scale_m,
+                                                            config.wrist_scale_rad)
+        posed.append(pose)
+        contacts.append(x)
+        normals.append(n)
+    if len(hands) == 1:  # force closure of one hand; two hands share the load (the paper drops it)
+        terms["fc"] = force_closure_energy(contacts[0], normals[0])
+    return terms, posed, torch.stack(contacts, 1)
+
+
+def optimize_grasp(body: BodyModel, request: GraspRequest, starts: dict[str, tuple[np.ndarray, np.ndarray]],
+                   config: OptimizerConfig | None = None, seed: int = 0, device=None) -> tuple:
+    """Optimize a grasp of `request.mesh` by the hands in `starts` (side -> start wrist R (3, 3),
+    t (3,), object frame), from the rest finger pose.
+
+    Returns (chosen candidate's wrist R per hand (H, 3, 3), wrist t (H, 3), finger angles
+    (H, 15), GraspResult fields except the grasp) as a dict; `OptimizedGraspProvider` wraps it.
+    """
+    config = config or OptimizerConfig()
+    device = torch.device(device or "cpu")
+    threads = torch.get_num_threads()
+    if config.threads and device.type == "cpu":
+        torch.set_num_threads(config.threads)
+    try:
+        return _optimize(body, request, starts, config, seed, device)
+    finally:
+        torch.set_num_threads(threads)
+
+
+def _optimize(body, request, starts, config, seed, device) -> dict:
+    dtype = torch.float32
+    t_start = time.perf_counter()
+    sides = [s for s in SIDES if s in starts]
+    hands = [grasp_hand(body, s, device, dtype) for s in sides]
+    sdf = request.sdf if isinstance(request.sdf, MeshSDF) else MeshSDF(request.mesh)
+    problem = _Problem(request.mesh, sdf, [_hand_ball(h, *starts[s]) for h, s in zip(hands, sides)],
+                       config.surface_samples, seed, device, dtype)
+    R0 = torch.as_tensor(np.stack([starts[s][0] for s in sides]), dtype=dtype, device=device)
+    t0 = torch.as_tensor(np.stack([starts[s][1] for s in sides]), dtype=dtype, device=device)
+    B, H, K = config.candidates, len(hands), config.contacts
+    gen = torch.Generator(device=device).manual_seed(seed)
+
+    def rand(*shape):
+        return torch.rand(*shape, generator=gen, device=device, dtype=dtype)
+
+    def randn(*shape):
+        return torch.randn(*shape, generator=gen, device=device, dtype=dtype)
+
+    params = torch.zeros(B, H, 21, dtype=dtype, device=device)
+    params[1:, :, :3] = config.init_jitter_m * randn(B - 1, H, 3)
+    params[1:, :, 3:6] = config.init_jitter_rad * randn(B - 1, H, 3)
+    params[:, :, 6:] = torch.stack([h.rest for h in hands])
+    n_cand = torch.tensor([len(h.candidates) for h in hands], device=device)
+    contact_idx = (rand(B, H, K) * n_cand[None, :, None]).long()
+
+    def evaluate(p, idx):
+        p = p.detach().requires_grad_(True)
+        terms, _, _ = grasp_terms(hands, problem, R0, t0, p, idx, config)
+        energy = total_energy(terms, config.weights)
+        (grad,) = torch.autograd.grad(energy.sum(), p)
+        return energy.detach(), grad
+
+    energy, grad = evaluate(params, contact_idx)
+    start_energy = float(energy.min())
+    ema = torch.zeros(H, 21, dtype=dtype, device=device)
+    steps = torch.as_tensor(config.steps(), dtype=dtype, device=device)
+    history = np.empty(config.iterations)
+    for it in range(config.iterations):
+        ema = config.rmsprop_mu * ema + (1 - config.rmsprop_mu) * (grad * grad).mean(0)
+        # Bias-corrected (Adam's correction): the paper's zero-started average makes the first
+        # steps ~7x the step size, enough to push a finger through a thin part.
+        scale = (ema / (1 - config.rmsprop_mu ** (it + 1))).sqrt() + 1e-6
+        proposal = params - config.step_scale_at(it) * steps * grad / scale
+        resample = config.switch_probability if it < config.switch_until * config.iterations else 0.0
+        switch = rand(B, H, K) < resample
+        new_idx = torch.where(switch, (rand(B, H, K) * n_cand[None, :, None]).long(), contact_idx)
+        new_energy, new_grad = evaluate(proposal, new_idx)
+        accept = rand(B) < torch.exp((energy - new_energy) / config.temperature_at(it))
+        params = torch.where(accept[:, None, None], proposal, params)
+        contact_idx = torch.where(accept[:, None, None], new_idx, contact_idx)
+        grad = torch.where(accept[:, None, None], new_grad, grad)
+        energy = torch.where(accept, new_energy, energy)
+        history[it] = float(energy.min())
+
+    with torch.no_grad():
+        terms, posed, contacts = grasp_terms(hands, problem, R0, t0, params, contact_idx, config)
+    order = torch.argsort(energy).tolist()
+    outcomes = [_outcome(hands, problem, posed, contacts, b) for b in range(B)]
+    passing = [b for b in order if _passes(outcomes[b])]
+    best = passing[0] if passing else order[0]
+    p = params[best]
+    wrist_R = (R0 @ axis_angle_to_matrix(p[:, 3:6])).cpu().double().numpy()
+    wrist_t = (t0 + p[:, :3]).cpu().double().numpy()
+    return dict(
+        sides=sides, hands=hands, wrist_R=wrist_R, wrist_t=wrist_t, angles=p[:, 6:].cpu().double().numpy(),
+        palm=np.stack([pose.palm[best].cpu().double().numpy() for pose in posed]),
+        passed=bool(passing), energy=float(energy[best]),
+        terms={k: float(v[best]) if torch.is_tensor(v) else float(v) for k, v in terms.items()},
+        start_energy=start_energy, outcomes=outcomes[best], candidates_passed=len(passing),
+        history=history, wall_s=time.perf_counter() - t_start, sdf=sdf,
+    )
+
+
+def _outcome(hands, problem: _Problem, posed: list[HandPose], contacts: torch.Tensor, b: int) -> list[HandOutcome]:
+    """Exact success figures of candidate b: contact distances and penetration per hand."""
+    out = []
+    for h, hand in enumerate(hands):
+        x = contacts[b, h].cpu().double().numpy()
+        d_contact = problem.sdf[h](x)
+        d_hand = problem.sdf[h](surface_points(hand, posed[h])[b].cpu().double().numpy())
+        obj_in_hand = capsule_depth(problem.samples[h], posed[h].capsules[b], hand.capsule_radius)
+        pen = max(float(-d_hand.min()), float(obj_in_hand.max()) if len(obj_in_hand) else 0.0, 0.0)
+        out.append(HandOutcome(hand.side, x, d_contact, pen))
+    return out
+
+
+def _passes(outcome: list[HandOutcome]) -> bool:
+    return all(float(np.abs(h.contact_distance_m).max()) <= CONTACT_TOL_M and h.penetration_m < PENETRATION_TOL_M
+               for h in outcome)
+
+
+class OptimizedGraspProvider:
+    """The paper's grasp optimization as a grasp provider ("optimized"): starts from
+    `request.wrist_start` where given, else from the rule provider's wrists (which also supply
+    the stance), and optimizes wrist poses and finger angles of those hands together."""
+
+    name = "optimized"
+
+    def __init__(self, config: OptimizerConfig | None = None, seed: int = 0, device=None):
+        self.config = config or OptimizerConfig()
+        self.seed = seed
+        self.device = device
+        self.last_result: GraspResult | None = None
+
+    def grasp(self, body: BodyModel, request: GraspRequest) -> Grasp:
+        return self.optimize(body, request).grasp
+
+    def optimize(self, body: BodyModel, request: GraspRequest) -> GraspResult:
+        """The full result (energies, contacts, success); warns (GraspWarning) when no candidate
+        met the thresholds."""
+        from hoigen.procedural.interaction import RuleGraspProvider
+
+        try:
+            rule = RuleGraspProvider().grasp(body, request)
+        except NoGraspError:
+            if not request.wrist_start:
+                raise
+            rule = None
+        starts = dict(request.wrist_start) if request.wrist_start else \
+            {h.side: (h.wrist_R, h.wrist_t) for h in rule.hands}
+        out = optimize_grasp(body, request, starts, self.config, self.seed, self.device)
+        hands = []
+        for h, side in enumerate(out["sides"]):
+            d, normal = out["sdf"].nearest(out["palm"][h])
+            oc = out["outcomes"][h]
+            pose = out["hands"][h].pose_axis_angle(torch.as_tensor(out["angles"][h])).numpy()
+            hands.append(HandGrasp(side, out["wrist_R"][h], out["wrist_t"][h], pose.astype(float), normal,
+                                   oc.penetration_m, float(np.abs(oc.contact_distance_m).max())))
+        style = "two_hand" if len(hands) == 2 else "one_hand"
+        if rule is not None:
+            grasp = Grasp(tuple(hands), rule.facing_rad, rule.lateral_m, rule.near_face_m, style, self.name)
+        else:
+            toward = np.asarray(request.toward_local_xy, float)
+            grasp = Grasp(tuple(hands), float(np.arctan2(toward[0], -toward[1])), 0.0, 0.0, style, self.name)
+        result = GraspResult(grasp, out["passed"], out["energy"], out["terms"], out["start_energy"],
+                             out["outcomes"], out["candidates_passed"], out["history"], out["wall_s"])
+        if not result.passed:
+            warnings.warn(
+                f"no optimized grasp of the {request.category} met the thresholds (contacts within "
+                f"{CONTACT_TOL_M * 1000:.0f} mm, penetration under {PENETRATION_TOL_M * 1000:.0f} mm); using the "
+                f"best one: contacts within {result.max_contact_m * 1000:.1f} mm, penetration "
+                f"{result.penetration_m * 1000:.1f} mm", GraspWarning, stacklevel=2)
+        self.last_result = result
+        return result
