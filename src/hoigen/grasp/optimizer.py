@@ -153,7 +153,7 @@ class _Problem:
             radius = radius + REACH_MARGIN_M
             self.sdf.append(sdf.restricted(centre, radius))
             near = pts[np.linalg.norm(pts - centre, axis=1) < radius]
-            self.samples.append(torch.as_tensor(near, dtype=dtype, device=device))
+            self.samples.append(SurfaceSamples(near, device, dtype))
 
 
 def _hand_ball(hand: GraspHand, wrist_R: np.ndarray, wrist_t: np.ndarray) -> tuple[np.ndarray, float]:
@@ -176,22 +176,47 @@ def _signed_distance(sdf: MeshSDF, x: torch.Tensor) -> tuple[torch.Tensor, torch
     return d0 + ((x - x.detach()) * n).sum(-1), n
 
 
-def _sample_depth(samples: torch.Tensor, capsules: torch.Tensor, radius: torch.Tensor) -> torch.Tensor:
-    """Summed depth (B,) of the object samples (M, 3) inside each candidate's hand capsules
-    (B, C, 2, 3), radii (C,): the same as `capsule_depth` over all samples, at a fraction of the
-    cost. Only samples in the bounding box of a candidate's capsules can be inside; of those, the
-    gradient is taken only through the ones that are."""
-    B = capsules.shape[0]
-    with torch.no_grad():
-        r = radius[:, None, None]
-        lo = (capsules - r).amin(dim=(-3, -2))  # (B, 3)
-        hi = (capsules + r).amax(dim=(-3, -2))
-        inside = ((samples[None] >= lo[:, None]) & (samples[None] <= hi[:, None])).all(-1)  # (B, M)
-        b, m = inside.nonzero(as_tuple=True)
-        deep = capsule_depth(samples[m][:, None], capsules.detach()[b], radius)[:, 0] > 0
-        b, m = b[deep], m[deep]
-    depth = capsule_depth(samples[m][:, None], capsules[b], radius)[:, 0]
-    return torch.zeros(B, dtype=capsules.dtype, device=capsules.device).index_add(0, b, depth)
+class SurfaceSamples:
+    """Object surface samples (M, 3) near one hand, with a k-d tree (scipy) to find the few
+    that can lie inside a capsule."""
+
+    def __init__(self, points: np.ndarray, device, dtype):
+        from scipy.spatial import cKDTree
+
+        self.points = torch.as_tensor(points, dtype=dtype, device=device)
+        self.tree = cKDTree(points) if len(points) else None
+
+    def __len__(self) -> int:
+        return len(self.points)
+
+    def depth(self, capsules: torch.Tensor, radius: torch.Tensor) -> torch.Tensor:
+        """Summed depth (B,) of the samples inside each candidate's hand capsules (B, C, 2, 3),
+        radii (C,): `penetration_energy` over all samples, computed only for the samples within
+        each capsule's bounding ball."""
+        B, C = capsules.shape[:2]
+        out = torch.zeros(B, dtype=capsules.dtype, device=capsules.device)
+        if self.tree is None:
+            return out
+        ends = capsules.detach().cpu().double().numpy().reshape(B * C, 2, 3)
+        r = np.tile(radius.detach().cpu().double().numpy(), B)
+        centre = ends.mean(1)
+        ball = 0.5 * np.linalg.norm(ends[:, 1] - ends[:, 0], axis=1) + r
+        hits = self.tree.query_ball_point(centre, ball)
+        counts = np.fromiter((len(h) for h in hits), int, len(hits))
+        if not counts.any():
+            return out
+        cap = torch.as_tensor(np.repeat(np.arange(B * C), counts), device=capsules.device)
+        sample = torch.as_tensor(np.concatenate([h for h in hits if h]).astype(np.int64), device=capsules.device)
+        seg = capsules.reshape(B * C, 2, 3)[cap]  # (P, 2, 3)
+        x = self.points[sample]
+        ab, ax = seg[:, 1] - seg[:, 0], x - seg[:, 0]
+        w = ((ax * ab).sum(-1) / (ab * ab).sum(-1).clamp_min(1e-12)).clamp(0.0, 1.0)
+        depth = (radius.repeat(B)[cap] - (ax - w[:, None] * ab).norm(dim=-1)).clamp_min(0.0)
+        # A sample inside several capsules counts once, at its deepest (as capsule_depth).
+        key = torch.div(cap, C, rounding_mode="floor") * len(self.points) + sample
+        deepest = torch.zeros(B * len(self.points), dtype=depth.dtype, device=depth.device)
+        deepest = deepest.scatter_reduce(0, key, depth, reduce="amax", include_self=True)
+        return deepest.reshape(B, -1).sum(-1)
 
 
 def grasp_terms(hands: list[GraspHand], problem: _Problem, wrist_R0: torch.Tensor, wrist_t0: torch.Tensor,
@@ -210,7 +235,7 @@ def grasp_terms(hands: list[GraspHand], problem: _Problem, wrist_R0: torch.Tenso
         x = surface_points(hand, pose, hand.candidates[contact_idx[:, h]])  # (B, K, 3)
         d, n = _signed_distance(problem.sdf[h], x)
         terms["dis"] = terms["dis"] + contact_distance_energy(d)
-        terms["pen"] = terms["pen"] + _sample_depth(problem.samples[h], pose.capsules, hand.capsule_radius)
+        terms["pen"] = terms["pen"] + problem.samples[h].depth(pose.capsules, hand.capsule_radius)
         terms["spen"] = terms["spen"] + self_penetration_energy(pose.spheres, hand.sphere_radius, hand.sphere_pairs)
         terms["prior"] = terms["prior"] + pose_prior_energy(p[:, 6:], hand.prior_mean, hand.prior_std,
                                                             hand.lower, hand.upper)
@@ -324,7 +349,7 @@ def _outcome(hands, problem: _Problem, posed: list[HandPose], contacts: torch.Te
         x = contacts[b, h].cpu().double().numpy()
         d_contact = problem.sdf[h](x)
         d_hand = problem.sdf[h](surface_points(hand, posed[h])[b].cpu().double().numpy())
-        obj_in_hand = capsule_depth(problem.samples[h], posed[h].capsules[b], hand.capsule_radius)
+        obj_in_hand = capsule_depth(problem.samples[h].points, posed[h].capsules[b], hand.capsule_radius)
         pen = max(float(-d_hand.min()), float(obj_in_hand.max()) if len(obj_in_hand) else 0.0, 0.0)
         out.append(HandOutcome(hand.side, x, d_contact, pen))
     return out
