@@ -6,8 +6,9 @@ For each category of `data.synth.CORPUS_CATEGORIES` at its default size, optimiz
 grasps (approached from the front, left, back and right in turn, seeds 0, 1, ...) starting
 from the rule provider's wrists, and prints the share that passes the success thresholds
 (every contact within 5 mm of the surface, penetration under 2 mm), the mean |contact distance|,
-the worst penetration and the mean wall time per grasp (the optimizer alone, CPU threads as
-OptimizerConfig.threads).
+the worst penetration, and the mean wall time and CPU time per grasp (the provider's whole call:
+the rule start, the optimizer with OptimizerConfig.threads CPU threads, the exact checks). On a
+shared machine the wall time includes waiting for a core; the CPU time does not.
 """
 
 from __future__ import annotations
@@ -40,28 +41,31 @@ def main() -> None:
     config = OptimizerConfig(iterations=args.iterations, candidates=args.candidates)
     print(f"{args.grasps} grasps per object, {args.iterations} iterations x {args.candidates} candidates, "
           f"{args.device}")
-    print(f"{'object':<14}{'style':>9}{'success':>9}{'mean contact mm':>17}{'max pen mm':>12}{'s / grasp':>11}")
+    print(f"{'object':<14}{'style':>9}{'success':>9}{'mean contact mm':>17}{'max pen mm':>12}{'wall s':>10}{'CPU s':>10}")
     totals = []
     for cat in args.categories:
         size = np.array(CATEGORIES[cat].default_size)
         mesh = catalog_mesh(cat, size)
         sdf = MeshSDF(mesh)
-        results, walls = [], []
+        results, walls, cpus = [], [], []
         for k in range(args.grasps):
             request = GraspRequest(mesh, size, cat, np.array(APPROACHES[k % len(APPROACHES)]), sdf=sdf)
             provider = OptimizedGraspProvider(config, seed=k, device=args.device)
-            t0 = time.perf_counter()
+            t0, c0 = time.perf_counter(), time.process_time()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore", GraspWarning)  # counted below as a failure
                 results.append(provider.optimize(body, request))
             walls.append(time.perf_counter() - t0)
+            cpus.append(time.process_time() - c0)
         ok = sum(r.passed for r in results)
-        totals += [(r.passed, w) for r, w in zip(results, walls)]
+        totals += [(r.passed, w, c) for r, w, c in zip(results, walls, cpus)]
         print(f"{cat:<14}{results[0].grasp.style:>9}{ok:>5}/{len(results):<3}"
               f"{np.mean([r.mean_contact_m for r in results]) * 1000:>17.2f}"
-              f"{max(r.penetration_m for r in results) * 1000:>12.2f}{np.mean(walls):>11.1f}")
-    passed = sum(p for p, _ in totals)
-    print(f"{'all':<14}{'':>9}{passed:>5}/{len(totals):<3}{'':>29}{np.mean([w for _, w in totals]):>11.1f}")
+              f"{max(r.penetration_m for r in results) * 1000:>12.2f}{np.mean(walls):>10.1f}{np.mean(cpus):>10.1f}",
+              flush=True)
+    passed = sum(t[0] for t in totals)
+    print(f"{'all':<14}{'':>9}{passed:>5}/{len(totals):<3}{'':>29}{np.mean([t[1] for t in totals]):>10.1f}"
+          f"{np.mean([t[2] for t in totals]):>10.1f}")
 
 
 if __name__ == "__main__":

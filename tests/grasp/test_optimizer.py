@@ -22,6 +22,10 @@ from hoigen.scene.catalog import catalog_mesh
 from hoigen.scene.mesh import MeshSDF
 
 
+# Fewer candidates and iterations than the defaults (12 x 200) keep the tests fast; they still pass.
+FAST = OptimizerConfig(iterations=120, candidates=8)
+
+
 @pytest.fixture(scope="module")
 def body():
     return default_body()
@@ -35,8 +39,8 @@ def _request(mesh, category="box", **kw):
 @pytest.fixture(scope="module")
 def two_hand_large_box(body):
     mesh = catalog_mesh("box", (0.6, 0.45, 0.45))
-    provider = make_grasp_provider("optimized")  # the registered provider, default settings
-    return mesh, provider.optimize(body, _request(mesh))
+    assert isinstance(make_grasp_provider("optimized"), OptimizedGraspProvider)  # registered
+    return mesh, OptimizedGraspProvider(FAST).optimize(body, _request(mesh))
 
 
 def test_two_handed_large_box_passes_with_the_hands_on_opposite_sides(two_hand_large_box):
@@ -63,7 +67,7 @@ def test_one_hand_on_a_box_side_ends_within_the_thresholds(body):
     mesh.apply_translation([0.0, 0.0, 0.15])
     rule = make_grasp_provider("rule").grasp(body, _request(mesh))
     right = rule.hand("right")
-    provider = OptimizedGraspProvider(OptimizerConfig(iterations=150, candidates=8))
+    provider = OptimizedGraspProvider(FAST)
     result = provider.optimize(body, _request(mesh, wrist_start={"right": (right.wrist_R, right.wrist_t)}))
     assert result.passed and result.grasp.sides == ("right",)
     oc = result.hands[0]

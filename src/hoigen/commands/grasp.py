@@ -16,12 +16,12 @@ GRASP_PICTURE = "grasp.png"
 MESH_SUFFIXES = (".obj", ".ply", ".stl", ".glb", ".gltf", ".off")
 
 
-def _object(spec: str, size: Optional[list[float]]):  # noqa: UP007
+def _object(spec: str, size):
     """(mesh, size (3,), category, source dict) of --object CATEGORY|MESH and --size."""
     import numpy as np
 
     from hoigen.errors import HoigenError
-    from hoigen.scene.catalog import CATEGORIES, catalog_mesh, closest_category
+    from hoigen.scene.catalog import BOX_CATEGORY, CATEGORIES, catalog_mesh, closest_category
     from hoigen.scene.mesh import fit_to_size, load_user_mesh
 
     if size is not None and (len(size) != 3 or min(size) <= 0):
@@ -35,11 +35,14 @@ def _object(spec: str, size: Optional[list[float]]):  # noqa: UP007
             raise HoigenError(f"mesh {path} is not watertight, so inside and outside are undefined; "
                               "close its holes (e.g. with a mesh repair tool) and try again.")
         return mesh, np.asarray(mesh.extents, float), path.stem, {"mesh": str(path)}
-    if spec not in CATEGORIES:
+    if spec == BOX_CATEGORY and size is None:
+        raise HoigenError(f"--object {BOX_CATEGORY} is a plain box of any size; give it with --size W D H.")
+    if spec not in CATEGORIES and spec != BOX_CATEGORY:
         hint = closest_category(spec)
         raise HoigenError(f"{spec!r} is neither a catalog category nor a mesh file (.obj, .ply, .stl, .glb); "
                           + (f"did you mean {hint!r}?" if hint else f"choose one of {', '.join(CATEGORIES)}."))
     size_arr = np.asarray(size if size is not None else CATEGORIES[spec].default_size, float)
+    size = list(size_arr)
     return catalog_mesh(spec, size_arr), size_arr, spec, {"category": spec}
 
 
@@ -70,7 +73,7 @@ def register(app: typer.Typer) -> None:
     @app.command("grasp")
     def grasp(
         obj: str = typer.Option(..., "--object", help="Catalog category (large_box, floor_lamp, ...) or a mesh file."),
-        size: Optional[list[float]] = typer.Option(  # noqa: UP007
+        size: Optional[tuple[float, float, float]] = typer.Option(  # noqa: UP007
             None, "--size", help="Object size W D H in metres (three values).", show_default=False),
         wrist_pose: list[str] = typer.Option(
             [], "--wrist-pose", help="Start wrist pose SIDE:x,y,z,rx,ry,rz in the object frame (repeat per hand); "
