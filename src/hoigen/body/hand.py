@@ -330,6 +330,12 @@ def _build_hand_model(body: BodyModel, side: str) -> HandModel:
                      caps.radius.detach().cpu().double().numpy()[idx])
 
 
+def flexion_angles(model: HandModel, pose: np.ndarray) -> np.ndarray:
+    """The 15 flexion angles (radians) of a finger pose (45,) axis-angle about the model's
+    flexion axes (the inverse of building a pose as axes x angles)."""
+    return (np.asarray(pose, float).reshape(len(model.axes), 3) * model.axes).sum(-1)
+
+
 def _like(a, ref):
     """Array `a` in the kind of `ref`: a torch tensor of its dtype and device, or numpy float."""
     if isinstance(ref, torch.Tensor):

@@ -23,6 +23,7 @@ from dataclasses import dataclass, field
 import numpy as np
 import torch
 
+from hoigen.body.hand import flexion_angles, hand_model
 from hoigen.body.skeleton import BodyModel
 from hoigen.conventions import SIDES
 from hoigen.errors import NoGraspError
@@ -250,12 +251,14 @@ def grasp_terms(hands: list[GraspHand], problem: _Problem, wrist_R0: torch.Tenso
 
 
 def optimize_grasp(body: BodyModel, request: GraspRequest, starts: dict[str, tuple[np.ndarray, np.ndarray]],
-                   config: OptimizerConfig | None = None, seed: int = 0, device=None) -> tuple:
+                   config: OptimizerConfig | None = None, seed: int = 0, device=None,
+                   start_angles: dict[str, np.ndarray] | None = None) -> dict:
     """Optimize a grasp of `request.mesh` by the hands in `starts` (side -> start wrist R (3, 3),
-    t (3,), object frame), from the rest finger pose.
+    t (3,), object frame), from the flat hand and, for every other candidate, from
+    `start_angles` (side -> 15 flexion angles) where given.
 
-    Returns (chosen candidate's wrist R per hand (H, 3, 3), wrist t (H, 3), finger angles
-    (H, 15), GraspResult fields except the grasp) as a dict; `OptimizedGraspProvider` wraps it.
+    Returns a dict: sides, hands, the chosen candidate's wrist_R (H, 3, 3), wrist_t (H, 3),
+    angles (H, 15), palm (H, 3), and the GraspResult figures; `OptimizedGraspProvider` wraps it.
     """
     config = config or OptimizerConfig()
     device = torch.device(device or "cpu")
@@ -263,12 +266,12 @@ def optimize_grasp(body: BodyModel, request: GraspRequest, starts: dict[str, tup
     if config.threads and device.type == "cpu":
         torch.set_num_threads(config.threads)
     try:
-        return _optimize(body, request, starts, config, seed, device)
+        return _optimize(body, request, starts, config, seed, device, start_angles or {})
     finally:
         torch.set_num_threads(threads)
 
 
-def _optimize(body, request, starts, config, seed, device) -> dict:
+def _optimize(body, request, starts, config, seed, device, start_angles) -> dict:
     dtype = torch.float32
     t_start = time.perf_counter()
     sides = [s for s in SIDES if s in starts]
@@ -291,6 +294,9 @@ def _optimize(body, request, starts, config, seed, device) -> dict:
     params[1:, :, :3] = config.init_jitter_m * randn(B - 1, H, 3)
     params[1:, :, 3:6] = config.init_jitter_rad * randn(B - 1, H, 3)
     params[:, :, 6:] = torch.stack([h.rest for h in hands])
+    for h, side in enumerate(sides):  # every other candidate from the given fingers, if any
+        if side in start_angles:
+            params[1::2, h, 6:] = torch.as_tensor(start_angles[side], dtype=dtype, device=device)
     n_cand = torch.tensor([len(h.candidates) for h in hands], device=device)
     contact_idx = (rand(B, H, K) * n_cand[None, :, None]).long()
 
@@ -389,7 +395,11 @@ class OptimizedGraspProvider:
             rule = None
         starts = dict(request.wrist_start) if request.wrist_start else \
             {h.side: (h.wrist_R, h.wrist_t) for h in rule.hands}
-        out = optimize_grasp(body, request, starts, self.config, self.seed, self.device)
+        # The rule's closed fingers are a second start (a pole needs them wrapped around it,
+        # which flat fingers rarely reach in 200 iterations); a given wrist start has none.
+        angles = {} if request.wrist_start else \
+            {h.side: flexion_angles(hand_model(body, h.side), h.pose) for h in rule.hands}
+        out = optimize_grasp(body, request, starts, self.config, self.seed, self.device, angles)
         hands = []
         for h, side in enumerate(out["sides"]):
             d, normal = out["sdf"].nearest(out["palm"][h])

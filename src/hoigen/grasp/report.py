@@ -8,7 +8,7 @@ from __future__ import annotations
 import numpy as np
 import trimesh
 
-from hoigen.body.hand import hand_model, hand_points_from_angles
+from hoigen.body.hand import flexion_angles, hand_model, hand_points_from_angles
 from hoigen.body.skeleton import BodyModel
 from hoigen.grasp.optimizer import CONTACT_TOL_M, PENETRATION_TOL_M, GraspResult
 from hoigen.grasp.types import HandGrasp
@@ -17,16 +17,10 @@ GRASP_DOC_VERSION = 1
 CLOSE_UP_MARGIN_M = 0.04  # the close-up shows the hand's box plus this
 
 
-def flexion_angles(body: BodyModel, hand: HandGrasp) -> np.ndarray:
-    """The 15 flexion angles (radians) of a hand's finger pose (45,) axis-angle."""
-    axes = hand_model(body, hand.side).axes
-    return (np.asarray(hand.pose, float).reshape(15, 3) * axes).sum(-1)
-
-
 def hand_surface(body: BodyModel, hand: HandGrasp) -> np.ndarray:
     """(N, 3) surface points of a grasping hand, object frame."""
-    return hand_points_from_angles(hand_model(body, hand.side), flexion_angles(body, hand), hand.wrist_R,
-                                   hand.wrist_t)
+    model = hand_model(body, hand.side)
+    return hand_points_from_angles(model, flexion_angles(model, hand.pose), hand.wrist_R, hand.wrist_t)
 
 
 def grasp_doc(result: GraspResult, source: dict) -> dict:
