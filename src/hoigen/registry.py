@@ -25,9 +25,9 @@ class Registry(Generic[T]):
         self._builtins = dict(builtins)
 
     def _load(self) -> None:
-        while self._builtins:
-            name, where = self._builtins.popitem()
-            module, _, attr = where.partition(":")
+        while self._builtins:  # in declared order, so that messages list the default first
+            name = next(iter(self._builtins))
+            module, _, attr = self._builtins.pop(name).partition(":")
             self.factories.setdefault(name, getattr(importlib.import_module(module), attr))
 
     def register(self, name: str, factory: Callable[..., T]) -> None:
