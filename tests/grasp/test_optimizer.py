@@ -22,7 +22,7 @@ from hoigen.scene.catalog import catalog_mesh
 from hoigen.scene.mesh import MeshSDF
 
 
-# Fewer candidates and iterations than the defaults (12 x 200) keep the tests fast; they still pass.
+# Fewer candidates and iterations than the defaults (12 x 200) keep the one-hand test fast.
 FAST = OptimizerConfig(iterations=120, candidates=8)
 
 
@@ -39,8 +39,8 @@ def _request(mesh, category="box", **kw):
 @pytest.fixture(scope="module")
 def two_hand_large_box(body):
     mesh = catalog_mesh("box", (0.6, 0.45, 0.45))
-    assert isinstance(make_grasp_provider("optimized"), OptimizedGraspProvider)  # registered
-    return mesh, OptimizedGraspProvider(FAST).optimize(body, _request(mesh))
+    provider = make_grasp_provider("optimized")  # the registered provider, default settings
+    return mesh, provider.optimize(body, _request(mesh))
 
 
 def test_two_handed_large_box_passes_with_the_hands_on_opposite_sides(two_hand_large_box):

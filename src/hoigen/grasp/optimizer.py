@@ -144,16 +144,26 @@ class GraspResult:
 
 class _Problem:
     """The object-side data of one optimization: per hand the exact SDF near its start, and the
-    object surface samples within its reach (torch)."""
+    object surface samples within its reach.
+
+    The paper raises DexGraspNet's 2,000 samples to 20,000 to keep them dense on large objects;
+    over a whole table that is still one per 12 mm, and a finger (8 mm radius) slips between
+    them. So the 20,000 are drawn from the surface within each hand's reach (0.5-3 mm apart)."""
 
     def __init__(self, mesh, sdf: MeshSDF, hands: list[tuple[np.ndarray, float]], samples: int, seed: int,
                  device, dtype):
-        pts, _ = sample_surface(mesh, samples, seed)
         self.sdf, self.samples = [], []
+        tri = np.asarray(mesh.vertices, float)[np.asarray(mesh.faces)]
+        centroid = tri.mean(1)
+        extent = np.linalg.norm(tri - centroid[:, None], axis=-1).max(1)
         for centre, radius in hands:
             radius = radius + REACH_MARGIN_M
             self.sdf.append(sdf.restricted(centre, radius))
-            near = pts[np.linalg.norm(pts - centre, axis=1) < radius]
+            faces = np.flatnonzero(np.linalg.norm(centroid - centre, axis=1) - extent <= radius)
+            near = np.zeros((0, 3))
+            if len(faces):
+                pts, _ = sample_surface(mesh.submesh([faces], append=True), samples, seed)
+                near = pts[np.linalg.norm(pts - centre, axis=1) < radius]
             self.samples.append(SurfaceSamples(near, device, dtype))
 
 
