@@ -148,8 +148,8 @@ class _Problem:
 
     The paper raises DexGraspNet's 2,000 samples to 20,000 to keep them dense on large objects;
     over a whole table that is still one per 12 mm, and a finger (8 mm radius) slips between
-    them. So the 20,000 are drawn from the triangles within each hand's reach (whole faces of a
-    coarse mesh: the large box's 20,000 fall on two to three of its faces)."""
+    them. So the 20,000 are drawn from the triangles within each hand's reach (whole triangles:
+    for a hand on the large box, 26 of its triangles, 1.3 m^2 of its 1.5 m^2)."""
 
     def __init__(self, mesh, sdf: MeshSDF, hands: list[tuple[np.ndarray, float]], samples: int, seed: int,
                  device, dtype):
