@@ -20,6 +20,7 @@ from pathlib import Path
 import numpy as np
 
 from hoigen.conventions import FPS, MOTION_FILE_VERSION, action_text, object_noun
+from hoigen.data.sequence import corpus_splits
 from hoigen.errors import HoigenError, OutputExistsError
 from hoigen.io.atomic import write_text
 from hoigen.segments import interaction_segment, navigation_segment
@@ -389,6 +390,7 @@ def synth_corpus(out_dir: str | os.PathLike, sequences: int, seed: int = 0, work
                 progress(count, sequences)
     items = [e for i in range(sequences) for e in done[i]]
     index = {"version": CORPUS_VERSION, "motion_version": MOTION_FILE_VERSION, "seed": int(seed),
-             "num_sequences": sequences, "fps": FPS, "sequences": items}
+             "num_sequences": sequences, "fps": FPS, "sequences": items,
+             "splits": corpus_splits(items, int(seed))}
     write_text(index_path, json.dumps(index, indent=1) + "\n", force=True)
     return index_path
