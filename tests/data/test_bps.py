@@ -68,3 +68,13 @@ def test_cache_computes_each_pose_once(tmp_path):
     next((tmp_path / "bps").glob("*.npy")).write_bytes(b"damaged")
     fresh.get(cube, rot_z(0.3)), fresh.get(cube, rot_z(0.4))
     assert fresh.misses == 1  # the damaged entry is recomputed
+
+
+def test_nearest_points_match_the_exact_query_on_a_catalog_mesh():
+    from hoigen.scene.catalog import catalog_mesh
+
+    mesh = catalog_mesh("wood_chair")
+    index = SurfaceIndex(mesh)
+    p = basis_points() + index.centre
+    exact = trimesh.proximity.closest_point(mesh, p)[1]
+    np.testing.assert_allclose(index.distance(p), exact, atol=2e-4)

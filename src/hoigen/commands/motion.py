@@ -1,4 +1,5 @@
-"""`hoigen synthesize` (plan → motion.npz) and `hoigen data synth|stats` (the procedural corpus)."""
+"""`hoigen synthesize` (plan → motion.npz), `hoigen data synth|stats` (the procedural corpus) and
+`hoigen data features` (the feature cache the motion models train on)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from hoigen.commands.common import console, subgroup
 
 
 def _data_group(app: typer.Typer) -> typer.Typer:
-    return subgroup(app, "data", "Training data: the procedural corpus and its statistics.")
+    return subgroup(app, "data", "Training data: the procedural corpus, its statistics and its feature cache.")
 
 
 def _progress(label: str):
@@ -146,3 +147,27 @@ def register(app: typer.Typer) -> None:
             console.print(_quality_table(stats["quality"], f"quality over {stats['quality_sequences']} sequences"))
             for bad in stats["failing"]:
                 console.print(f"[red]{bad['id']}[/] breaks {', '.join(bad['bounds'])}", highlight=False)
+
+    @data_app.command("features")
+    def features_cmd(
+        corpus: Path = typer.Argument(..., help="Corpus folder (with index.json)."),
+        out: Path = typer.Option(None, "--out", help="Cache folder (default: CORPUS/features)."),
+        workers: int = typer.Option(1, "--workers", help="Worker processes."),
+        text_encoder: str = typer.Option("minilm", "--text-encoder", help="minilm (bundled) or clip."),
+        clip_weights: Path = typer.Option(None, "--clip-weights", help="Local CLIP ViT-B/32 weights for clip."),
+        force: bool = typer.Option(False, "--force", help="Write into a folder that is not a feature cache."),
+    ) -> None:
+        """Precompute windows, features, BPS, text embeddings and normalization into one cache folder."""
+        from hoigen.data.cache import build_feature_cache
+
+        out = out or corpus / "features"
+        with _progress("features") as bar:
+            task = bar.add_task("f", total=None)
+            m = build_feature_cache(corpus, out, workers=workers, force=force, text_encoder=text_encoder,
+                                    clip_weights=None if clip_weights is None else str(clip_weights),
+                                    progress=lambda done, total: bar.update(task, completed=done, total=total))
+        w = m["windows"]
+        parts = [f"{name} {sum(w[name].values())} ({w[name].get('train', 0)} train)" for name in w]
+        console.print(f"wrote {out}: windows " + ", ".join(parts) + f"; {m['texts']} texts; BPS {m['bps']['entries']} "
+                      f"entries ({m['bps']['computed']} computed); {m['bytes'] / 2**20:.1f} MB in "
+                      f"{m['seconds']['total']:.1f} s", highlight=False)

@@ -2,8 +2,9 @@
 and, per basis point, the delta to the nearest point of the object's surface; an on-disk cache
 keyed by (mesh, rotation) so a second pass computes nothing.
 
-Nearest surface points are exact: a scipy KD-tree over dense surface samples proposes the
-triangles near each query, and the exact point-triangle closest point picks among them.
+Nearest surface points: a scipy KD-tree over dense surface samples (and the vertices) proposes
+the triangles of the 8 nearest samples, and the exact point-triangle closest point picks among
+them: exact on boxes, within 0.1 mm of trimesh's exact query on the catalog meshes, ~20x faster.
 """
 
 from __future__ import annotations
@@ -18,9 +19,11 @@ import numpy as np
 BPS_POINTS = 1024
 BPS_RADIUS_M = 1.0  # object BPS (CHOIS)
 HAND_BPS_RADIUS_M = 0.14  # FingerNet's hand-local BPS
+HAND_BPS_POINTS = 256  # per frame of a finger window: 4x fewer than the object's keeps the cache small
+HAND_BPS_SEED = 1
 BPS_SEED = 0
 SURFACE_SAMPLES = 20000
-CANDIDATES = 16  # nearest surface samples whose triangles are tested exactly
+CANDIDATES = 8  # nearest surface samples whose triangles are tested exactly
 _KEY_DECIMALS = 6  # rotation entries are rounded to this many decimals in the cache key
 
 

@@ -266,3 +266,46 @@ def load_stats(folder: str | os.PathLike, model: str) -> FeatureStats:
     except Exception as e:  # corrupt npz or json
         raise DataError(f"{path} or {meta} is unreadable ({e}); recompute it with `hoigen data features`.") from None
     return FeatureStats(model, mean, std, int(doc.get("count_frames", 0)))
+
+
+# --- FingerNet's hand-object condition --------------------------------------------------------
+
+HAND_POINTS = 100  # palm-side hand points whose distances to the object condition FingerNet
+_MIRROR_X = np.array([-1.0, 1.0, 1.0])
+
+
+def finger_condition(seq: Sequence, side: str, body, surface, basis: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """FingerNet's hand-object condition of one hand over a window: distances (T, 100) from
+    100 palm-side hand points to the object surface, and the hand-local BPS (T, N, 3): deltas to
+    the object surface from `basis` (N, 3) about the palm centre in the wrist frame. A left
+    hand's basis and deltas are mirrored (x -> -x) so that they read as a right hand's.
+
+    seq: a window with 55 FK joints; body: its BodyModel; surface: the object's
+    hoigen.data.bps.SurfaceIndex."""
+    from hoigen.body.hand import hand_points, hand_points_world
+    from hoigen.body.skeleton import forward_kinematics, params_to_local_rotmats
+
+    _need_object(seq, "finger condition")
+    hp = hand_points(body, side)
+    palm = np.flatnonzero(np.asarray(hp.palm))
+    pick = palm[np.linspace(0, len(palm) - 1, HAND_POINTS).round().astype(int)]
+    local = params_to_local_rotmats(seq.root_orient, seq.pose_body, seq.pose_hand)
+    _, G = forward_kinematics(local, np.zeros((len(local[0]), 3)), seq.trans)
+    joints = np.asarray(seq.joints, np.float64)
+    pts = np.asarray(hand_points_world(hp, joints, G))[:, pick]  # (T, 100, 3) world
+    Ro, to = np.asarray(seq.object_rot, np.float64), np.asarray(seq.object_trans, np.float64)
+    to_obj = lambda p: np.einsum("tji,tnj->tni", Ro, p - to[:, None])  # noqa: E731  R^T (p - t)
+    dist = surface.distance(to_obj(pts))
+    w = WRIST[side]
+    on_wrist = np.asarray(hp.joint) == w
+    centre = np.asarray(hp.points)[on_wrist & np.asarray(hp.palm)].mean(0)
+    b = basis * _MIRROR_X if side != FINGER_SIDE else basis
+    Gw, pw = G[:, w], joints[:, w]
+    world = pw[:, None] + np.einsum("tij,nj->tni", Gw, centre + b)
+    q = to_obj(world)
+    near = surface.nearest(q)
+    delta_world = np.einsum("tij,tnj->tni", Ro, near - q)
+    delta = np.einsum("tji,tnj->tni", Gw, delta_world)  # into the wrist frame
+    if side != FINGER_SIDE:
+        delta = delta * _MIRROR_X
+    return dist, delta

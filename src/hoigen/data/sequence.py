@@ -64,6 +64,7 @@ class Sequence:
     fps: int = FPS
     hands: tuple[str, ...] = ()
     betas: np.ndarray | None = None
+    body: dict | None = None  # default-body proportions (hoigen.body.skeleton.default_body keywords)
 
     @property
     def num_frames(self) -> int:
@@ -168,7 +169,7 @@ def sequence_from_motion(motion, entry: dict, split: str, source: str) -> Sequen
         pose_body=f64(motion.pose_body), pose_hand=f64(motion.pose_hand), joints=f64(motion.joints),
         contacts=f64(motion.contacts), text=entry.get("action", ""), phases=entry.get("phases"),
         kind=entry.get("kind", "interaction"), source=source, split=split, fps=int(motion.fps),
-        hands=tuple(entry.get("hands", ())), **kw)
+        hands=tuple(entry.get("hands", ())), body=(motion.meta.get("body") or {}).get("proportions"), **kw)
 
 
 def load_corpus(folder: str | os.PathLike, kinds: tuple[str, ...] = ("interaction", "locomotion"),
