@@ -10,7 +10,11 @@ import pytest
 
 from hoigen.data.cache import MANIFEST, build_feature_cache
 from hoigen.data.dataset import FeatureDataset, make_loader
-from hoigen.data.features import compute_stats, interaction_features, navigation_features
+from hoigen.data.features import (
+    compute_stats,
+    interaction_features,
+    navigation_features,
+)
 from hoigen.data.sequence import DataError
 from hoigen.data.windows import windows
 from hoigen.errors import OutputExistsError
@@ -125,7 +129,7 @@ def test_cli_prints_what_it_wrote_and_refuses_a_bad_corpus(mini_corpus, cache, t
 
     shutil.copytree(cache[0], tmp_path / "f")  # a warm cache: the command recomputes no BPS and no text
     env = {**os.environ, "COLUMNS": "300", "PYTHONPATH": os.pathsep.join(p for p in sys.path if p)}
-    run = lambda *a: subprocess.run([sys.executable, "-c", "from hoigen.cli import main; main()", *a],  # noqa: E731
+    run = lambda *a: subprocess.run([sys.executable, "-c", "from hoigen.cli import main; main()", *a],
                                     capture_output=True, text=True, env=env, timeout=300)
     r = run("data", "features", str(tmp_path / "missing"))
     assert r.returncode == 2 and "missing is not a folder" in r.stdout + r.stderr

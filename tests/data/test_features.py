@@ -4,10 +4,23 @@ known values, and the normalization statistics files."""
 import numpy as np
 import pytest
 
-from hoigen.data.features import (LAYOUTS, compute_stats, decode_finger, decode_interaction, decode_navigation,
-                                  decode_refine, feature_size, finger_features, global_rotations, interaction_features,
-                                  load_stats, local_from_global, navigation_condition, navigation_features,
-                                  refine_features)
+from hoigen.data.features import (
+    LAYOUTS,
+    compute_stats,
+    decode_finger,
+    decode_interaction,
+    decode_navigation,
+    decode_refine,
+    feature_size,
+    finger_features,
+    global_rotations,
+    interaction_features,
+    load_stats,
+    local_from_global,
+    navigation_condition,
+    navigation_features,
+    refine_features,
+)
 from hoigen.data.sequence import DataError
 from hoigen.data.windows import windows
 from hoigen.geometry.rotations import axis_angle_to_matrix

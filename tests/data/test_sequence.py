@@ -5,8 +5,15 @@ import json
 import numpy as np
 import pytest
 
-from hoigen.data.sequence import (HELD_OUT_CATEGORIES, SPLITS, DataError, corpus_splits, load_corpus, read_index,
-                                  split_of)
+from hoigen.data.sequence import (
+    HELD_OUT_CATEGORIES,
+    SPLITS,
+    DataError,
+    corpus_splits,
+    load_corpus,
+    read_index,
+    split_of,
+)
 from hoigen.data.windows import canonicalize, pad, to_world, window_starts, windows
 from hoigen.io.motion import load_motion
 

@@ -47,7 +47,13 @@ def _body(proportions: dict | None, bodies: dict):
 def sequence_records(seq: Sequence, bps_dir: Path, bodies: dict) -> dict[str, list[dict]]:
     """Per model, the records (arrays of one window) that `seq` contributes."""
     from hoigen.data import features as F
-    from hoigen.data.bps import HAND_BPS_POINTS, HAND_BPS_RADIUS_M, HAND_BPS_SEED, BPSCache, basis_points
+    from hoigen.data.bps import (
+        HAND_BPS_POINTS,
+        HAND_BPS_RADIUS_M,
+        HAND_BPS_SEED,
+        BPSCache,
+        basis_points,
+    )
     from hoigen.data.windows import windows
 
     out: dict[str, list[dict]] = {m: [] for m in FILES}

@@ -17,8 +17,13 @@ import numpy as np
 
 from hoigen.conventions import PARENTS, WRIST, hand_slice
 from hoigen.data.sequence import DataError, Sequence
-from hoigen.geometry.rotations import (axis_angle_to_matrix, heading_yaw_from_root, matrix_to_axis_angle,
-                                       matrix_to_rotation_6d, rotation_6d_to_matrix)
+from hoigen.geometry.rotations import (
+    axis_angle_to_matrix,
+    heading_yaw_from_root,
+    matrix_to_axis_angle,
+    matrix_to_rotation_6d,
+    rotation_6d_to_matrix,
+)
 
 NUM_FEATURE_JOINTS = 22  # pelvis .. right_wrist: the body the motion models see
 NUM_FINGER_JOINTS = 15
@@ -294,7 +299,7 @@ def finger_condition(seq: Sequence, side: str, body, surface, basis: np.ndarray)
     joints = np.asarray(seq.joints, np.float64)
     pts = np.asarray(hand_points_world(hp, joints, G))[:, pick]  # (T, 100, 3) world
     Ro, to = np.asarray(seq.object_rot, np.float64), np.asarray(seq.object_trans, np.float64)
-    to_obj = lambda p: np.einsum("tji,tnj->tni", Ro, p - to[:, None])  # noqa: E731  R^T (p - t)
+    to_obj = lambda p: np.einsum("tji,tnj->tni", Ro, p - to[:, None])
     dist = surface.distance(to_obj(pts))
     w = WRIST[side]
     on_wrist = np.asarray(hp.joint) == w

@@ -163,7 +163,7 @@ def sequence_from_motion(motion, entry: dict, split: str, source: str) -> Sequen
         kw = {"object_name": obj, "object_category": category, "object_mesh": catalog_mesh(category, size),
               "object_trans": np.asarray(motion.object_trans[k], np.float64),
               "object_rot": np.asarray(motion.object_rot[k], np.float64)}
-    f64 = lambda a: np.asarray(a, np.float64)  # noqa: E731
+    f64 = lambda a: np.asarray(a, np.float64)
     return Sequence(
         name=entry["id"], trans=f64(motion.trans), root_orient=f64(motion.root_orient),
         pose_body=f64(motion.pose_body), pose_hand=f64(motion.pose_hand), joints=f64(motion.joints),

@@ -10,7 +10,12 @@ import numpy as np
 
 from hoigen.conventions import WAYPOINT_EVERY_FRAMES, WINDOW_FRAMES
 from hoigen.data.sequence import Sequence
-from hoigen.geometry.rotations import axis_angle_to_matrix, heading_yaw_from_root, matrix_to_axis_angle, rot_z
+from hoigen.geometry.rotations import (
+    axis_angle_to_matrix,
+    heading_yaw_from_root,
+    matrix_to_axis_angle,
+    rot_z,
+)
 
 WINDOW_STRIDE = WAYPOINT_EVERY_FRAMES  # 30 frames between window starts
 
@@ -63,7 +68,7 @@ def canonical_frame(seq: Sequence, frame: int = 0) -> CanonicalFrame:
 
 def _apply(seq: Sequence, R: np.ndarray, t_before: np.ndarray, t_after: np.ndarray) -> Sequence:
     """p -> R @ (p - t_before) + t_after on every world quantity of `seq`."""
-    move = lambda p: (np.asarray(p, np.float64) - t_before) @ R.T + t_after  # noqa: E731
+    move = lambda p: (np.asarray(p, np.float64) - t_before) @ R.T + t_after
     root_R = R @ np.asarray(axis_angle_to_matrix(np.asarray(seq.root_orient, np.float64)))
     kw = {"trans": move(seq.trans), "joints": move(seq.joints),
           "root_orient": np.asarray(matrix_to_axis_angle(root_R))}
