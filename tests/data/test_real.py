@@ -142,6 +142,13 @@ def test_amass_and_humanml3d_texts(tmp_path):
     np.testing.assert_allclose(axis_angle_to_matrix(a.pose_body.reshape(T, 21, 3)),
                                axis_angle_to_matrix(pose[::2].reshape(T, 21, 3)), atol=1e-5)
     assert a.contacts[:, 2:].all()  # feet flat on the floor all along
+    # HumanML3D's own names through its index.csv: a clip of 6 frames at 20 fps = 9 frames at 30
+    (tmp_path / "HumanML3D" / "index.csv").write_text(
+        "source_path,start_frame,end_frame,new_name\n./pose_data/KIT/3/walk_01_stageii.npy,2,8,000007.npy\n")
+    (tmp_path / "HumanML3D" / "texts" / "000007.txt").write_text("a person takes a step.#x#0.0#0.0\n")
+    (clip,) = load_amass(tmp_path / "AMASS", tmp_path / "HumanML3D")
+    assert clip.name == "000007" and clip.text == "a person takes a step." and clip.num_frames == 9
+    np.testing.assert_allclose(clip.trans, a.trans[3:12])
 
 
 def test_amass_errors_name_the_file(tmp_path):

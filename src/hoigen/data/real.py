@@ -36,6 +36,8 @@ OMOMO_SKIPPED = ("vacuum", "mop")
 OMOMO_FPS = 30
 GRAB_MESHES = Path("tools") / "object_meshes" / "contact_meshes"
 HUMANML3D_TEXTS = "texts"
+HUMANML3D_INDEX = "index.csv"  # source_path,start_frame,end_frame,new_name
+HUMANML3D_FPS = 20  # index.csv frames count HumanML3D's 20 fps pose_data
 
 Warn = Callable[[str], None]
 
@@ -360,16 +362,56 @@ def load_amass_sequence(path: str | os.PathLike, texts_dir: str | os.PathLike | 
         split="train", betas=None if "betas" not in d else np.asarray(d["betas"], np.float64))
 
 
+def humanml3d_index(humanml3d: Path) -> dict[str, list[tuple[str, float, float]]]:
+    """HumanML3D's index.csv as {AMASS path without extension (e.g. KIT/3/walk_01_poses):
+    [(new_name, start_s, end_s), ...]}."""
+    import csv
+
+    path = humanml3d / HUMANML3D_INDEX
+    out: dict[str, list[tuple[str, float, float]]] = {}
+    try:
+        with path.open(newline="", encoding="utf-8") as f:
+            for row in csv.DictReader(f):
+                src = row["source_path"].replace("\\", "/")
+                key = src.split("pose_data/", 1)[-1].rsplit(".", 1)[0]
+                out.setdefault(key, []).append((Path(row["new_name"]).stem, int(row["start_frame"]) / HUMANML3D_FPS,
+                                                int(row["end_frame"]) / HUMANML3D_FPS))
+    except (KeyError, ValueError) as e:
+        raise DataError(f"{path} is not HumanML3D's index (source_path,start_frame,end_frame,new_name): {e}.") from None
+    return out
+
+
 def load_amass(root: str | os.PathLike, humanml3d: str | os.PathLike | None = None,
                limit: int | None = None) -> list[Sequence]:
-    """Every `*.npz` under the AMASS folder `root` (shape.npz files skipped), with texts from
-    the HumanML3D folder's `texts/` matched by file stem."""
+    """Every `*.npz` under the AMASS folder `root` (shape.npz files skipped). With a HumanML3D
+    folder: its index.csv, when present, cuts each AMASS file into the named clips (texts from
+    `texts/{new_name}.txt`); without one, texts are matched by the AMASS file's stem."""
     root = Path(_need(Path(root), "pass the AMASS SMPL-X folder"))
-    texts = None
+    texts, index = None, None
     if humanml3d is not None:
         texts = _need(Path(humanml3d) / HUMANML3D_TEXTS, "pass the HumanML3D folder that holds texts/")
+        if (Path(humanml3d) / HUMANML3D_INDEX).is_file():
+            index = humanml3d_index(Path(humanml3d))
     files = sorted(p for p in root.rglob("*.npz") if p.stem != "shape")
     if not files:
         raise DataError(f"{root} has no .npz files; pass the AMASS SMPL-X folder.")
-    files = files[:limit] if limit is not None else files
-    return [load_amass_sequence(f, texts) for f in files]
+    out = []
+    for f in files:
+        if index is None:
+            out.append(load_amass_sequence(f, texts))
+        else:
+            clips = index.get(f.relative_to(root).with_suffix("").as_posix(), [])
+            if not clips:
+                continue
+            seq = load_amass_sequence(f, None)
+            for name, a_s, b_s in clips:
+                a, b = round(a_s * seq.fps), min(round(b_s * seq.fps), seq.num_frames)
+                if b - a < 2:
+                    continue
+                clip = seq.slice(a, b)
+                clip.name, clip.text = name, _humanml3d_text(texts, name)
+                clip.source = f"{seq.source}; HumanML3D clip {name} [{a}, {b})"
+                out.append(clip)
+        if limit is not None and len(out) >= limit:
+            break
+    return out[:limit] if limit is not None else out
