@@ -97,19 +97,10 @@ def _work(args):
     folder, entry, split, bps_dir = args
     import torch
 
-    from hoigen.data.sequence import sequence_from_motion
-    from hoigen.errors import MotionFileError
-    from hoigen.io.motion import load_motion
+    from hoigen.data.sequence import load_corpus_sequence
 
     torch.set_num_threads(1)
-    path = Path(folder) / entry["file"]
-    if not path.is_file():
-        raise DataError(f"{path} is listed in {Path(folder) / 'index.json'} but missing; rerun `hoigen data synth`.")
-    try:
-        motion = load_motion(path)
-    except MotionFileError as err:
-        raise DataError(str(err)) from None
-    seq = sequence_from_motion(motion, entry, split, source="hoigen procedural corpus (default-body FK joints)")
+    seq = load_corpus_sequence(folder, entry, split)
     return sequence_records(seq, Path(bps_dir), _work.bodies)
 
 

@@ -172,12 +172,24 @@ def sequence_from_motion(motion, entry: dict, split: str, source: str) -> Sequen
         hands=tuple(entry.get("hands", ())), body=(motion.meta.get("body") or {}).get("proportions"), **kw)
 
 
-def load_corpus(folder: str | os.PathLike, kinds: tuple[str, ...] = ("interaction", "locomotion"),
-                splits: tuple[str, ...] | None = None, limit: int | None = None) -> list[Sequence]:
-    """The corpus's sequences of the given kinds (and splits), in index order."""
+def load_corpus_sequence(folder: str | os.PathLike, entry: dict, split: str) -> Sequence:
+    """The corpus file of index entry `entry` as a Sequence of `split`."""
     from hoigen.errors import MotionFileError
     from hoigen.io.motion import load_motion
 
+    path = Path(folder) / entry["file"]
+    if not path.is_file():
+        raise DataError(f"{path} is listed in {Path(folder) / 'index.json'} but missing; rerun `hoigen data synth`.")
+    try:
+        motion = load_motion(path)
+    except MotionFileError as err:
+        raise DataError(str(err)) from None
+    return sequence_from_motion(motion, entry, split, source="hoigen procedural corpus (default-body FK joints)")
+
+
+def load_corpus(folder: str | os.PathLike, kinds: tuple[str, ...] = ("interaction", "locomotion"),
+                splits: tuple[str, ...] | None = None, limit: int | None = None) -> list[Sequence]:
+    """The corpus's sequences of the given kinds (and splits), in index order."""
     folder = Path(folder)
     index = read_index(folder)
     lookup = _split_lookup(index)
@@ -188,14 +200,7 @@ def load_corpus(folder: str | os.PathLike, kinds: tuple[str, ...] = ("interactio
         split = lookup.get(int(e["index"]), "train")
         if splits is not None and split not in splits:
             continue
-        path = folder / e["file"]
-        if not path.is_file():
-            raise DataError(f"{path} is listed in {folder / 'index.json'} but missing; rerun `hoigen data synth`.")
-        try:
-            motion = load_motion(path)
-        except MotionFileError as err:
-            raise DataError(str(err)) from None
-        out.append(sequence_from_motion(motion, e, split, source="hoigen procedural corpus (default-body FK joints)"))
+        out.append(load_corpus_sequence(folder, e, split))
         if limit is not None and len(out) >= limit:
             break
     return out
