@@ -4,7 +4,7 @@ import pytest
 
 from hoigen.data.synth import synth_corpus
 
-N_SEQUENCES = 4
+N_SEQUENCES = 3  # two interactions and the walk (sequence 2 of seed 0)
 
 
 @pytest.fixture(scope="session")

@@ -181,6 +181,9 @@ def build_feature_cache(corpus: str | os.PathLike, out: str | os.PathLike, worke
         for done, job in enumerate(jobs, 1):
             take(_work(job), done)
     t_features = time.perf_counter() - t0
+    for m in FILES:  # checked before anything is written, so a refused run leaves the folder as it was
+        if records[m] and not any(r["split"] == "train" for r in records[m]):
+            raise DataError(f"{corpus} has no training windows for the {m} model; make a larger corpus.")
 
     texts = sorted({r["text"] for m in FILES for r in records[m] if r["text"]})
     encoder = TextEncoder(text_encoder, cache_dir=out, clip_weights=clip_weights)
@@ -205,8 +208,6 @@ def build_feature_cache(corpus: str | os.PathLike, out: str | os.PathLike, worke
         arrays["text_index"] = np.array([text_id.get(r["text"], -1) for r in recs], np.int64)
         files[m] = _save_npz(path, arrays)
         train = arrays["split"] == "train"
-        if not train.any():
-            raise DataError(f"{corpus} has no training windows for the {m} model; make a larger corpus.")
         x = arrays["features"][train]
         compute_stats(m, x, arrays["mask"][train]).save(out)
         if m == "interaction":
