@@ -39,10 +39,14 @@ class Registry(Generic[T]):
         self._load()
         return tuple(self.factories)
 
-    def make(self, name: str, *args, **kwargs) -> T:
-        """The part registered as `name`, built with the arguments; HoigenError for an unknown name."""
+    def factory(self, name: str) -> Callable[..., T]:
+        """The factory registered as `name`; HoigenError naming the available ones otherwise."""
         self._load()
         factory = self.factories.get(name)
         if factory is None:
             raise HoigenError(f"{self.kind} {name!r} is not available; choose one of {', '.join(self.factories)}.")
-        return factory(*args, **kwargs)
+        return factory
+
+    def make(self, name: str, *args, **kwargs) -> T:
+        """The part registered as `name`, built with the arguments; HoigenError for an unknown name."""
+        return self.factory(name)(*args, **kwargs)

@@ -23,7 +23,6 @@ from hoigen import __version__
 from hoigen.clip import Clip, concat, scene_object_tracks
 from hoigen.conventions import MOTION_FILE, PLAN_FILE, SCENE_FILE
 from hoigen.errors import (
-    HoigenError,
     NoGraspError,
     PlanError,
     SceneError,
@@ -235,8 +234,7 @@ def synthesize(plan_dir: str | os.PathLike, generator: str = "procedural", out: 
         plan_path = plan_dir / PLAN_FILE
     out = Path(out) if out is not None else plan_dir / MOTION_FILE
     check_writable(out, force)
-    if generator not in generator_names():
-        raise HoigenError(f"generator {generator!r} is not available; choose one of {', '.join(generator_names())}.")
+    GENERATOR_REGISTRY.factory(generator)  # an unknown name fails before anything is read
     t0 = time.perf_counter()
     plan = load_plan(plan_path)
     scene_file = find_scene_file(plan_dir, scene_path)

@@ -112,13 +112,11 @@ class Plan(BaseModel):
 
 
 def _where(loc: tuple) -> str:
-    parts: list[str] = []
+    """A pydantic error location as a path: ("steps", 0, "goal") -> "steps[0].goal"."""
+    out = ""
     for p in loc:
-        if isinstance(p, int):
-            parts[-1 if parts else 0:] = [f"{parts[-1]}[{p}]" if parts else f"[{p}]"]
-        else:
-            parts.append(str(p))
-    return ".".join(parts) or "the file"
+        out += f"[{p}]" if isinstance(p, int) else (f".{p}" if out else str(p))
+    return out or "the file"
 
 
 def _explain(error: dict) -> str:

@@ -23,6 +23,7 @@ from hoigen.conventions import (
     facing_vector,
 )
 from hoigen.errors import HoigenError
+from hoigen.geometry.rotations import wrap_angle
 
 if TYPE_CHECKING:
     from hoigen.scene import Scene
@@ -201,7 +202,7 @@ def moved_objects(start: Mapping[str, ObjectPose], final: Mapping[str, ObjectPos
     out = []
     for name, before in start.items():
         after = final[name]
-        turn = math.degrees(abs(math.remainder(after.yaw_rad - before.yaw_rad, 2 * math.pi)))
+        turn = math.degrees(abs(wrap_angle(after.yaw_rad - before.yaw_rad)))
         if np.linalg.norm(after.position - before.position) > MOVED_TOLERANCE_M or (
             turn > MOVED_TOLERANCE_DEG
         ):

@@ -16,7 +16,7 @@ from typing import TYPE_CHECKING, Any, Literal
 import networkx as nx
 from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_validator
 
-from hoigen.conventions import LOCAL_DIRECTIONS, WORLD_DIRECTIONS
+from hoigen.conventions import LOCAL_DIRECTIONS, WORLD_DIRECTIONS, action_text
 from hoigen.errors import PlanError
 
 if TYPE_CHECKING:
@@ -378,8 +378,8 @@ def _plan_errors(plan: list[PlanItem], facts: _SceneFacts, movers: list[str]) ->
             )
         if not item.action.strip():
             errors.append(
-                f"Plan step {i + 1} for '{item.object}' has no action text; use 'lift the "
-                f"{item.object}, move the {item.object}, put down the {item.object}'."
+                f"Plan step {i + 1} for '{item.object}' has no action text; use "
+                f"'{action_text(item.object)}'."
             )
     for name in movers:
         if name not in seen:

@@ -28,6 +28,7 @@ from hoigen.conventions import (
     WRIST,
     facing_vector,
     hand_slice,
+    yaw_of_vector,
 )
 from hoigen.errors import NoGraspError
 from hoigen.geometry.interpolation import minimum_jerk
@@ -407,7 +408,7 @@ def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_f
                     continue
                 hands.sort(key=lambda hg: SIDES.index(hg.side))
                 mid = np.mean([hg.wrist_t for hg in hands], axis=0)
-                return Grasp(tuple(hands), float(np.arctan2(-facing2[0], facing2[1])), 0.0,
+                return Grasp(tuple(hands), float(yaw_of_vector(facing2)), 0.0,
                              _near_face(mesh, mid, facing2), "two_hand")
     return _plan_top_grasp(body, mesh, size, options, sdf)
 
@@ -443,7 +444,7 @@ def _plan_top_grasp(body, mesh, size, options, sdf) -> Grasp:
             continue
         hands.sort(key=lambda hg: SIDES.index(hg.side))
         mid = np.mean([hg.wrist_t for hg in hands], axis=0)
-        return Grasp(tuple(hands), float(np.arctan2(-facing2[0], facing2[1])), 0.0, _near_face(mesh, mid, facing2),
+        return Grasp(tuple(hands), float(yaw_of_vector(facing2)), 0.0, _near_face(mesh, mid, facing2),
                      "two_hand")
     raise NoGraspError("no pair of opposite faces of the object, nor its top, can be grasped")
 
@@ -475,7 +476,7 @@ def _plan_pole_grasp(body, mesh, size, toward, object_z, side, sdf) -> Grasp:
         if hg.gap_m > MAX_PLACEMENT_GAP_M or hg.penetration_m > MAX_PLACEMENT_PENETRATION_M:
             continue
         lateral = ONE_HAND_LATERAL_M * body.height_m / REFERENCE_HEIGHT_M
-        return Grasp((hg,), float(np.arctan2(-facing2[0], facing2[1])), lateral if side == "right" else -lateral,
+        return Grasp((hg,), float(yaw_of_vector(facing2)), lateral if side == "right" else -lateral,
                      0.0, "one_hand")
     raise NoGraspError("the object has no pole to hold at a reachable height")
 

@@ -30,6 +30,7 @@ from hoigen.conventions import (
     REFERENCE_HEIGHT_M,
     SIDES,
     facing_vector,
+    yaw_of_vector,
 )
 from hoigen.geometry.interpolation import slerp_matrices, smoothstep
 from hoigen.geometry.rotations import (
@@ -316,7 +317,7 @@ def _smooth_path(start_xy: np.ndarray, path_xy: np.ndarray, sigma_m: float) -> _
     seg = np.linalg.norm(np.diff(dense, axis=0), axis=1)
     s = np.concatenate([[0.0], np.cumsum(seg)])
     d = np.gradient(dense, axis=0)
-    yaw = np.unwrap(np.arctan2(-d[:, 0], d[:, 1]))
+    yaw = np.unwrap(yaw_of_vector(d))
     curv = np.abs(np.gradient(yaw, s)) if len(s) > 2 else np.zeros(len(s))
     curv = gaussian_filter1d(curv, max(1.0, 0.1 / PATH_SAMPLE_M), mode="nearest") if len(curv) > 2 else curv
     return _Path(dense, s, yaw, curv)
@@ -900,7 +901,7 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     if path.length < MIN_MOVE_M * gait.scale:
         steps = [] if end_yaw_rad is None else _turn_steps(body, gait, feet, yaw_now, end_yaw_rad)[0]
         return _finish(body, st, steps, gait, upper_body_hold, carry)
-    off_facing = abs(float(wrap_angle(np.arctan2(-direct[0], direct[1]) - yaw_now)))
+    off_facing = abs(float(wrap_angle(yaw_of_vector(direct) - yaw_now)))
     if dist < SHUFFLE_MAX_M * gait.scale and off_facing > SHUFFLE_MIN_ANGLE_RAD and path.length < 1.3 * dist + 0.1:
         target_yaw = yaw_now if end_yaw_rad is None else float(end_yaw_rad)
         delta = float(wrap_angle(target_yaw - yaw_now))
