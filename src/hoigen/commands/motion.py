@@ -38,6 +38,22 @@ def _quality_table(quality: dict, title: str):
     return q
 
 
+def _naturalness_table(checks: dict, title: str):
+    from rich.table import Table
+
+    from hoigen.metrics.naturalness import describe_where
+
+    t = Table(title=title)
+    t.add_column("figure", no_wrap=True)
+    for col in ("value", "bound", "ok", "where"):
+        t.add_column(col)
+    for name, c in checks.items():
+        value = "n/a" if c["value"] is None else f"{c['value']:.4g}"
+        ok = "" if not c["bound"] else "[green]yes[/]" if c["ok"] else "[red]no[/]"
+        t.add_row(name, value, c["bound"], ok, describe_where(c["where"]))
+    return t
+
+
 def register(app: typer.Typer) -> None:
     eval_app = subgroup(app, "eval", "Evaluate a stage against the paper's metrics.")
 
@@ -45,9 +61,19 @@ def register(app: typer.Typer) -> None:
     def eval_motion(
         run_dir: Path = typer.Argument(..., help="Run folder (or a motion.npz beside plan.json and scene.json)."),
         tracked: bool = typer.Option(False, "--tracked", help="Check tracked.npz instead of motion.npz."),
+        as_json: bool = typer.Option(False, "--json", help="Print every figure as JSON instead of tables."),
     ) -> None:
-        """Check a run's motion against the quality bounds (foot sliding, contact, goals, speeds)."""
-        from hoigen.data.stats import quality_figures, sequence_quality
+        """Check a run's motion against the quality bounds (foot sliding, contact, goals, speeds)
+        and the naturalness bounds (furniture, turning, gait, fingertips)."""
+        import json
+        import math
+
+        from hoigen.data.stats import (
+            naturalness_checks,
+            quality_figures,
+            sequence_naturalness,
+            sequence_quality,
+        )
         from hoigen.io.rundir import load_run
         from hoigen.metrics.bounds import QUALITY_BOUNDS, meets_bound
 
@@ -57,8 +83,21 @@ def register(app: typer.Typer) -> None:
         figures = quality_figures(*sequence_quality(motion, run.body, run.scene, goals))
         quality = {name: {"worst": float(v), "mean": float(v), "bound": " ".join(map(str, QUALITY_BOUNDS[name])),
                           "ok": meets_bound(name, v)} for name, v in figures.items()}
-        console.print(_quality_table(quality, f"motion quality of {run_dir} ({motion.num_frames} frames)"))
-        if not all(f["ok"] for f in quality.values()):
+        natural = naturalness_checks(sequence_naturalness(motion, run.body, run.scene))
+        ok = all(f["ok"] for f in quality.values()) and all(f["ok"] for f in natural.values())
+        if as_json:
+            def finite(v):
+                return v if v is None or math.isfinite(v) else None
+
+            report = {"run": str(run_dir), "frames": motion.num_frames, "fps": motion.fps, "ok": ok,
+                      "quality": {n: {"value": finite(f["worst"]), "bound": f["bound"], "ok": f["ok"]}
+                                  for n, f in quality.items()},
+                      "naturalness": natural}
+            typer.echo(json.dumps(report, indent=1))
+        else:
+            console.print(_quality_table(quality, f"motion quality of {run_dir} ({motion.num_frames} frames)"))
+            console.print(_naturalness_table(natural, "naturalness"))
+        if not ok:
             raise typer.Exit(1)
 
     @app.command("synthesize")

@@ -1,5 +1,6 @@
 """Statistics of a corpus folder: counts, durations, contact ratios, and the quality figures of
-metrics.motion_quality over its sequences (worst case and mean), with the bounds they must meet.
+metrics.motion_quality and the naturalness figures of metrics.naturalness over its sequences
+(worst case and mean), with the bounds they must meet.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ import numpy as np
 
 from hoigen.data.synth import INDEX_FILE
 from hoigen.errors import HoigenError
-from hoigen.metrics.bounds import QUALITY_BOUNDS, meets_bound
+from hoigen.metrics.bounds import NATURALNESS_BOUNDS, QUALITY_BOUNDS, meets_bound
 
 # A point further than this outside an object's bounding sphere cannot touch it; its signed
 # distance is then bounded from below instead of computed (penetration and contact-frame gaps,
@@ -50,19 +51,52 @@ def load_index(corpus_dir: str | os.PathLike) -> dict:
         raise HoigenError(f"{path} could not be read ({err}); re-run `hoigen data synth`.") from None
 
 
+def _motion_scene(motion, scene=None):
+    """The scene a motion happens in: `scene`, else the one a corpus motion carries in its meta
+    (None when neither is there)."""
+    from hoigen.scene import parse_scene
+
+    if scene is None and motion.meta.get("scene"):
+        scene = parse_scene(motion.meta["scene"], check_geometry=False)
+    return scene
+
+
+def sequence_naturalness(motion, body=None, scene=None):
+    """metrics.naturalness.motion_naturalness of one motion; scene defaults to the one a corpus
+    motion carries in its meta."""
+    from hoigen.io.rundir import body_for_motion
+    from hoigen.metrics.naturalness import motion_naturalness
+
+    return motion_naturalness(motion, body or body_for_motion(motion), _motion_scene(motion, scene))
+
+
+def naturalness_checks(nat) -> dict[str, dict]:
+    """Per naturalness figure: value (None when not measured: nothing held, no walking), bound
+    ("" for a figure without one), ok (a figure that was not measured is not failed) and where
+    (Naturalness.where's dict, {} when there is nothing to point at)."""
+    out = {}
+    for name, v in nat.figures().items():
+        measured = math.isfinite(v)
+        bound = NATURALNESS_BOUNDS.get(name)
+        out[name] = {"value": v if measured else None, "bound": " ".join(map(str, bound)) if bound else "",
+                     "ok": bool(bound is None or not measured or meets_bound(name, v)),
+                     "where": nat.where.get(name, {})}
+    return out
+
+
 def sequence_quality(motion, body=None, scene=None, goals=None):
     """metrics.motion_quality of one motion plus the penetration over the frames a hand is
     labelled in contact (the bound's figure). scene / goals ({name: {"position", "yaw" deg}})
     default to those a corpus motion carries in its meta."""
     from hoigen.io.rundir import body_for_motion
     from hoigen.metrics.contact import hand_object_distances, motion_quality
-    from hoigen.scene import object_geometry, parse_scene
+    from hoigen.scene import object_geometry
 
     body = body or body_for_motion(motion)
     meta = motion.meta
     geoms = {}
-    if scene is None and meta.get("scene") and motion.object_names:
-        scene = parse_scene(meta["scene"], check_geometry=False)
+    if motion.object_names:
+        scene = _motion_scene(motion, scene)
     if scene is not None and motion.object_names:
         geoms = {n: object_geometry(scene, n) for n in motion.object_names}
     goals = meta.get("goals") if goals is None else goals
@@ -142,7 +176,8 @@ def corpus_stats(corpus_dir: str | os.PathLike, quality: bool = True, limit: int
         main = main[:limit]
     hand_frames = foot_frames = frames = 0
     figures: dict[str, list[float]] = {k: [] for k in QUALITY_BOUNDS}
-    failing = []
+    natural: dict[str, list[float]] = {}
+    failing, natural_failing = [], []
     for k, e in enumerate(main):
         motion = load_motion(corpus_dir / e["file"])
         c = motion.contacts > 0.5
@@ -156,6 +191,13 @@ def corpus_stats(corpus_dir: str | os.PathLike, quality: bool = True, limit: int
                 failing.append({"id": e["id"], "bounds": bad})
             for name, v in f.items():
                 figures[name].append(float(v))
+            checks = naturalness_checks(sequence_naturalness(motion))
+            bad = [name for name, c in checks.items() if not c["ok"]]
+            if bad:
+                natural_failing.append({"id": e["id"], "bounds": bad,
+                                        "where": {n: checks[n]["where"] for n in bad if checks[n]["where"]}})
+            for name, c in checks.items():
+                natural.setdefault(name, []).append(float("nan") if c["value"] is None else c["value"])
         if progress:
             progress(k + 1, len(main))
     out["contact_ratio"] = {"hands": round(hand_frames / max(frames, 1), 3),
@@ -170,4 +212,14 @@ def corpus_stats(corpus_dir: str | os.PathLike, quality: bool = True, limit: int
                                     "bound": f"{op} {bound}", "ok": bool(len(v) == 0 or meets_bound(name, worst))}
         out["quality_sequences"] = len(main)
         out["failing"] = failing
+        out["naturalness"] = {}
+        for name, vals in natural.items():
+            v = np.asarray([x for x in vals if math.isfinite(x)])
+            worst = float(v.max()) if len(v) else float("nan")
+            bound = NATURALNESS_BOUNDS.get(name)
+            out["naturalness"][name] = {
+                "worst": worst, "mean": float(v.mean()) if len(v) else float("nan"),
+                "bound": " ".join(map(str, bound)) if bound else "", "measured": len(v),
+                "ok": bool(bound is None or len(v) == 0 or meets_bound(name, worst))}
+        out["naturalness_failing"] = natural_failing
     return out

@@ -1,8 +1,9 @@
 """The quality bounds that procedural and synthesized motion must meet, defined once: the corpus
 statistics, `hoigen eval motion` and MotionQuality.problems() all read them from here.
 
-Each bound is (comparison, limit) on a figure of data.stats.quality_figures (metres, degrees,
-counts); a figure meets it when `figure <comparison> limit` holds (NaN never does).
+Each bound is (comparison, limit) on a figure of data.stats.quality_figures (QUALITY_BOUNDS) or
+of metrics.naturalness.Naturalness (NATURALNESS_BOUNDS; metres, degrees, counts, m/s^2); a figure
+meets it when `figure <comparison> limit` holds (NaN never does).
 """
 
 from __future__ import annotations
@@ -20,8 +21,23 @@ QUALITY_BOUNDS: dict[str, tuple[str, float]] = {
     "angular_speed_violations": ("<=", 0),
 }
 
+# How a person moves (issue 9): today's procedural motion breaks these; they are the yardstick.
+NATURALNESS_BOUNDS: dict[str, tuple[str, float]] = {
+    "body_furniture_depth_max_m": ("<=", 0.02),  # no body part more than 2 cm into furniture
+    "carried_object_furniture_depth_max_m": ("<=", 0.02),  # nor a carried object
+    "turn_excess_max_deg": ("<=", 90.0),  # no turn more than 90 deg beyond the shortest way round
+    "turn_in_place_frame_fraction": ("<", 0.10),  # under 10 % of frames turning on the spot
+    "pelvis_vertical_accel_p95_walking_mps2": ("<", 6.0),  # captured walking ~3-5 m/s^2
+    "fingertip_gap_holding_m": ("<=", 0.01),  # the closest fingertips within 1 cm while holding
+}
+
+
+def bound_of(name: str) -> tuple[str, float]:
+    """The (comparison, limit) of figure `name` in QUALITY_BOUNDS or NATURALNESS_BOUNDS."""
+    return QUALITY_BOUNDS[name] if name in QUALITY_BOUNDS else NATURALNESS_BOUNDS[name]
+
 
 def meets_bound(name: str, value: float) -> bool:
-    """Whether `value` of the figure `name` meets its bound."""
-    op, bound = QUALITY_BOUNDS[name]
+    """Whether `value` of the figure `name` (of either table) meets its bound."""
+    op, bound = bound_of(name)
     return {"<": value < bound, "<=": value <= bound, ">": value > bound}[op]

@@ -222,8 +222,9 @@ def turns(heading_rad: np.ndarray, fps: float, deadband_deg: float = TURN_JITTER
           hold_s: float = TURN_HOLD_S) -> list[Turn]:
     """The turns of an unwrapped heading (T,) radians: maximal episodes of same-sign rotation.
 
-    Reversals under `deadband_deg` are ignored (zigzag filter), and a leg is split where the
-    heading holds within `deadband_deg` for `hold_s` (the body walks straight between two turns).
+    Reversals under `deadband_deg` are ignored (zigzag filter), a leg is split in the middle of
+    every hold, where the heading stays within `deadband_deg` for `hold_s` (the body walks
+    straight between two turns), and pieces turning less than `deadband_deg` are left out.
     """
     h = np.degrees(np.asarray(heading_rad, dtype=float))
     hold = max(1, round(hold_s * fps))
@@ -235,13 +236,12 @@ def turns(heading_rad: np.ndarray, fps: float, deadband_deg: float = TURN_JITTER
         for s in range(n - hold):
             if abs(seg[s + hold] - seg[s]) < deadband_deg:
                 steady[s:s + hold + 1] = True
-        # Turning pieces are the runs of frames outside the holds, with one steady frame each side.
-        moving = ~steady
-        edges = np.flatnonzero(np.diff(np.concatenate([[0], moving.astype(int), [0]])))
-        for s, e in zip(edges[::2], edges[1::2]):
-            s0, e0 = max(s - 1, 0), min(e, n - 1)
-            if e0 > s0:
-                out.append(Turn(a + s0, a + e0, float(seg[e0] - seg[s0])))
+        # Split at the middle of every hold; a piece that turns less than the deadband is jitter.
+        edges = np.flatnonzero(np.diff(np.concatenate([[0], steady.astype(int), [0]])))
+        cuts = sorted({0, n - 1, *((s + e - 1) // 2 for s, e in zip(edges[::2], edges[1::2]))})
+        for s, e in itertools.pairwise(cuts):
+            if abs(seg[e] - seg[s]) >= deadband_deg:
+                out.append(Turn(a + s, a + e, float(seg[e] - seg[s])))
     return out
 
 
@@ -327,7 +327,9 @@ class Naturalness:
     """Every naturalness figure of one motion (metres, degrees, seconds, m/s^2 as named).
 
     NaN means not measured: nothing held (carry heights, fingertip gaps) or no walking frame
-    (pelvis acceleration). `where` says where the worst case is (part, object, frames).
+    (pelvis acceleration). `where`: figure -> where its worst case is, a dict with some of "part"
+    (a capsule of body.skeleton.CAPSULE_TABLE, or the carried object), "object" (the furniture),
+    "frame", "frames" ([first, last]) and "rotation_deg".
     """
 
     num_frames: int
@@ -349,11 +351,25 @@ class Naturalness:
     fingertip_gap_holding_m: float = float("nan")
     fingertip_gap_p95_m: float = float("nan")
     fingertip_gap_mean_m: float = float("nan")
-    where: dict[str, str] = field(default_factory=dict)
+    where: dict[str, dict] = field(default_factory=dict)
 
     def figures(self) -> dict[str, float]:
         """Every figure by name (floats), without `where`."""
         return {k: float(v) for k, v in asdict(self).items() if k not in ("where", "num_frames", "fps")}
+
+
+def describe_where(where: dict | None) -> str:
+    """A short text of a Naturalness.where entry: "left_forearm in chair at frame 12"."""
+    if not where:
+        return ""
+    text = " in ".join(str(where[k]) for k in ("part", "object") if k in where)
+    if "frame" in where:
+        text += f" at frame {where['frame']}"
+    if "frames" in where:
+        text += f"frames {where['frames'][0]}-{where['frames'][1]}"
+    if "rotation_deg" in where:
+        text += f" ({where['rotation_deg']:+.0f} deg)"
+    return text.strip()
 
 
 def _deepest(depth: np.ndarray) -> tuple[float, int, int]:
@@ -406,7 +422,8 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
         worst = max(found, key=lambda tr: tr.excess_deg)
         nat.turn_excess_max_deg = worst.excess_deg
         nat.turns_over_180_deg = sum(1 for tr in found if abs(tr.rotation_deg) > 180.0)
-        nat.where["turn_excess_max_deg"] = f"frames {worst.start}-{worst.end} ({worst.rotation_deg:+.0f} deg)"
+        nat.where["turn_excess_max_deg"] = {"frames": [worst.start, worst.end],
+                                            "rotation_deg": round(worst.rotation_deg, 1)}
 
     # Pelvis while walking.
     acc = pelvis_vertical_accel_walking(pelvis, fps)
@@ -420,7 +437,7 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
     nat.freeze_fraction = nat.freeze_total_s / max((T - 1) / fps, 1e-9)
     if fr:
         s, e = max(fr, key=lambda f: f[1] - f[0])
-        nat.where["freeze_total_s"] = f"longest frames {s}-{e}"
+        nat.where["freeze_total_s"] = {"frames": [s, e]}  # the longest
 
     # Objects: the motion's tracks, or the scene pose of an object the motion does not carry.
     geoms: dict = {}
@@ -462,11 +479,12 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
                 best_held = (d, t, p, n)
     nat.body_furniture_depth_max_m = best[0]
     if best[1] >= 0:
-        nat.where["body_furniture_depth_max_m"] = f"{sph.names[sph.capsule[best[2]]]} in {best[3]} at frame {best[1]}"
+        nat.where["body_furniture_depth_max_m"] = {"part": sph.names[sph.capsule[best[2]]], "object": best[3],
+                                                   "frame": best[1]}
     nat.body_held_object_depth_max_m = best_held[0]
     if best_held[1] >= 0:
-        nat.where["body_held_object_depth_max_m"] = (f"{sph.names[sph.capsule[best_held[2]]]} in held "
-                                                     f"{best_held[3]} at frame {best_held[1]}")
+        nat.where["body_held_object_depth_max_m"] = {"part": sph.names[sph.capsule[best_held[2]]],
+                                                     "object": best_held[3], "frame": best_held[1]}
 
     # Held objects into furniture, carry heights and fingertips.
     best = (0.0, -1, "", "")
@@ -489,7 +507,7 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
                 best = (d, int(frames[t]), n, m)
     nat.carried_object_furniture_depth_max_m = best[0]
     if best[1] >= 0:
-        nat.where["carried_object_furniture_depth_max_m"] = f"{best[2]} in {best[3]} at frame {best[1]}"
+        nat.where["carried_object_furniture_depth_max_m"] = {"part": best[2], "object": best[3], "frame": best[1]}
 
     holding = held >= 0
     carrying = holding.any(axis=1) & (speed > WALKING_MIN_SPEED_MPS)
