@@ -83,8 +83,11 @@ def test_eval_motion_passes_a_good_run_and_flags_sliding_feet(tmp_path):
     scene, program = _inputs(tmp_path)
     out = tmp_path / "run"
     run_pipeline(scene, "put the box next to the shelf", out, llm=f"replay:{program}", render=False)
-    cmd = [sys.executable, "-m", "hoigen.cli", "eval", "motion", str(out)]
-    res = subprocess.run(cmd, capture_output=True, text=True, env={"COLUMNS": "200", "PATH": "/usr/bin:/bin"})
+    # The quality bounds decide this test's exit codes (the naturalness bounds of issue 9 are
+    # tested in tests/metrics/test_naturalness.py); the subprocess runs this checkout's code.
+    cmd = [sys.executable, "-m", "hoigen.cli", "eval", "motion", str(out), "--bounds", "quality"]
+    env = {"COLUMNS": "200", "PATH": "/usr/bin:/bin", "PYTHONPATH": str(Path(__file__).resolve().parents[1] / "src")}
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env)
     assert res.returncode == 0, res.stdout + res.stderr
     assert "foot_slide_m_per_contact_frame" in res.stdout
 
@@ -93,7 +96,7 @@ def test_eval_motion_passes_a_good_run_and_flags_sliding_feet(tmp_path):
     motion.trans = motion.trans + np.arange(motion.num_frames)[:, None] * np.array([0.02, 0.0, 0.0])
     motion.joints = motion.joints + np.arange(motion.num_frames)[:, None, None] * np.array([0.02, 0.0, 0.0])
     save_motion(out / "motion.npz", motion, force=True)
-    res = subprocess.run(cmd, capture_output=True, text=True, env={"COLUMNS": "200", "PATH": "/usr/bin:/bin"})
+    res = subprocess.run(cmd, capture_output=True, text=True, env=env)
     assert res.returncode == 1
     line = next(ln for ln in res.stdout.splitlines() if "foot_slide_m_per_contact_frame" in ln)
     assert "no" in line

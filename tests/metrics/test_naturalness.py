@@ -296,3 +296,60 @@ def test_figures_of_a_procedural_run_are_finite_and_point_at_real_things(tmp_pat
         assert w["part"] in motion.object_names
     assert 0.0 <= nat.turn_in_place_frame_fraction <= 1.0
     assert 0.0 < nat.carry_object_height_mean_frac <= nat.carry_object_height_max_frac < 1.0
+
+
+# --- the command ------------------------------------------------------------------------------------
+
+
+def _crate_run(folder, body, depth_m):
+    """A run folder: the standing body with a crate whose face is `depth_m` into it (negative:
+    that far away)."""
+    import json
+
+    from hoigen.io.motion import save_motion
+
+    folder.mkdir()
+    trans, root, pb, ph = _standing(body)
+    size = [1.0, 1.5, 2.5]
+    x = _body_extent_x(body, trans, root, pb, ph) - depth_m + size[0] / 2
+    scene = {"name": "t", "room": {"size": [6.0, 6.0]}, "human": {"position": [1.0, 1.0], "yaw": 0},
+             "objects": [{"name": "crate", "category": "box", "size": size, "position": [x, 1.0, 0.0],
+                          "yaw": 0, "static": True}]}
+    (folder / "scene.json").write_text(json.dumps(scene))
+    save_motion(folder / "motion.npz", motion_from_params(body, trans, root, pb, ph))
+    return folder
+
+
+def test_eval_motion_json_reports_the_naturalness_figures_and_the_exit_code(body, tmp_path):
+    import json
+
+    from typer.testing import CliRunner
+
+    from hoigen.cli import app
+
+    inside = _crate_run(tmp_path / "inside", body, 0.05)
+    res = CliRunner().invoke(app, ["eval", "motion", str(inside), "--json", "--bounds", "naturalness"])
+    assert res.exit_code == 1, res.output
+    report = json.loads(res.output)
+    depth = report["naturalness"]["body_furniture_depth_max_m"]
+    assert depth["value"] == pytest.approx(0.05, abs=1e-6) and depth["bound"] == "<= 0.02" and not depth["ok"]
+    assert depth["where"]["object"] == "crate" and depth["where"]["part"] in body.capsules.names
+    assert report["naturalness"]["fingertip_gap_holding_m"]["value"] is None  # nothing held
+    assert set(report["quality"]) >= {"foot_slide_m_per_contact_frame", "contact_gap_max_m"}
+    clear = _crate_run(tmp_path / "clear", body, -0.5)
+    res = CliRunner().invoke(app, ["eval", "motion", str(clear), "--bounds", "naturalness"], env={"COLUMNS": "200"})
+    assert res.exit_code == 0, res.output
+    assert "naturalness" in res.output and "body_furniture_depth_max_m" in res.output
+
+
+def test_eval_motion_unknown_bound_set_is_one_clear_error(body, tmp_path):
+    import os
+    import subprocess
+    import sys
+
+    run = _crate_run(tmp_path / "run", body, 0.0)
+    src = str(Path(__file__).resolve().parents[2] / "src")
+    res = subprocess.run([sys.executable, "-m", "hoigen.cli", "eval", "motion", str(run), "--bounds", "style"],
+                         capture_output=True, text=True, env={**os.environ, "PYTHONPATH": src})
+    assert res.returncode == 2
+    assert "Traceback" not in res.stderr and "--bounds 'style'" in res.stderr and "naturalness" in res.stderr

@@ -38,6 +38,10 @@ def _quality_table(quality: dict, title: str):
     return q
 
 
+# `hoigen eval motion --bounds`: which tables of metrics.bounds decide the exit code.
+EVAL_BOUND_SETS = ("all", "quality", "naturalness")
+
+
 def _naturalness_table(checks: dict, title: str):
     from rich.table import Table
 
@@ -62,11 +66,19 @@ def register(app: typer.Typer) -> None:
         run_dir: Path = typer.Argument(..., help="Run folder (or a motion.npz beside plan.json and scene.json)."),
         tracked: bool = typer.Option(False, "--tracked", help="Check tracked.npz instead of motion.npz."),
         as_json: bool = typer.Option(False, "--json", help="Print every figure as JSON instead of tables."),
+        bounds: str = typer.Option("all", "--bounds",
+                                   help="Which bounds decide the exit code: all, quality or naturalness."),
     ) -> None:
         """Check a run's motion against the quality bounds (foot sliding, contact, goals, speeds)
-        and the naturalness bounds (furniture, turning, gait, fingertips)."""
+        and the naturalness bounds (furniture, turning, gait, fingertips); exit 1 if one fails."""
         import json
         import math
+
+        from hoigen.errors import HoigenError
+
+        if bounds not in EVAL_BOUND_SETS:
+            raise HoigenError(f"--bounds {bounds!r} is not a set of bounds; choose one of "
+                              f"{', '.join(EVAL_BOUND_SETS)}.")
 
         from hoigen.data.stats import (
             naturalness_checks,
@@ -84,12 +96,15 @@ def register(app: typer.Typer) -> None:
         quality = {name: {"worst": float(v), "mean": float(v), "bound": " ".join(map(str, QUALITY_BOUNDS[name])),
                           "ok": meets_bound(name, v)} for name, v in figures.items()}
         natural = naturalness_checks(sequence_naturalness(motion, run.body, run.scene))
-        ok = all(f["ok"] for f in quality.values()) and all(f["ok"] for f in natural.values())
+        quality_ok = all(f["ok"] for f in quality.values())
+        natural_ok = all(f["ok"] for f in natural.values())
+        ok = {"all": quality_ok and natural_ok, "quality": quality_ok, "naturalness": natural_ok}[bounds]
         if as_json:
             def finite(v):
                 return v if v is None or math.isfinite(v) else None
 
-            report = {"run": str(run_dir), "frames": motion.num_frames, "fps": motion.fps, "ok": ok,
+            report = {"run": str(run_dir), "frames": motion.num_frames, "fps": motion.fps, "bounds": bounds, "ok": ok,
+                      "quality_ok": quality_ok, "naturalness_ok": natural_ok,
                       "quality": {n: {"value": finite(f["worst"]), "bound": f["bound"], "ok": f["ok"]}
                                   for n, f in quality.items()},
                       "naturalness": natural}

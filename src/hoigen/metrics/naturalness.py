@@ -241,7 +241,7 @@ def turns(heading_rad: np.ndarray, fps: float, deadband_deg: float = TURN_JITTER
         cuts = sorted({0, n - 1, *((s + e - 1) // 2 for s, e in zip(edges[::2], edges[1::2]))})
         for s, e in itertools.pairwise(cuts):
             if abs(seg[e] - seg[s]) >= deadband_deg:
-                out.append(Turn(a + s, a + e, float(seg[e] - seg[s])))
+                out.append(Turn(int(a + s), int(a + e), float(seg[e] - seg[s])))
     return out
 
 
