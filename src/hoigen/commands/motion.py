@@ -58,6 +58,19 @@ def _naturalness_table(checks: dict, title: str):
     return t
 
 
+def _naturalness_stats_table(natural: dict, title: str):
+    from rich.table import Table
+
+    t = Table(title=title)
+    t.add_column("naturalness figure", no_wrap=True)
+    for col in ("worst", "mean", "measured", "bound", "ok"):
+        t.add_column(col)
+    for name, f in natural.items():
+        ok = "" if not f["bound"] else "[green]yes[/]" if f["ok"] else "[red]no[/]"
+        t.add_row(name, f"{f['worst']:.4g}", f"{f['mean']:.4g}", str(f["measured"]), f["bound"], ok)
+    return t
+
+
 def register(app: typer.Typer) -> None:
     eval_app = subgroup(app, "eval", "Evaluate a stage against the paper's metrics.")
 
@@ -173,7 +186,7 @@ def register(app: typer.Typer) -> None:
         all_: bool = typer.Option(False, "--all", help="Check the quality bounds on every sequence."),
         as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
     ) -> None:
-        """Counts, durations, contact ratios and quality figures (against the bounds) of a corpus."""
+        """Counts, durations, contact ratios, quality and naturalness figures (against the bounds) of a corpus."""
         import json
 
         from rich.table import Table
@@ -200,6 +213,11 @@ def register(app: typer.Typer) -> None:
         if "quality" in stats:
             console.print(_quality_table(stats["quality"], f"quality over {stats['quality_sequences']} sequences"))
             for bad in stats["failing"]:
+                console.print(f"[red]{bad['id']}[/] breaks {', '.join(bad['bounds'])}", highlight=False)
+        if "naturalness" in stats:
+            console.print(_naturalness_stats_table(stats["naturalness"],
+                                                   f"naturalness over {stats['quality_sequences']} sequences"))
+            for bad in stats["naturalness_failing"]:
                 console.print(f"[red]{bad['id']}[/] breaks {', '.join(bad['bounds'])}", highlight=False)
 
     @data_app.command("features")
