@@ -76,6 +76,7 @@ def test_body_five_centimetres_inside_a_box_is_five_centimetres_deep(body):
     where = nat.where["body_furniture_depth_max_m"]
     assert where["object"] == "crate" and where["part"] in body.capsules.names and 0 <= where["frame"] < 10
     assert where["part"].startswith("left_") or where["part"].startswith("right_")
+    assert np.allclose(nat.per_frame["body_furniture_depth_m"], depth, atol=1e-6)  # every frame alike
     assert not meets_bound("body_furniture_depth_max_m", nat.body_furniture_depth_max_m)
 
 
@@ -191,7 +192,7 @@ def _heading_profile(*pieces):
     rate within each piece (0 degrees: hold)."""
     out = [0.0]
     for deg, seconds in pieces:
-        n = int(round(seconds * FPS))
+        n = round(seconds * FPS)
         out.extend(out[-1] + np.radians(deg) * np.arange(1, n + 1) / n)
     return np.asarray(out)
 
@@ -350,6 +351,6 @@ def test_eval_motion_unknown_bound_set_is_one_clear_error(body, tmp_path):
     run = _crate_run(tmp_path / "run", body, 0.0)
     src = str(Path(__file__).resolve().parents[2] / "src")
     res = subprocess.run([sys.executable, "-m", "hoigen.cli", "eval", "motion", str(run), "--bounds", "style"],
-                         capture_output=True, text=True, env={**os.environ, "PYTHONPATH": src})
+                         capture_output=True, text=True, check=False, env={**os.environ, "PYTHONPATH": src})
     assert res.returncode == 2
     assert "Traceback" not in res.stderr and "--bounds 'style'" in res.stderr and "naturalness" in res.stderr

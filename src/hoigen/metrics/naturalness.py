@@ -7,7 +7,7 @@ summary of a Motion in its scene (`motion_naturalness`); the bounds are metrics.
 from __future__ import annotations
 
 import itertools
-from dataclasses import asdict, dataclass, field
+from dataclasses import dataclass, field
 
 import numpy as np
 
@@ -352,10 +352,14 @@ class Naturalness:
     fingertip_gap_p95_m: float = float("nan")
     fingertip_gap_mean_m: float = float("nan")
     where: dict[str, dict] = field(default_factory=dict)
+    # Per frame (T,) metres: "body_furniture_depth_m" (deepest body part in any furniture) and
+    # "carried_object_furniture_depth_m" (deepest held-object point in other furniture).
+    per_frame: dict[str, np.ndarray] = field(default_factory=dict, repr=False)
 
     def figures(self) -> dict[str, float]:
-        """Every figure by name (floats), without `where`."""
-        return {k: float(v) for k, v in asdict(self).items() if k not in ("where", "num_frames", "fps")}
+        """Every figure by name (floats), without `where` and `per_frame`."""
+        skip = ("where", "per_frame", "num_frames", "fps")
+        return {k: float(getattr(self, k)) for k in self.__dataclass_fields__ if k not in skip}
 
 
 def describe_where(where: dict | None) -> str:
@@ -465,10 +469,12 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
     best = (0.0, -1, -1, "")
     best_held = (0.0, -1, -1, "")
     not_hand = sph.hand < 0
+    body_per_frame = np.zeros(T)
     for n, (tr, rot) in tracks.items():
         g = geoms[n]
         free = ~held_by_name[n]
         depth = sphere_depths(centres, sph.radius, g.sdf, g.mesh.bounds, tr, rot, active=free[:, None])
+        body_per_frame = np.maximum(body_per_frame, depth.max(axis=1, initial=0.0))
         d, t, p = _deepest(depth)
         if d > best[0]:
             best = (d, t, p, n)
@@ -478,6 +484,7 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
             if d > best_held[0]:
                 best_held = (d, t, p, n)
     nat.body_furniture_depth_max_m = best[0]
+    nat.per_frame["body_furniture_depth_m"] = body_per_frame
     if best[1] >= 0:
         nat.where["body_furniture_depth_max_m"] = {"part": sph.names[sph.capsule[best[2]]], "object": best[3],
                                                    "frame": best[1]}
@@ -488,6 +495,7 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
 
     # Held objects into furniture, carry heights and fingertips.
     best = (0.0, -1, "", "")
+    carried_per_frame = np.zeros(T)
     for n, mask in held_by_name.items():
         frames = np.flatnonzero(mask)
         if not len(frames):
@@ -502,10 +510,12 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
             free = ~held_by_name[m][frames]
             depth = sphere_depths(pts, np.zeros(len(surf)), geoms[m].sdf, geoms[m].mesh.bounds, otr[frames],
                                   orot[frames], active=free[:, None])
+            carried_per_frame[frames] = np.maximum(carried_per_frame[frames], depth.max(axis=1, initial=0.0))
             d, t, _ = _deepest(depth)
             if d > best[0]:
                 best = (d, int(frames[t]), n, m)
     nat.carried_object_furniture_depth_max_m = best[0]
+    nat.per_frame["carried_object_furniture_depth_m"] = carried_per_frame
     if best[1] >= 0:
         nat.where["carried_object_furniture_depth_max_m"] = {"part": best[2], "object": best[3], "frame": best[1]}
 
