@@ -1,0 +1,135 @@
+"""The kinematic reference a tracker follows, precomputed per frame from a Motion: joint targets,
+link and object poses and velocities, the target object, the hand blend alpha, and the
+pre-grasp frames the importance-sampled starts are drawn from."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from scipy.spatial.transform import Rotation
+
+from hoigen.conventions import FACE_JOINTS, HAND_JOINTS, NUM_JOINTS, SIDES, WRIST
+from hoigen.io.motion import Motion
+from hoigen.physics.constants import CONTROL_DT_S, HAND_FAR_M, HAND_NEAR_M
+from hoigen.physics.humanoid import Humanoid, hinge_angles
+
+# The links whose state is observed and rewarded: every joint but the face's.
+TRACKED_JOINTS: tuple[int, ...] = tuple(j for j in range(NUM_JOINTS) if j not in FACE_JOINTS)
+FINGER_JOINTS: tuple[int, ...] = HAND_JOINTS  # the 30 finger joints of r_hand
+
+
+
+def _angular_velocity(R: np.ndarray, dt: float) -> np.ndarray:
+    """World angular velocities (T, ..., 3) of rotations R (T, ..., 3, 3) by forward differences
+    (the last frame repeats the one before)."""
+    rel = R[1:] @ np.swapaxes(R[:-1], -1, -2)
+    shape = rel.shape[:-2]
+    w = Rotation.from_matrix(rel.reshape(-1, 3, 3)).as_rotvec().reshape(*shape, 3) / dt
+    return np.concatenate([w, w[-1:]], 0) if len(w) else np.zeros(R.shape[:-1])
+
+
+def _velocity(x: np.ndarray, dt: float) -> np.ndarray:
+    """Forward-difference velocities (T, ...) of x (T, ...); the last frame repeats."""
+    v = np.diff(x, axis=0) / dt
+    return np.concatenate([v, v[-1:]], 0) if len(v) else np.zeros_like(x)
+
+
+def _box_distance(points: np.ndarray, size: np.ndarray) -> np.ndarray:
+    """Distance (...) of object-frame points (..., 3) to the object's bbox (bottom-centred)."""
+    lo = np.array([-size[0] / 2, -size[1] / 2, 0.0])
+    hi = np.array([size[0] / 2, size[1] / 2, size[2]])
+    return np.linalg.norm(points - np.clip(points, lo, hi), axis=-1)
+
+
+@dataclass(eq=False)
+class TrackingReference:
+    """Per-frame reference (T frames, L = len(TRACKED_JOINTS) links, K movable objects, H hinges).
+
+    root_pos (T, 3); root_quat (T, 4) wxyz; hinges (T, H) radians; hinge_vel (T, H) rad/s;
+    link_pos (T, 55, 3) metres; link_rot (T, 55, 3, 3); link_vel, link_angvel (T, 55, 3);
+    obj_pos (K, T, 3); obj_rot (K, T, 3, 3); obj_vel, obj_angvel (K, T, 3);
+    target (T,) index of the target object or -1; alpha (T, 2) hand blend (left, right);
+    pregrasp: per object, the frames before its first grasp (arrays of frame indices).
+    """
+
+    root_pos: np.ndarray
+    root_quat: np.ndarray
+    hinges: np.ndarray
+    hinge_vel: np.ndarray
+    link_pos: np.ndarray
+    link_rot: np.ndarray
+    link_vel: np.ndarray
+    link_angvel: np.ndarray
+    obj_pos: np.ndarray
+    obj_rot: np.ndarray
+    obj_vel: np.ndarray
+    obj_angvel: np.ndarray
+    target: np.ndarray
+    alpha: np.ndarray
+    pregrasp: list[np.ndarray]
+    object_names: list[str]
+
+    @property
+    def num_frames(self) -> int:
+        return int(self.root_pos.shape[0])
+
+
+def pregrasp_frames(motion: Motion, name: str) -> np.ndarray:
+    """Frames (n,) of `name`'s interaction segments before either hand's first contact."""
+    frames = []
+    for seg in motion.segments:
+        if seg.get("kind") != "interaction" or seg.get("object") != name:
+            continue
+        start, end = (int(v) for v in seg["frames"])
+        contacts = [ph["contact"][0] for ph in (seg.get("contact_phases") or {}).values()
+                    if isinstance(ph, dict) and ph.get("contact")]
+        first = min(contacts) if contacts else end
+        frames.extend(range(start, max(start + 1, min(first, end))))
+    return np.array(sorted(f for f in set(frames) if 0 <= f < motion.num_frames), dtype=np.int64)
+
+
+def build_reference(motion: Motion, body, humanoid: Humanoid) -> TrackingReference:
+    """The reference of `motion` for `humanoid` (built from `body`)."""
+    from hoigen.body.skeleton import params_to_local_rotmats
+
+    dt = CONTROL_DT_S
+    local = params_to_local_rotmats(motion.root_orient.astype(float), motion.pose_body.astype(float),
+                                    motion.pose_hand.astype(float))
+    joints, global_R = body.fk(motion.trans.astype(float), motion.root_orient.astype(float),
+                               motion.pose_body.astype(float), motion.pose_hand.astype(float))
+    hinges = np.unwrap(hinge_angles(local), axis=0)
+    root_quat = Rotation.from_matrix(global_R[:, 0]).as_quat(scalar_first=True)
+    names = [o.name for o in humanoid.objects]
+    idx = [motion.object_index(n) for n in names]
+    obj_pos = np.asarray(motion.object_trans, float)[idx] if idx else np.zeros((0, motion.num_frames, 3))
+    obj_rot = np.asarray(motion.object_rot, float)[idx] if idx else np.zeros((0, motion.num_frames, 3, 3))
+    obj_vel = np.stack([_velocity(p, dt) for p in obj_pos]) if idx else np.zeros_like(obj_pos)
+    obj_angvel = np.stack([_angular_velocity(R, dt) for R in obj_rot]) if idx else np.zeros_like(obj_pos)
+
+    T = motion.num_frames
+    target = np.full(T, -1, dtype=np.int64)
+    for seg in motion.segments:  # the object of the current or next interaction
+        if seg.get("object") in names:
+            a, b = (int(v) for v in seg["frames"])
+            target[a:b] = names.index(seg["object"])
+    if names:  # frames outside any segment: the nearest object
+        free = target < 0
+        if free.any():
+            d = np.linalg.norm(obj_pos[:, free] - joints[None, free, 0], axis=-1)
+            target[free] = d.argmin(0)
+    alpha = np.zeros((T, 2))
+    for k in range(len(names)):
+        on = target == k
+        for s, side in enumerate(SIDES):
+            wrist = joints[on, WRIST[side]]
+            local_pts = np.einsum("tji,tj->ti", obj_rot[k, on], wrist - obj_pos[k, on])
+            d = _box_distance(local_pts, humanoid.objects[k].size)
+            alpha[on, s] = np.clip((HAND_FAR_M - d) / (HAND_FAR_M - HAND_NEAR_M), 0.0, 1.0)
+    return TrackingReference(
+        root_pos=np.asarray(motion.trans, float), root_quat=root_quat, hinges=hinges,
+        hinge_vel=_velocity(hinges, dt), link_pos=joints, link_rot=global_R,
+        link_vel=_velocity(joints, dt), link_angvel=_angular_velocity(global_R, dt),
+        obj_pos=obj_pos, obj_rot=obj_rot, obj_vel=obj_vel, obj_angvel=obj_angvel,
+        target=target, alpha=alpha, pregrasp=[pregrasp_frames(motion, n) for n in names],
+        object_names=names)
