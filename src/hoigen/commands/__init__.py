@@ -14,6 +14,7 @@ _COMMAND_MODULES = (
     "hoigen.commands.outputs",
     "hoigen.commands.run",
     "hoigen.commands.grasp",
+    "hoigen.commands.track",
 )
 
 

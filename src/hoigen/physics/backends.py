@@ -24,7 +24,8 @@ WARP_CONSTRAINTS_PER_WORLD = 512
 class Backend(Protocol):
     """N simulations of `model`. State and readings are torch tensors on `device` (float32):
     qpos (N, nq), qvel (N, nv), xpos (N, nbody, 3), xmat (N, nbody, 3, 3), cvel (N, nbody, 6)
-    (angular, then linear, world axes)."""
+    (angular, then linear, world axes), unstable (N,) bool: the last step diverged (NaN / huge
+    accelerations) and the simulation was reset."""
 
     num_envs: int
     device: torch.device
@@ -51,6 +52,7 @@ class CpuBackend:
         self.threads = max(1, min(self.num_envs, threads or os.cpu_count() or 1))
         self._pool = ThreadPoolExecutor(self.threads) if self.threads > 1 else None
         self._slices = np.array_split(np.arange(self.num_envs), self.threads)
+        self.unstable = np.zeros(self.num_envs, dtype=bool)
 
     def set_state(self, env_ids, qpos, qvel) -> None:
         qpos = qpos.detach().cpu().double().numpy()
@@ -65,12 +67,15 @@ class CpuBackend:
     def step(self, ctrl, substeps: int) -> None:
         ctrl = ctrl.detach().cpu().double().numpy()
         m = self.model
+        bad = int(mujoco.mjtWarning.mjWARN_BADQACC)
 
         def run(idx: np.ndarray) -> None:
             for i in idx:
                 d = self.datas[i]
                 d.ctrl[:] = ctrl[i]
+                before = d.warning[bad].number
                 mujoco.mj_step(m, d, nstep=substeps)
+                self.unstable[i] = d.warning[bad].number != before  # MuJoCo reset this simulation
 
         if self._pool is None:
             run(self._slices[0])
@@ -89,6 +94,7 @@ class CpuBackend:
             "xpos": t(np.stack([d.xpos for d in ds])),
             "xmat": t(np.stack([d.xmat for d in ds]).reshape(self.num_envs, -1, 3, 3)),
             "cvel": t(np.stack([d.cvel for d in ds])),
+            "unstable": torch.from_numpy(self.unstable.copy()).to(self.device),
         }
 
     def contacts(self, env: int) -> list[tuple[int, int]]:
@@ -130,8 +136,10 @@ class WarpBackend:
     def read(self) -> dict[str, torch.Tensor]:
         v = self._view
         n = self.num_envs
+        qacc = self._wp.to_torch(self.d.qacc)
         return {"qpos": v["qpos"].float(), "qvel": v["qvel"].float(), "xpos": v["xpos"].float(),
-                "xmat": v["xmat"].float().reshape(n, -1, 3, 3), "cvel": v["cvel"].float()}
+                "xmat": v["xmat"].float().reshape(n, -1, 3, 3), "cvel": v["cvel"].float(),
+                "unstable": ~torch.isfinite(qacc).all(-1)}
 
     def contacts(self, env: int) -> list[tuple[int, int]]:
         d = self.d

@@ -36,15 +36,16 @@ class PartGains:
 # Gains after the public SMPL-X humanoids (PHC, ProtoMotions; REFERENCE.md): legs 800/80, torso
 # 1000/100, neck/head/shoulders 500/50, elbows/wrists 300/30, fingers 10/1. Ranges are wide
 # (the reference motion decides the pose; limits only stop the simulation from folding a joint
-# through itself).
+# through itself). Armature keeps the explicit PD stiffness stable at 120 Hz on light links:
+# sqrt(kp / armature) / SIM_HZ stays below ~0.6 (toes and fingers are grams to a few hundred).
 PART_GAINS: dict[str, PartGains] = {
-    "leg": PartGains(800.0, 80.0, 600.0, 160.0, 0.05),
-    "foot": PartGains(500.0, 50.0, 300.0, 90.0, 0.02),
-    "torso": PartGains(1000.0, 100.0, 600.0, 90.0, 0.05),
-    "neck": PartGains(500.0, 50.0, 200.0, 90.0, 0.02),
-    "shoulder": PartGains(500.0, 50.0, 300.0, 180.0, 0.02),
-    "arm": PartGains(300.0, 30.0, 200.0, 170.0, 0.01),
-    "finger": PartGains(10.0, 1.0, 5.0, 120.0, 0.002),
+    "leg": PartGains(800.0, 80.0, 600.0, 160.0, 0.1),
+    "foot": PartGains(500.0, 50.0, 300.0, 90.0, 0.1),
+    "torso": PartGains(1000.0, 100.0, 600.0, 90.0, 0.1),
+    "neck": PartGains(500.0, 50.0, 200.0, 90.0, 0.05),
+    "shoulder": PartGains(500.0, 50.0, 300.0, 180.0, 0.05),
+    "arm": PartGains(300.0, 30.0, 200.0, 170.0, 0.05),
+    "finger": PartGains(10.0, 1.0, 5.0, 120.0, 0.005),
 }
 
 # Which part each SMPL-X joint name belongs to (by name fragment, first match wins).

@@ -230,10 +230,11 @@ class TrackingEnv(VecEnv):
         err = (pos[:, self.body_links] - self.ref_pos[self.frame][:, self.body_links]).norm(dim=-1).mean(-1)
         fell = pos[:, 0, 2] < self.ref_pos[self.frame, 0, 2] - FALL_HEIGHT_M
         drift = err > DRIFT_LIMIT_M
-        failed = (fell | drift) if self.terminate else torch.zeros_like(fell)
+        unstable = st["unstable"]
+        failed = (fell | drift | unstable) if self.terminate else unstable
         time_out = (self.episode_length_buf >= self.max_episode_length) | (self.frame >= self.T - 1)
         dones = failed | time_out
-        self.last_terms = {**terms, "fell": fell, "drift": drift, "body_error_m": err}
+        self.last_terms = {**terms, "fell": fell, "drift": drift, "unstable": unstable, "body_error_m": err}
         extras = {"time_outs": time_out & ~failed,
                   "log": {f"/reward/{k}": v.mean() for k, v in terms.items()}}
         self.prev_vel = vel

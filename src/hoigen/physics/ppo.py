@@ -59,11 +59,21 @@ def train_config(cfg: PPOConfig, num_envs: int) -> dict:
     }
 
 
+# The actor's output layer starts this small, so the untrained policy is close to the PD-only
+# baseline (zero residual) instead of a random offset on every joint.
+ACTOR_OUTPUT_INIT_SCALE = 0.01
+
+
 def make_algorithm(env, cfg: PPOConfig) -> DualLrPPO:
     """The PPO algorithm (actor, critic, rollout storage) for `env`."""
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints the networks
-        return DualLrPPO.construct_algorithm(env.get_observations(), env, train_config(cfg, env.num_envs),
-                                             str(env.device))
+        alg = DualLrPPO.construct_algorithm(env.get_observations(), env, train_config(cfg, env.num_envs),
+                                            str(env.device))
+    last = [m for m in alg.actor.mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
+    with torch.no_grad():
+        last.weight.mul_(ACTOR_OUTPUT_INIT_SCALE)
+        last.bias.zero_()
+    return alg
 
 
 # --- checkpoints ----------------------------------------------------------------------------------
@@ -133,14 +143,17 @@ def load_checkpoint(folder: Path, alg: DualLrPPO, optimizer: bool = True) -> dic
 
 
 def train(env, cfg: PPOConfig, iterations: int, folder: Path, resume: bool = False, save_every: int = 10,
-          progress: Callable[[int, int, dict], None] | None = None) -> tuple[DualLrPPO, dict]:
+          progress: Callable[[int, int, dict], None] | None = None,
+          state_extra: dict | None = None) -> tuple[DualLrPPO, dict]:
     """Train a policy on `env` for `iterations` PPO iterations, checkpointing into `folder` every
     `save_every` iterations and at the end. resume: continue from the checkpoint in `folder`.
-    progress(done, total, stats) gets mean reward per step and mean episode length (steps).
+    progress(done, total, stats) gets mean reward per step and mean episode length (steps);
+    state_extra: more JSON kept in the checkpoint's state (the clip's frames).
     Returns the algorithm and the final state (iteration, history)."""
     alg = make_algorithm(env, cfg)
     state = {"iteration": 0, "history": [], "config": asdict(cfg), "num_envs": env.num_envs,
-             "obs_dim": int(env.get_observations()["policy"].shape[-1]), "num_actions": env.num_actions}
+             "obs_dim": int(env.get_observations()["policy"].shape[-1]), "num_actions": env.num_actions,
+             **(state_extra or {})}
     if resume:
         state = load_checkpoint(folder, alg)
     start = int(state["iteration"])
