@@ -18,6 +18,22 @@ def parse_size(text: str) -> tuple[int, int]:
     return width, height
 
 
+def reference_clip(reference, tracked):
+    """The frames of the kinematic `reference` that `tracked` covers (meta['clip_frames'] when
+    only a clip was tracked)."""
+    import copy
+
+    a, b = tracked.meta.get("clip_frames", [0, reference.num_frames])
+    if (a, b) == (0, reference.num_frames):
+        return reference
+    clip = copy.copy(reference)
+    for key in ("trans", "root_orient", "pose_body", "pose_hand", "joints", "contacts"):
+        setattr(clip, key, getattr(reference, key)[a:b])
+    clip.object_trans = reference.object_trans[:, a:b]
+    clip.object_rot = reference.object_rot[:, a:b]
+    return clip
+
+
 def register(app: typer.Typer) -> None:
     @app.command("export")
     def export(
@@ -44,6 +60,8 @@ def register(app: typer.Typer) -> None:
         fps: int = typer.Option(15, "--fps", help="Video frame rate (1-30)."),
         size: str = typer.Option("640x360", "--size", help="Video size WIDTHxHEIGHT (even numbers)."),
         tracked: bool = typer.Option(False, "--tracked", help="Render tracked.npz instead of motion.npz."),
+        side_by_side: bool = typer.Option(False, "--side-by-side",
+                                          help="With --tracked: the reference (left) beside the simulation (right)."),
         force: bool = typer.Option(False, "--force", help="Overwrite an existing file."),
     ) -> None:
         """Render an MP4 preview: body capsules, objects, floor; hands red and feet green in contact."""
@@ -57,6 +75,8 @@ def register(app: typer.Typer) -> None:
         check_writable(out, force)
         run = load_run(source)
         motion = run.pick(tracked)
+        if side_by_side and not tracked:
+            raise typer.BadParameter("--side-by-side shows the tracked motion beside the reference; add --tracked.")
         with Progress(TextColumn("rendering"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
                       console=console, transient=True) as progress:
             task = progress.add_task("render", total=None)
@@ -64,8 +84,14 @@ def register(app: typer.Typer) -> None:
             def on_frame(done: int, total: int) -> None:
                 progress.update(task, completed=done, total=total)
 
-            render_video(motion, run.body, run.scene, out, fps=fps, size=video_size, force=force,
-                         progress=on_frame)
+            if side_by_side:
+                from hoigen.io.video import render_side_by_side
+
+                render_side_by_side(reference_clip(run.motion, motion), motion, run.body, run.scene, out, fps=fps,
+                                    size=video_size, force=force, progress=on_frame)
+            else:
+                render_video(motion, run.body, run.scene, out, fps=fps, size=video_size, force=force,
+                             progress=on_frame)
         console.print(f"wrote {out} ({video_size[0]}x{video_size[1]}, {fps} fps)")
 
     @app.command("view")

@@ -103,6 +103,54 @@ def render_video(
     return path
 
 
+def render_side_by_side(
+    reference: Motion,
+    tracked: Motion,
+    body: BodyModel,
+    scene: Scene | None,
+    path: str | os.PathLike,
+    fps: int = DEFAULT_FPS,
+    size: tuple[int, int] = DEFAULT_SIZE,
+    force: bool = False,
+    progress: Callable[[int, int], None] | None = None,
+) -> Path:
+    """Render the kinematic `reference` (left half) and the simulated `tracked` motion (right
+    half) side by side into one MP4, both seen by the same camera (the reference's). The two
+    motions must have the same number of frames (cut the reference to the tracked clip first).
+    size is the whole picture; each half is (width / 2, height)."""
+    path = check_writable(path, force)
+    width, height = _check_size(size)
+    if width % 4:
+        raise HoigenError(f"--size {width}x{height}: a side-by-side video needs a width divisible by 4 "
+                          "(two halves of even width); use e.g. 1280x360.")
+    if reference.num_frames != tracked.num_frames:
+        raise HoigenError(f"the reference has {reference.num_frames} frames but the tracked motion "
+                          f"{tracked.num_frames}; track the whole motion or cut the reference to the clip.")
+    if not isinstance(fps, (int, np.integer)) or not 1 <= fps <= FPS:
+        raise HoigenError(f"--fps {fps} is not a whole number from 1 to {FPS}; pick one in that range.")
+    src = sample_frames(reference.num_frames, fps)
+    half = (width // 2, height)
+    left = PreviewScene(reference, body, scene, half)
+    right = PreviewScene(tracked, body, scene, half)
+    cameras = follow_camera(reference, left.tracks)
+    import imageio.v2 as imageio
+
+    with atomic_path(path, force) as tmp:
+        writer = imageio.get_writer(
+            str(tmp), format="FFMPEG", mode="I", fps=fps, codec="libx264", pixelformat="yuv420p",
+            macro_block_size=2, ffmpeg_log_level="error", output_params=["-preset", "veryfast"],
+        )
+        try:
+            with left.renderer() as draw_left, right.renderer() as draw_right:
+                for n, t in enumerate(src):
+                    writer.append_data(np.hstack([draw_left(int(t), cameras[t]), draw_right(int(t), cameras[t])]))
+                    if progress is not None:
+                        progress(n + 1, len(src))
+        finally:
+            writer.close()
+    return path
+
+
 def sample_frames(num_frames: int, fps: int) -> np.ndarray:
     """Source frame indices (N,) of an output at `fps`: output frame i shows time i / fps.
 

@@ -160,6 +160,7 @@ class TrackingEnv(VecEnv):
             qvel[:, va + 3:va + 6] = (R.transpose(-1, -2) @ self.ref_obj_angvel[k, frames][..., None])[..., 0]
         return qpos, qvel
 
+    @torch.inference_mode()  # the env's tensors are updated in place inside and outside training
     def reset(self, env_ids: torch.Tensor, frames: torch.Tensor | None = None) -> None:
         """Put `env_ids` at reference frames (importance-sampled unless `frames` is given)."""
         if len(env_ids) == 0:
@@ -217,6 +218,7 @@ class TrackingEnv(VecEnv):
         nxt = (self.frame + 1).clamp(max=self.T - 1)
         return self.ref_hinges[nxt] + ACTION_SCALE_RAD * actions.to(self.device).clamp(-ACTION_CLIP, ACTION_CLIP)
 
+    @torch.inference_mode()
     def step(self, actions: torch.Tensor):
         ctrl = self.targets(actions)
         self.backend.step(ctrl, SUBSTEPS)

@@ -144,13 +144,14 @@ def load_checkpoint(folder: Path, alg: DualLrPPO, optimizer: bool = True) -> dic
 
 def train(env, cfg: PPOConfig, iterations: int, folder: Path, resume: bool = False, save_every: int = 10,
           progress: Callable[[int, int, dict], None] | None = None,
-          state_extra: dict | None = None) -> tuple[DualLrPPO, dict]:
+          state_extra: dict | None = None, alg: DualLrPPO | None = None) -> tuple[DualLrPPO, dict]:
     """Train a policy on `env` for `iterations` PPO iterations, checkpointing into `folder` every
     `save_every` iterations and at the end. resume: continue from the checkpoint in `folder`.
     progress(done, total, stats) gets mean reward per step and mean episode length (steps);
-    state_extra: more JSON kept in the checkpoint's state (the clip's frames).
+    state_extra: more JSON kept in the checkpoint's state (the clip's frames); alg: an algorithm
+    from make_algorithm to train instead of a new one.
     Returns the algorithm and the final state (iteration, history)."""
-    alg = make_algorithm(env, cfg)
+    alg = alg or make_algorithm(env, cfg)
     state = {"iteration": 0, "history": [], "config": asdict(cfg), "num_envs": env.num_envs,
              "obs_dim": int(env.get_observations()["policy"].shape[-1]), "num_actions": env.num_actions,
              **(state_extra or {})}
