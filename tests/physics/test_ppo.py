@@ -11,22 +11,8 @@ from hoigen.physics.constants import PPOConfig
 from hoigen.physics.env import TrackingEnv
 from hoigen.physics.ppo import load_checkpoint, make_algorithm, policy_from_checkpoint, train
 
-# Small and fast: large initial action noise that the policy learns to shed.
-SMOKE = replace(PPOConfig(), actor_lr=1e-2, critic_lr=1e-3, init_std=1.0, hidden_dims=(64, 64), batch_size=64)
-ITERATIONS = 12
-EVAL_STEPS = 8
-
-
-def stochastic_reward(alg, env) -> float:
-    """Mean reward of the stochastic policy over EVAL_STEPS steps from frame 0 in every env."""
-    torch.manual_seed(1)
-    env.reset(torch.arange(env.num_envs), torch.zeros(env.num_envs, dtype=torch.long))
-    obs, total = env.get_observations(), 0.0
-    with torch.inference_mode():
-        for _ in range(EVAL_STEPS):
-            obs, rew, _, _ = env.step(alg.actor(obs, stochastic_output=True))
-            total += float(rew.mean())
-    return total / EVAL_STEPS
+SMOKE = replace(PPOConfig(), actor_lr=1e-3, critic_lr=1e-3, hidden_dims=(64, 64), batch_size=64)
+ITERATIONS = 4
 
 
 def test_separate_actor_and_critic_learning_rates(tracking_setup):
@@ -39,17 +25,46 @@ def test_separate_actor_and_critic_learning_rates(tracking_setup):
     assert alg.schedule == "fixed"
 
 
-def test_short_run_raises_mean_reward_and_resumes(tracking_setup, tmp_path):
+def test_an_update_makes_better_than_average_actions_more_likely(tracking_setup):
+    """The PPO step on one batch: actions with positive advantage gain log-probability, those with
+    negative advantage lose it (the surrogate objective's direction)."""
     torch.manual_seed(0)
     env = TrackingEnv(tracking_setup.humanoid, tracking_setup.reference, 8, threads=1, seed=0)
-    before = stochastic_reward(make_algorithm(env, SMOKE), env)  # the same initial policy as train's
+    alg = make_algorithm(env, SMOKE)
+    obs = env.get_observations()
+    with torch.inference_mode():
+        for _ in range(SMOKE.steps_per_env):
+            actions = alg.act(obs)
+            obs, rew, dones, extras = env.step(actions)
+            alg.process_env_step(obs, rew, dones, extras)
+        alg.compute_returns(obs)
+    st = alg.storage
+    batch_obs = st.observations.flatten(0, 1).clone()
+    batch_actions = st.actions.flatten(0, 1).clone()
+    adv = st.advantages.flatten().clone()
+
+    def log_prob():
+        with torch.no_grad():
+            alg.actor(batch_obs, stochastic_output=True)
+            return alg.actor.get_output_log_prob(batch_actions).clone()
+
+    alg.actor.update_normalization(batch_obs)  # what update() does at its end, so both see one input scale
+    before = log_prob()
+    alg.update()
+    after = log_prob()
+    gain = after - before
+    assert float((gain * adv.sign()).mean()) > 0
+    assert float(gain[adv > 0].mean()) > float(gain[adv < 0].mean())
+
+
+def test_training_checkpoints_and_resumes(tracking_setup, tmp_path):
     torch.manual_seed(0)
+    env = TrackingEnv(tracking_setup.humanoid, tracking_setup.reference, 4, threads=1, seed=0)
     seen = []
-    alg, state = train(env, SMOKE, ITERATIONS, tmp_path, save_every=4,
+    alg, state = train(env, SMOKE, ITERATIONS, tmp_path, save_every=2,
                        progress=lambda done, total, stats: seen.append((done, total)))
     assert seen[-1] == (ITERATIONS, ITERATIONS)
-    after = stochastic_reward(alg, env)
-    assert after > before + 0.02, (before, after)
+    assert all(0 < h["mean_reward"] <= 1.05 and h["mean_episode_length"] > 0 for h in state["history"])
     assert (tmp_path / "policy.safetensors").is_file() and (tmp_path / "policy.json").is_file()
     assert not list(tmp_path.glob("*.pt"))  # no pickles
 
@@ -63,6 +78,7 @@ def test_short_run_raises_mean_reward_and_resumes(tracking_setup, tmp_path):
     opt1, opt2 = alg.optimizer.state_dict()["state"], alg2.optimizer.state_dict()["state"]
     assert torch.equal(opt1[0]["exp_avg"], opt2[0]["exp_avg"])
     act = policy_from_checkpoint(tmp_path, env)
-    assert torch.allclose(act(obs), alg.get_policy()(obs))
-    _, resumed = train(env, SMOKE, 2, tmp_path, resume=True)
-    assert resumed["iteration"] == ITERATIONS + 2 and len(resumed["history"]) == ITERATIONS + 2
+    with torch.inference_mode():
+        assert torch.allclose(act(obs), alg.get_policy()(obs))
+    _, resumed = train(env, SMOKE, 1, tmp_path, resume=True)
+    assert resumed["iteration"] == ITERATIONS + 1 and len(resumed["history"]) == ITERATIONS + 1

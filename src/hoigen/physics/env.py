@@ -43,13 +43,14 @@ def _heading(rot_root: torch.Tensor) -> torch.Tensor:
 class TrackingEnv(VecEnv):
     """`num_envs` copies of `humanoid` tracking `reference` on `device` ('cpu' or 'cuda').
 
-    terminate: end episodes on falls / drift (False for evaluation rollouts); seed: start frames.
+    terminate: end episodes on falls / drift; auto_reset: restart ended episodes at once (both
+    False for evaluation rollouts); seed: start frames.
     Observations: TensorDict {"policy": (N, obs_dim)}; actions (N, H) in units of
     ACTION_SCALE_RAD around the reference joint angles; rewards (N,); dones (N,) bool.
     """
 
     def __init__(self, humanoid: Humanoid, reference: TrackingReference, num_envs: int, device: str = "cpu",
-                 seed: int = 0, threads: int | None = None, terminate: bool = True):
+                 seed: int = 0, threads: int | None = None, terminate: bool = True, auto_reset: bool = True):
         self.humanoid = humanoid
         self.reference = reference
         self.num_envs = int(num_envs)
@@ -57,6 +58,7 @@ class TrackingEnv(VecEnv):
         self.device = torch.device(device)
         self.max_episode_length = int(MAX_EPISODE_S * CONTROL_HZ)
         self.terminate = terminate
+        self.auto_reset = auto_reset
         self.cfg = {"num_envs": self.num_envs, "frames": reference.num_frames}
         self.backend = make_backend(device, humanoid.model, self.num_envs, threads)
         self.generator = torch.Generator().manual_seed(int(seed))
@@ -245,7 +247,7 @@ class TrackingEnv(VecEnv):
             self.prev_obj_pos = st["xpos"][:, self.obj_body]
         self._state = st
         done_ids = torch.nonzero(dones).flatten()
-        if len(done_ids):
+        if len(done_ids) and self.auto_reset:
             self.reset(done_ids)
         return self.get_observations(), rewards, dones, extras
 

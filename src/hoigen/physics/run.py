@@ -52,12 +52,12 @@ def track(run_dir: str | os.PathLike, iterations: int = 1000, envs: int | None =
         run_dir = run.path
     out_motion, out_report = run_dir / TRACKED_FILE, run_dir / REPORT_FILE
     folder = run_dir / CHECKPOINT_DIR
-    replace_outputs = force or resume
-    check_writable(out_motion, replace_outputs)
-    check_writable(out_report, replace_outputs)
     if policy == "ppo" and not resume and ppo.checkpoint_exists(folder) and not force:
         raise HoigenError(f"{folder} already holds a tracker checkpoint; pass --resume to continue it or "
                           "--force to start over.")
+    replace_outputs = force or resume
+    check_writable(out_motion, replace_outputs)
+    check_writable(out_report, replace_outputs)
     if resume:
         state = ppo.read_state(folder)
         saved = state.get("frames")

@@ -139,8 +139,7 @@ def _contact_labels(humanoid: Humanoid, pairs: list[tuple[int, int]]) -> np.ndar
 def rollout(s: TrackingSetup, policy: Callable | None = None, device: str = "cpu") -> Rollout:
     """Simulate the clip from its first frame with `policy` (obs -> actions) or, for None, the
     PD-only baseline (reference joint angles straight to the actuators). No early termination."""
-    env = TrackingEnv(s.humanoid, s.reference, 1, device=device, terminate=False, threads=1)
-    env.max_episode_length = s.reference.num_frames + 1
+    env = TrackingEnv(s.humanoid, s.reference, 1, device=device, terminate=False, auto_reset=False, threads=1)
     env.reset(torch.zeros(1, dtype=torch.long), torch.zeros(1, dtype=torch.long))
     T = s.reference.num_frames
     h = s.humanoid
