@@ -35,7 +35,7 @@ def test_reference_state_reproduces_the_reference(tracking_setup):
     xpos = env.backend.datas[0].xpos[tracking_setup.humanoid.joint_body]
     assert np.abs(xpos - tracking_setup.reference.link_pos[5]).max() < 1e-5
     # tracked right at the reference, the body term is ~1 (the reward of the first PD step)
-    _, rew, _, _ = env.step(torch.zeros(1, env.num_actions))
+    env.step(torch.zeros(1, env.num_actions))
     assert float(env.last_terms["body"][0]) > 0.95
 
 

@@ -8,7 +8,13 @@ import numpy as np
 import torch
 
 from hoigen.conventions import FACE_JOINTS, JOINT_NAMES, NUM_JOINTS
-from hoigen.physics.constants import HUMAN_DENSITY_KG_M3, PART_GAINS, SIM_TIMESTEP_S, SUBSTEPS, part_of
+from hoigen.physics.constants import (
+    HUMAN_DENSITY_KG_M3,
+    PART_GAINS,
+    SIM_TIMESTEP_S,
+    SUBSTEPS,
+    part_of,
+)
 from hoigen.physics.humanoid import (
     ACTUATED_JOINTS,
     NUM_HINGES,

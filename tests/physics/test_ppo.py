@@ -9,7 +9,12 @@ import torch
 
 from hoigen.physics.constants import PPOConfig
 from hoigen.physics.env import TrackingEnv
-from hoigen.physics.ppo import load_checkpoint, make_algorithm, policy_from_checkpoint, train
+from hoigen.physics.ppo import (
+    load_checkpoint,
+    make_algorithm,
+    policy_from_checkpoint,
+    train,
+)
 
 SMOKE = replace(PPOConfig(), actor_lr=1e-3, critic_lr=1e-3, hidden_dims=(64, 64), batch_size=64)
 ITERATIONS = 4

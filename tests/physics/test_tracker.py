@@ -19,7 +19,7 @@ RECONSTRUCT_TOLERANCE_M = 1e-4
 
 
 def hoigen(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "hoigen.cli", *args], capture_output=True, text=True,
+    return subprocess.run([sys.executable, "-m", "hoigen.cli", *args], capture_output=True, text=True, check=False,
                           env={"COLUMNS": "200", "PATH": "/usr/bin:/bin", "MUJOCO_GL": "egl",
                                "PYTHONPATH": ":".join(sys.path)})
 

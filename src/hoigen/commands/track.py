@@ -4,7 +4,6 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -40,9 +39,9 @@ def register(app: typer.Typer) -> None:
         device: str = typer.Option("cpu", "--device", help="cpu (MuJoCo threads) or cuda (mujoco-warp)."),
         resume: bool = typer.Option(False, "--resume", help="Continue the checkpoint in RUN_DIR/tracker."),
         policy: str = typer.Option("ppo", "--policy", help="ppo, or none: the PD-only baseline (no training)."),
-        frames: Optional[str] = typer.Option(None, "--frames", help="Track a clip START:END (frames)."),  # noqa: UP007
+        frames: str | None = typer.Option(None, "--frames", help="Track a clip START:END (frames)."),
         seed: int = typer.Option(0, "--seed", help="Seed of the start frames."),
-        threads: Optional[int] = typer.Option(None, "--threads", help="CPU simulation threads (default: all)."),  # noqa: UP007
+        threads: int | None = typer.Option(None, "--threads", help="CPU simulation threads (default: all)."),
         actor_lr: float = typer.Option(5e-6, "--actor-lr", help="Policy learning rate (the paper's 5e-6)."),
         critic_lr: float = typer.Option(1e-4, "--critic-lr", help="Critic learning rate (the paper's 1e-4)."),
         force: bool = typer.Option(False, "--force", help="Start over: replace the checkpoint and outputs."),
@@ -50,7 +49,13 @@ def register(app: typer.Typer) -> None:
         """Make the motion physically plausible: train a PPO tracker in MuJoCo, write tracked.npz."""
         from dataclasses import replace
 
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
 
         from hoigen.physics.constants import PPOConfig
         from hoigen.physics.run import track
@@ -75,7 +80,7 @@ def register(app: typer.Typer) -> None:
     @eval_app.command("tracking")
     def eval_tracking(
         run_dir: Path = typer.Argument(..., help="Run folder (tracked with `hoigen track`, or not yet)."),
-        frames: Optional[str] = typer.Option(None, "--frames", help="Clip START:END (default: the checkpoint's)."),  # noqa: UP007
+        frames: str | None = typer.Option(None, "--frames", help="Clip START:END (default: the checkpoint's)."),
         device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
         as_json: bool = typer.Option(False, "--json", help="Print the reports as JSON."),
     ) -> None:

@@ -11,18 +11,18 @@ import os
 
 os.environ.setdefault("MUJOCO_GL", "egl")  # headless by default; must precede importing mujoco
 
-from collections.abc import Callable  # noqa: E402
-from dataclasses import dataclass  # noqa: E402
-from pathlib import Path  # noqa: E402
-from typing import TYPE_CHECKING  # noqa: E402
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+from typing import TYPE_CHECKING
 
-import numpy as np  # noqa: E402
+import numpy as np
 
-from hoigen.conventions import FPS  # noqa: E402
-from hoigen.errors import HoigenError  # noqa: E402
-from hoigen.geometry.rotations import matrix_to_quaternion  # noqa: E402
-from hoigen.io.atomic import atomic_path, check_writable  # noqa: E402
-from hoigen.io.rundir import (  # noqa: E402
+from hoigen.conventions import FPS
+from hoigen.errors import HoigenError
+from hoigen.geometry.rotations import matrix_to_quaternion
+from hoigen.io.atomic import atomic_path, check_writable
+from hoigen.io.rundir import (
     ObjectTrack,
     capsule_frames,
     contact_capsule_masks,

@@ -123,7 +123,7 @@ class TrackingEnv(VecEnv):
         n = self.num_envs
         usable = [k for k, f in enumerate(self.reference.pregrasp) if len(f)]
         batch = torch.full((n,), -1, dtype=torch.long)
-        n_uniform = n if not usable else int(round(UNIFORM_START_SHARE * n))
+        n_uniform = n if not usable else round(UNIFORM_START_SHARE * n)
         for i in range(n_uniform, n):
             batch[i] = usable[(i - n_uniform) % len(usable)]
         return batch.to(self.device)

@@ -15,7 +15,14 @@ import numpy as np
 import trimesh
 from scipy.spatial.transform import Rotation
 
-from hoigen.conventions import FACE_JOINTS, GRAVITY, JOINT_NAMES, NUM_JOINTS, PARENTS, WRIST
+from hoigen.conventions import (
+    FACE_JOINTS,
+    GRAVITY,
+    JOINT_NAMES,
+    NUM_JOINTS,
+    PARENTS,
+    WRIST,
+)
 from hoigen.errors import HoigenError
 from hoigen.physics.constants import (
     COLLIDES_WITH,

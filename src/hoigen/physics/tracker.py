@@ -12,7 +12,15 @@ import numpy as np
 import torch
 from scipy.spatial.transform import Rotation
 
-from hoigen.conventions import ANKLE, CONTACT_NAMES, FINGER_CHAINS, FOOT, HAND_JOINTS, NUM_JOINTS, WRIST
+from hoigen.conventions import (
+    ANKLE,
+    CONTACT_NAMES,
+    FINGER_CHAINS,
+    FOOT,
+    HAND_JOINTS,
+    NUM_JOINTS,
+    WRIST,
+)
 from hoigen.errors import HoigenError
 from hoigen.io.motion import Motion, motion_from_params
 from hoigen.physics.constants import FALL_HEIGHT_M, GOAL_TOLERANCE_M
