@@ -4,13 +4,15 @@ as a user runs them (exit codes, one-sentence errors, files written)."""
 from __future__ import annotations
 
 import json
-import subprocess
 import sys
+from dataclasses import dataclass
 
 import numpy as np
+import pytest
 import torch
 
 from hoigen.io.motion import load_motion
+from hoigen.io.rundir import reference_clip
 from hoigen.physics.tracker import falls, motion_from_qpos, parse_frames, slice_motion
 
 from .conftest import FIRST_CONTACT, FRAMES
@@ -18,10 +20,31 @@ from .conftest import FIRST_CONTACT, FRAMES
 RECONSTRUCT_TOLERANCE_M = 1e-4
 
 
-def hoigen(*args: str) -> subprocess.CompletedProcess:
-    return subprocess.run([sys.executable, "-m", "hoigen.cli", *args], capture_output=True, text=True, check=False,
-                          env={"COLUMNS": "200", "PATH": "/usr/bin:/bin", "MUJOCO_GL": "egl",
-                               "PYTHONPATH": ":".join(sys.path)})
+@dataclass
+class Result:
+    returncode: int
+    stdout: str
+    stderr: str
+
+
+@pytest.fixture
+def hoigen(capsys, monkeypatch):
+    """Run the `hoigen` command in this process (the imports of torch / MuJoCo / rsl_rl dominate a
+    subprocess's time) exactly as `main()` runs it: exit code, stdout, stderr."""
+    from hoigen.cli import main
+
+    def run(*args: str) -> Result:
+        monkeypatch.setattr(sys, "argv", ["hoigen", *args])
+        capsys.readouterr()
+        try:
+            main()
+            code = 0
+        except SystemExit as exc:
+            code = exc.code or 0
+        out = capsys.readouterr()
+        return Result(int(code), out.out, out.err)
+
+    return run
 
 
 def test_reference_states_turn_back_into_the_reference_motion(tracking_setup):
@@ -50,12 +73,14 @@ def test_falls_count_episodes_of_fallen_frames():
     assert falls(np.zeros(4, bool)) == 0
 
 
-def test_pd_only_track_writes_a_valid_tracked_motion(run_dir):
-    res = hoigen("track", str(run_dir), "--policy", "none", "--threads", "1")
+def test_pd_only_track_writes_a_valid_tracked_motion(run_dir, hoigen):
+    res = hoigen("track", str(run_dir), "--policy", "none", "--threads", "1", "--frames", "5:")
     assert res.returncode == 0, res.stderr
     tracked = load_motion(run_dir / "tracked.npz")
     reference = load_motion(run_dir / "motion.npz")
-    assert tracked.num_frames == reference.num_frames and tracked.object_names == ["box"]
+    assert tracked.num_frames == FRAMES - 5 and tracked.object_names == ["box"]
+    clip = reference_clip(reference, tracked)  # what render and view show beside it
+    assert np.array_equal(clip.joints, reference.joints[5:])
     report = json.loads((run_dir / "tracking.json").read_text())
     assert report["policy"] == "none" and report["falls"] == 0  # standing still under PD
     assert report["E_h_cm"] < 5.0 and report["objects"]["box"]["goal_reached"]
@@ -73,7 +98,7 @@ def test_pd_only_track_writes_a_valid_tracked_motion(run_dir):
     assert frame.shape == (64, 128, 3)
 
 
-def test_bad_input_is_one_sentence_and_exit_2(run_dir):
+def test_bad_input_is_one_sentence_and_exit_2(run_dir, hoigen):
     res = hoigen("track", str(run_dir), "--frames", "20:10", "--policy", "none")
     assert res.returncode == 2 and "--frames" in res.stderr and "Traceback" not in res.stderr
     res = hoigen("track", str(run_dir), "--device", "cuda", "--envs", "2", "--iterations", "1")
@@ -83,7 +108,7 @@ def test_bad_input_is_one_sentence_and_exit_2(run_dir):
     assert res.returncode == 2 and "no tracker checkpoint" in res.stderr
 
 
-def test_train_then_eval_prints_both_rows(run_dir):
+def test_train_then_eval_prints_both_rows(run_dir, hoigen):
     res = hoigen("track", str(run_dir), "--envs", "2", "--iterations", "2", "--threads", "1")
     assert res.returncode == 0, res.stderr
     assert (run_dir / "tracker" / "policy.safetensors").is_file()

@@ -18,22 +18,6 @@ def parse_size(text: str) -> tuple[int, int]:
     return width, height
 
 
-def reference_clip(reference, tracked):
-    """The frames of the kinematic `reference` that `tracked` covers (meta['clip_frames'] when
-    only a clip was tracked)."""
-    import copy
-
-    a, b = tracked.meta.get("clip_frames", [0, reference.num_frames])
-    if (a, b) == (0, reference.num_frames):
-        return reference
-    clip = copy.copy(reference)
-    for key in ("trans", "root_orient", "pose_body", "pose_hand", "joints", "contacts"):
-        setattr(clip, key, getattr(reference, key)[a:b])
-    clip.object_trans = reference.object_trans[:, a:b]
-    clip.object_rot = reference.object_rot[:, a:b]
-    return clip
-
-
 def register(app: typer.Typer) -> None:
     @app.command("export")
     def export(
@@ -91,6 +75,7 @@ def register(app: typer.Typer) -> None:
                 progress.update(task, completed=done, total=total)
 
             if side_by_side:
+                from hoigen.io.rundir import reference_clip
                 from hoigen.io.video import render_side_by_side
 
                 render_side_by_side(reference_clip(run.motion, motion), motion, run.body, run.scene, out, fps=fps,

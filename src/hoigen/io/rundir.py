@@ -48,9 +48,25 @@ class RunDir:
         if not tracked:
             return self.motion
         if self.tracked is None:
-            raise HoigenError(f"{self.path} has no {TRACKED_FILE} (physics tracking is not part of this "
-                              "version yet); leave out --tracked to use the kinematic motion.")
+            raise HoigenError(f"{self.path} has no {TRACKED_FILE}; make one with `hoigen track {self.path}` "
+                              "or leave out --tracked to use the kinematic motion.")
         return self.tracked
+
+
+def reference_clip(reference: Motion, tracked: Motion) -> Motion:
+    """The frames of the kinematic `reference` that `tracked` covers: meta['clip_frames'] [a, b]
+    when `hoigen track --frames` tracked only a clip, else all of it (arrays only; segments kept)."""
+    import copy
+
+    a, b = tracked.meta.get("clip_frames", [0, reference.num_frames])
+    if (a, b) == (0, reference.num_frames):
+        return reference
+    clip = copy.copy(reference)
+    for key in ("trans", "root_orient", "pose_body", "pose_hand", "joints", "contacts"):
+        setattr(clip, key, getattr(reference, key)[a:b])
+    clip.object_trans = reference.object_trans[:, a:b]
+    clip.object_rot = reference.object_rot[:, a:b]
+    return clip
 
 
 def load_run(path: str | os.PathLike) -> RunDir:

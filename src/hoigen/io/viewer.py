@@ -27,6 +27,7 @@ from hoigen.io.rundir import (
     floor_slab,
     load_run,
     object_tracks,
+    reference_clip,
 )
 
 if TYPE_CHECKING:
@@ -79,13 +80,14 @@ class ViewerApp:
         self._frame_f = 0.0
         self._shown_source = ""
         self._masks = contact_capsule_masks(run.body)  # (4, L)
-        self._motions = {"kinematic": _body_frames(run.body, run.motion)}
+        kinematic = run.motion if run.tracked is None else reference_clip(run.motion, run.tracked)
+        self._motions = {"kinematic": _body_frames(run.body, kinematic)}
         if run.tracked is not None:
             self._motions["tracked"] = _body_frames(run.body, run.tracked)
-        self._tracks = {"kinematic": object_tracks(run.motion, run.scene)}
+        self._tracks = {"kinematic": object_tracks(kinematic, run.scene)}
         if run.tracked is not None:
             self._tracks["tracked"] = object_tracks(run.tracked, run.scene)
-        self.num_frames = min(m.num_frames for m in (run.motion, run.tracked) if m is not None)
+        self.num_frames = min(m.num_frames for m in (kinematic, run.tracked) if m is not None)
         self._build_scene()
         self._build_gui()
         self.show_frame(0)
@@ -118,8 +120,8 @@ class ViewerApp:
         if value not in ("kinematic", "tracked"):
             raise ValueError(f"source must be 'kinematic' or 'tracked', not {value!r}")
         if value == "tracked" and "tracked" not in self._motions:
-            raise HoigenError(f"{self.run.path} has no tracked.npz (physics tracking is not part of "
-                              "this version yet); show the kinematic motion instead.")
+            raise HoigenError(f"{self.run.path} has no tracked.npz; make one with `hoigen track` or show the "
+                              "kinematic motion instead.")
         self._gui_tracked.value = value == "tracked"  # its on_update re-poses
 
     @property
