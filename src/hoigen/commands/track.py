@@ -81,7 +81,6 @@ def register(app: typer.Typer) -> None:
     def eval_tracking(
         run_dir: Path = typer.Argument(..., help="Run folder (tracked with `hoigen track`, or not yet)."),
         frames: str | None = typer.Option(None, "--frames", help="Clip START:END (default: the checkpoint's)."),
-        device: str = typer.Option("cpu", "--device", help="cpu or cuda."),
         as_json: bool = typer.Option(False, "--json", help="Print the reports as JSON."),
     ) -> None:
         """E_h, E_o, falls and goals of the PPO policy and of the PD-only baseline on the same clip."""
@@ -91,7 +90,7 @@ def register(app: typer.Typer) -> None:
 
         _check_physics_extra()
         with console.status("simulating…"):
-            rows = evaluate(run_dir, frames=frames, device=device)
+            rows = evaluate(run_dir, frames=frames)
         if as_json:
             console.print_json(json.dumps(rows))
             return

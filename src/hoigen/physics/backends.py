@@ -36,8 +36,6 @@ class Backend(Protocol):
 
     def read(self) -> dict[str, torch.Tensor]: ...
 
-    def contacts(self, env: int) -> list[tuple[int, int]]: ...
-
 
 class CpuBackend:
     """One MjData per environment; `threads` workers each step a slice of them."""
@@ -98,7 +96,8 @@ class CpuBackend:
         }
 
     def contacts(self, env: int) -> list[tuple[int, int]]:
-        """(geom1, geom2) of the active contacts of environment `env`."""
+        """(geom1, geom2) of the active contacts of environment `env` (the rollouts that write
+        tracked.npz run on this backend, whatever trained the policy)."""
         d = self.datas[env]
         return [(int(c.geom1), int(c.geom2)) for c in d.contact[: d.ncon]]
 
@@ -140,13 +139,6 @@ class WarpBackend:
         return {"qpos": v["qpos"].float(), "qvel": v["qvel"].float(), "xpos": v["xpos"].float(),
                 "xmat": v["xmat"].float().reshape(n, -1, 3, 3), "cvel": v["cvel"].float(),
                 "unstable": ~torch.isfinite(qacc).all(-1)}
-
-    def contacts(self, env: int) -> list[tuple[int, int]]:
-        d = self.d
-        count = int(d.ncon.numpy()[0]) if hasattr(d, "ncon") else 0
-        world = d.contact.worldid.numpy()[:count]
-        geom = d.contact.geom.numpy()[:count]
-        return [(int(a), int(b)) for (a, b), w in zip(geom, world) if w == env]
 
 
 BACKENDS: Registry[Backend] = Registry("physics backend", {

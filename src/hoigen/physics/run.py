@@ -94,7 +94,7 @@ def track(run_dir: str | os.PathLike, iterations: int = 1000, envs: int | None =
         extra.update({"iterations": state["iteration"], "num_envs": cfg.num_envs,
                       "final_mean_reward": hist[-1]["mean_reward"] if hist else None,
                       "training_s": sum(h["seconds"] for h in hist)})
-    result = tracker.rollout(setup, act, device=device)
+    result = tracker.rollout(setup, act)
     rep = tracker.report(setup, result, policy, extra)
     if setup.humanoid.hull_only:
         rep["convex_hulls"] = setup.humanoid.hull_only  # non-convex objects simulated as their hull
@@ -103,9 +103,9 @@ def track(run_dir: str | os.PathLike, iterations: int = 1000, envs: int | None =
     return rep
 
 
-def evaluate(run_dir: str | os.PathLike, frames: str | None = None, device: str = "cpu") -> list[dict]:
+def evaluate(run_dir: str | os.PathLike, frames: str | None = None) -> list[dict]:
     """Reports of the PD-only baseline and (when RUN_DIR/tracker has a checkpoint) the PPO policy,
-    rolled out on the same clip (the checkpoint's clip unless `frames` says otherwise)."""
+    rolled out on the same clip (the checkpoint's clip unless `frames` says otherwise), on CPU."""
     from hoigen.io.rundir import load_run
     from hoigen.physics import ppo, tracker
 
@@ -115,13 +115,11 @@ def evaluate(run_dir: str | os.PathLike, frames: str | None = None, device: str 
     if has_policy and frames is None and ppo.read_state(folder).get("frames") is not None:
         a, b = ppo.read_state(folder)["frames"]
         frames = f"{a}:{b}"
-    if str(device) == "cpu":
-        torch.set_num_threads(1)
+    torch.set_num_threads(1)
     setup = tracker.setup(run, frames)
-    rows = [tracker.report(setup, tracker.rollout(setup, None, device=device), "none")]
+    rows = [tracker.report(setup, tracker.rollout(setup, None), "none")]
     if has_policy:
-        env = _env(setup, 1, device, 0, 1)
-        act = ppo.policy_from_checkpoint(folder, env)
-        rows.append(tracker.report(setup, tracker.rollout(setup, act, device=device), "ppo",
+        act = ppo.policy_from_checkpoint(folder, _env(setup, 1, "cpu", 0, 1))
+        rows.append(tracker.report(setup, tracker.rollout(setup, act), "ppo",
                                    {"iterations": ppo.read_state(folder)["iteration"]}))
     return rows

@@ -144,10 +144,12 @@ def _contact_labels(humanoid: Humanoid, pairs: list[tuple[int, int]]) -> np.ndar
     return out
 
 
-def rollout(s: TrackingSetup, policy: Callable | None = None, device: str = "cpu") -> Rollout:
-    """Simulate the clip from its first frame with `policy` (obs -> actions) or, for None, the
-    PD-only baseline (reference joint angles straight to the actuators). No early termination."""
-    env = TrackingEnv(s.humanoid, s.reference, 1, device=device, terminate=False, auto_reset=False, threads=1)
+def rollout(s: TrackingSetup, policy: Callable | None = None) -> Rollout:
+    """Simulate the clip from its first frame with `policy` (obs -> actions; it moves the CPU
+    observations to its own device) or, for None, the PD-only baseline (reference joint angles
+    straight to the actuators). No early termination. One environment on the CPU backend (exact
+    MuJoCo, and its contacts label tracked.npz) whatever device trained the policy."""
+    env = TrackingEnv(s.humanoid, s.reference, 1, device="cpu", terminate=False, auto_reset=False, threads=1)
     env.reset(torch.zeros(1, dtype=torch.long), torch.zeros(1, dtype=torch.long))
     T = s.reference.num_frames
     h = s.humanoid
@@ -159,7 +161,7 @@ def rollout(s: TrackingSetup, policy: Callable | None = None, device: str = "cpu
     contacts[0] = _contact_labels(h, env.backend.contacts(0))
     unstable_frame = None
     for t in range(1, T):
-        actions = torch.zeros(1, env.num_actions) if policy is None else policy(obs)
+        actions = torch.zeros(1, env.num_actions) if policy is None else policy(obs).cpu()
         obs, _, _, _ = env.step(actions)
         if bool(env.last_terms["unstable"][0]):  # diverged: hold the last good state, count it fallen
             unstable_frame = t
