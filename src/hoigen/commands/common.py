@@ -18,3 +18,14 @@ def subgroup(app, name: str, help: str):
     group = typer.Typer(help=help, no_args_is_help=True)
     app.add_typer(group, name=name)
     return group
+
+
+def print_error(message: str) -> None:
+    """One user-fixable error on stderr: a red "error:" and the message as plain text (never
+    markup, never control codes, secrets redacted, long messages cut)."""
+    from rich.text import Text
+
+    from hoigen.usertext import MAX_MESSAGE_CHARS, plain
+
+    console_err.print(Text.assemble(("error:", "bold red"), " ", plain(message, MAX_MESSAGE_CHARS)),
+                      highlight=False, soft_wrap=True)
