@@ -29,7 +29,7 @@ from hoigen.errors import (
     SynthesisError,
 )
 from hoigen.io.atomic import check_writable
-from hoigen.io.plan import Plan, PlanStep, load_plan
+from hoigen.io.plan import Plan, PlanStep, check_plan_in_scene, load_plan
 from hoigen.registry import Registry
 from hoigen.segments import interaction_segment, navigation_segment
 
@@ -241,6 +241,7 @@ def synthesize(plan_dir: str | os.PathLike, generator: str = "procedural", out: 
     from hoigen.scene import load_scene
 
     scene = load_scene(scene_file)
+    check_plan_in_scene(plan, scene, label=f"plan {plan_path}")
     if body is None:
         from hoigen.body.smplx_body import load_body
 

@@ -232,7 +232,7 @@ def load_motion(path: str | os.PathLike) -> Motion:
         for key in MOTION_KEYS:
             try:
                 raw[key] = data[key]
-            except (ValueError, OSError, zipfile.BadZipFile, EOFError) as err:
+            except Exception as err:  # noqa: BLE001 - any failure to decode a member is a bad file
                 raise MotionFileError(f"{path}: '{key}' cannot be read ({err}).") from err
     fps = raw["fps"]
     if fps.shape != () or not np.issubdtype(fps.dtype, np.integer):

@@ -12,7 +12,7 @@ import json
 import math
 import os
 from pathlib import Path
-from typing import Annotated, Any
+from typing import TYPE_CHECKING, Annotated, Any
 
 import numpy as np
 import pydantic
@@ -21,10 +21,18 @@ from pydantic import BaseModel, ConfigDict, Field, Strict
 from hoigen.conventions import PLAN_FILE
 from hoigen.errors import PlanError
 
+if TYPE_CHECKING:
+    from hoigen.scene import Scene
+
 Num = Annotated[float, Strict()]  # a JSON number, not a string or a bool
 Point2 = tuple[Num, Num]
 # A path needs a start and an end; the planner writes at least two waypoints.
 MIN_PATH_POINTS = 2
+# A step's start must be the object's pose in the scene within these (the planner rounds to 0.1 mm).
+START_TOLERANCE_M = 0.01
+START_TOLERANCE_DEG = 1.0
+# Waypoints and goals may touch the wall within this.
+ROOM_TOLERANCE_M = 0.01
 
 
 class PlanPose(BaseModel):
@@ -95,6 +103,7 @@ class Plan(BaseModel):
     llm: PlanLLM
     notes: list[str] = Field(default_factory=list)
     reasoning: str = ""
+    scene_hash: str | None = None  # Scene.digest() of the scene planned in (absent in older plans)
 
     def goals(self) -> dict[str, PlanPose]:
         """Each moved object's final pose (the last step that moves it wins)."""
@@ -159,3 +168,68 @@ def load_plan(path: str | os.PathLike) -> Plan:
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise PlanError(f"plan file {path} could not be read ({err}); re-run `hoigen plan`.") from None
     return parse_plan(doc, label=f"plan file {path}")
+
+
+# --- a plan against its scene ---------------------------------------------------------------------
+
+
+def scene_problems(plan: Plan, scene: Scene) -> list[str]:
+    """Why `plan` cannot be carried out in `scene` (empty when it can), cheapest checks first:
+    the scene changed since planning (`scene_hash`), steps that move unknown or static objects or
+    start elsewhere than the object stands, goals and waypoints outside the room, and a final
+    layout (every goal) that floats, sinks below the floor, sticks out or interpenetrates."""
+    from shapely.geometry import LineString, Point
+
+    from hoigen.geometry.rotations import wrap_angle
+    from hoigen.usertext import plain
+
+    if plan.scene_hash is not None and plan.scene_hash != scene.digest():
+        return [f"the scene {plain(scene.label)} has changed since the plan was made in it "
+                "(objects, sizes or the room differ)"]
+    room = scene.room.outline().buffer(ROOM_TOLERANCE_M, join_style="mitre")
+    problems: list[str] = []
+    by_name = {o.name: o for o in scene.objects}
+    for k, step in enumerate(plan.steps):
+        where = f"steps[{k}] ({plain(step.object, 60)!r})"
+        obj = by_name.get(step.object)
+        if obj is None:
+            problems.append(f"{where} moves an object the scene does not have")
+            continue
+        if obj.static:
+            problems.append(f"{where} moves an object the scene marks static")
+            continue
+        start_err_m = float(np.linalg.norm(step.start.t - np.asarray(obj.position, float)))
+        start_err_deg = abs(math.degrees(wrap_angle(step.start.yaw_rad - obj.yaw_rad)))
+        if start_err_m > START_TOLERANCE_M or start_err_deg > START_TOLERANCE_DEG:
+            problems.append(f"{where} starts {start_err_m:.2f} m / {start_err_deg:.0f}° away from where "
+                            "the object stands in the scene")
+        if not room.contains(Point(step.goal.position[:2])):
+            problems.append(f"{where} has its goal outside the room")
+        for kind in ("approach", "carry"):
+            pts = step.path(kind)
+            if pts is None:
+                continue
+            outside = [i for i, p in enumerate(pts) if not room.contains(Point(p))]
+            if outside:
+                problems.append(f"{where} {kind}_path[{outside[0]}] lies outside the room")
+            elif len(pts) > 1 and not room.contains(LineString(pts)):
+                problems.append(f"{where} {kind}_path crosses a wall of the room")
+    if problems:
+        return problems
+    from hoigen.planner.solver import Pose, layout_errors
+
+    poses = {o.name: Pose(tuple(float(v) for v in o.position), o.yaw_rad) for o in scene.objects}
+    for name, goal in plan.goals().items():
+        poses[name] = Pose(tuple(float(v) for v in goal.position), goal.yaw_rad)
+    return [f"at the goals, {e.message.rstrip('.')}" for e in layout_errors(scene, poses, objects=list(plan.goals()))]
+
+
+def check_plan_in_scene(plan: Plan, scene: Scene, label: str = "the plan") -> None:
+    """PlanError (one sentence: the first problem and how many more) unless `plan` fits `scene`."""
+    from hoigen.usertext import plain
+
+    problems = scene_problems(plan, scene)
+    if problems:
+        more = f" (and {len(problems) - 1} more problem{'s' if len(problems) > 2 else ''})" if len(problems) > 1 else ""
+        raise PlanError(f"{label} cannot be carried out in scene {plain(scene.label)}: {problems[0]}{more}; re-run "
+                        "`hoigen plan` in this scene instead of editing plan.json or the scene.")

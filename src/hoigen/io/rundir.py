@@ -9,6 +9,7 @@ input scene). Without scene.json the scene is the file recorded in the motion's 
 from __future__ import annotations
 
 import json
+import math
 import os
 from dataclasses import dataclass
 from pathlib import Path
@@ -19,6 +20,7 @@ import numpy as np
 from hoigen.conventions import MOTION_FILE, PLAN_FILE, SCENE_FILE, TRACKED_FILE
 from hoigen.errors import HoigenError, MotionFileError, SceneError
 from hoigen.io.plan import Plan, load_plan
+from hoigen.usertext import plain
 
 if TYPE_CHECKING:
     from hoigen.body.skeleton import BodyModel
@@ -123,8 +125,23 @@ def body_for_motion(motion: Motion) -> BodyModel:
         body = load_body()
     else:
         props = spec.get("proportions", {}) if isinstance(spec, dict) else {}
+        if not isinstance(props, dict):
+            raise MotionFileError("the motion's meta['body']['proportions'] is not a JSON object; "
+                                  "re-create the motion with `hoigen synthesize`.")
         allowed = ("height_m", "shoulder_width", "leg_ratio", "arm_ratio", "hand_scale")
-        body = default_body(**{k: float(v) for k, v in props.items() if k in allowed})
+        kwargs = {}
+        for k, v in props.items():
+            if k not in allowed or v is None:
+                continue
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise MotionFileError(f"the motion's meta['body']['proportions']['{k}'] is {plain(v, 40)!r}, "
+                                      "not a finite number; re-create the motion with `hoigen synthesize`.")
+            kwargs[k] = float(v)
+        try:
+            body = default_body(**kwargs)
+        except ValueError as err:  # a proportion outside the body model's range
+            raise MotionFileError(f"the motion's meta['body'] describes a body the default body cannot take "
+                                  f"({err}); re-create the motion with `hoigen synthesize`.") from None
     joints, _ = body.fk(motion.trans, motion.root_orient, motion.pose_body, motion.pose_hand)
     err = float(np.abs(joints - motion.joints).max()) if len(joints) else 0.0
     if err > BODY_MATCH_TOLERANCE_M:

@@ -217,6 +217,7 @@ def plan_document(result: PlanResult, input_hash: str | None = None) -> dict:
     }
     doc["seed"] = result.seed
     doc["version"] = PLAN_FORMAT_VERSION
+    doc["scene_hash"] = result.scene.digest()  # synthesize refuses the plan if the scene changes
     if input_hash is not None:
         doc["input_hash"] = input_hash
     return doc

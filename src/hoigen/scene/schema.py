@@ -6,6 +6,7 @@ sentence naming the file, the entry and the field, and what to do about it.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -240,6 +241,16 @@ class Scene(_Model):
         if not path.is_absolute() and self._source_dir is not None:
             path = self._source_dir / path
         return path
+
+    def digest(self) -> str:
+        """sha256 of what the scene says (room, human, objects; mesh paths resolved), so that a
+        copy of the file with other formatting or absolute mesh paths has the same digest."""
+        data = self.model_dump(mode="json")
+        for entry, obj in zip(data["objects"], self.objects):
+            if obj.mesh is not None:
+                entry["mesh"] = str(self.resolve_mesh_path(obj).resolve())
+        text = json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+        return hashlib.sha256(text.encode("ascii")).hexdigest()
 
 
 # --- loading ------------------------------------------------------------------------------------
