@@ -186,3 +186,6 @@ TRACKED_FILE = "tracked.npz"
 GLB_FILE = "motion.glb"
 PREVIEW_FILE = "preview.mp4"
 RUN_MANIFEST = "run.json"
+
+# Seeds a user may give (--seed): every random generator we use (numpy, torch) takes these.
+MAX_SEED = 2**31 - 1

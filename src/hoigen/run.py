@@ -25,7 +25,10 @@ from hoigen.conventions import (
     SCENE_FILE,
 )
 from hoigen.errors import HoigenError
+from hoigen.io import jsontext
 from hoigen.io.atomic import write_text
+from hoigen.planner.llm.base import DEFAULT_DEADLINE_S
+from hoigen.usertext import plain
 
 
 @dataclass
@@ -54,9 +57,11 @@ def _load_manifest(out_dir: Path) -> dict:
     if not path.exists():
         return {"version": __version__, "stages": {}}
     try:
-        data = json.loads(path.read_text())
-    except json.JSONDecodeError:
-        return {"version": __version__, "stages": {}}
+        data = jsontext.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError):
+        data = None
+    if not isinstance(data, dict) or not isinstance(data.get("stages", {}), dict):
+        return {"version": __version__, "stages": {}}  # not ours: every stage is redone
     data.setdefault("stages", {})
     return data
 
@@ -79,23 +84,50 @@ def run_pipeline(
     video_size: tuple[int, int] = (640, 360),
     force: bool = False,
     on_stage: Callable[[str, str], None] | None = None,
+    llm_timeout_s: float = DEFAULT_DEADLINE_S,
 ) -> RunResult:
-    """Run every stage into `out_dir`; `on_stage(name, status)` reports 'start'/'done'/'skipped'."""
+    """Run every stage into `out_dir`; `on_stage(name, status)` reports 'start'/'done'/'skipped'.
+
+    Every option is checked before the first stage runs. A folder holding a run of another
+    scene, instruction, planner or seed is only replaced with `force`.
+    """
     scene_path = Path(scene_path)
     out_dir = Path(out_dir)
     if not scene_path.exists():
-        raise HoigenError(f"scene file {scene_path} does not exist; pass --scene PATH to a scene.json.")
+        raise HoigenError(f"scene file {plain(scene_path)} does not exist; pass --scene PATH to a scene.json.")
     if not instruction.strip():
         raise HoigenError("the instruction is empty; pass --instruction \"…\" with what the person should do.")
+    from hoigen.io.atomic import check_out_dir, remove_stale_temps
+    from hoigen.planner.llm import make_backend
+    from hoigen.planner.pipeline import check_llm_timeout, plan_input_hash
     from hoigen.scene import load_scene
+    from hoigen.synthesis import GENERATOR_REGISTRY
 
-    load_scene(scene_path)  # a bad scene fails here, before the run folder is made
+    scene = load_scene(scene_path)  # a bad scene fails here, before the run folder is made
+    check_llm_timeout(llm_timeout_s)
+    make_backend(llm, base_url=llm_base_url, deadline_s=llm_timeout_s)  # a bad --llm fails before any stage
+    GENERATOR_REGISTRY.factory(generator)
+    if render:
+        from hoigen.io.video import check_video_options
+
+        video_size = check_video_options(video_fps, video_size)
+    check_out_dir(out_dir)
     if out_dir.exists() and not (out_dir / RUN_MANIFEST).exists() and any(out_dir.iterdir()) and not force:
         raise HoigenError(
-            f"{out_dir} holds files that are not a hoigen run; choose an empty --out folder or pass --force."
+            f"{plain(out_dir)} holds files that are not a hoigen run; choose an empty --out folder or pass --force."
         )
-    out_dir.mkdir(parents=True, exist_ok=True)
+    plan_hash = plan_input_hash(scene_path, instruction, llm, seed, baseline=False)
     manifest = _load_manifest(out_dir)
+    inputs = {"scene_hash": scene.digest(), "instruction": instruction.strip()}
+    recorded = manifest.get("inputs")
+    if isinstance(recorded, dict) and recorded != inputs and not force:
+        what = "instruction" if recorded.get("scene_hash") == inputs["scene_hash"] else "scene"
+        raise HoigenError(
+            f"{plain(out_dir)} holds a run of another {what}; pass --force to replace it or choose another --out."
+        )
+    manifest["inputs"] = inputs
+    out_dir.mkdir(parents=True, exist_ok=True)
+    remove_stale_temps(out_dir)  # left by a run that was killed
     result = RunResult(out_dir)
     notify = on_stage or (lambda name, status: None)
 
@@ -116,14 +148,12 @@ def run_pipeline(
         notify(name, "done")
 
     # --- plan ---
-    from hoigen.planner.pipeline import plan_input_hash, plan_scene
-
-    plan_hash = plan_input_hash(scene_path, instruction, llm, seed, baseline=False)
+    from hoigen.planner.pipeline import plan_scene
 
     def do_plan() -> None:
         plan_scene(
             scene_path, instruction, llm=llm, llm_base_url=llm_base_url,
-            out_dir=out_dir, baseline=False, seed=seed, force=True,
+            out_dir=out_dir, baseline=False, seed=seed, force=True, llm_timeout_s=llm_timeout_s,
         )
 
     stage("plan", plan_hash, [PLAN_FILE, PLAN_PICTURE, SCENE_FILE], do_plan)

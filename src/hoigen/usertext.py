@@ -45,13 +45,6 @@ def redact(text: str) -> str:
     return text
 
 
-def redact_bytes(data: bytes) -> bytes:
-    """`data` with every known secret's UTF-8 bytes replaced by ***."""
-    for secret in secrets():
-        data = data.replace(secret.encode("utf-8"), REDACTED.encode())
-    return data
-
-
 def cap(text: str, limit: int = MAX_ECHO_CHARS) -> str:
     """`text` cut to `limit` characters, with an ellipsis and the number left off."""
     if len(text) <= limit:

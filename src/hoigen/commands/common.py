@@ -8,6 +8,15 @@ console = Console()
 console_err = Console(stderr=True)
 
 
+def seed_option(help: str = "Random seed."):
+    """A --seed option: a whole number from 0 to conventions.MAX_SEED (a usage error otherwise)."""
+    import typer
+
+    from hoigen.conventions import MAX_SEED
+
+    return typer.Option(0, "--seed", min=0, max=MAX_SEED, help=f"{help} (0 to {MAX_SEED})")
+
+
 def subgroup(app, name: str, help: str):
     """The app's command group `name`, created (with `help`) unless another stage registered it."""
     import typer

@@ -9,7 +9,8 @@ from typing import Optional
 
 import typer
 
-from hoigen.commands.common import console
+from hoigen.commands.common import console, seed_option
+from hoigen.usertext import for_console
 
 GRASP_JSON = "grasp.json"
 GRASP_PICTURE = "grasp.png"
@@ -21,7 +22,12 @@ def _object(spec: str, size):
     import numpy as np
 
     from hoigen.errors import HoigenError
-    from hoigen.scene.catalog import BOX_CATEGORY, CATEGORIES, catalog_mesh, closest_category
+    from hoigen.scene.catalog import (
+        BOX_CATEGORY,
+        CATEGORIES,
+        catalog_mesh,
+        closest_category,
+    )
     from hoigen.scene.mesh import fit_to_size, load_user_mesh
 
     if size is not None and (len(size) != 3 or min(size) <= 0):
@@ -81,7 +87,7 @@ def register(app: typer.Typer) -> None:
         two_hands: bool = typer.Option(False, "--two-hands", help="Grasp with both hands."),
         one_hand: bool = typer.Option(False, "--one-hand", help="Grasp with one hand (the right)."),
         out: Path = typer.Option(..., "--out", help=f"Folder for {GRASP_JSON} and {GRASP_PICTURE}."),
-        seed: int = typer.Option(0, "--seed", help="Seed of the optimizer's sampling."),
+        seed: int = seed_option("Seed of the optimizer's sampling."),
         iterations: int = typer.Option(200, "--iterations", min=1, help="Optimizer iterations."),
         candidates: int = typer.Option(12, "--candidates", min=1, help="Candidate grasps optimized at once."),
         device: str = typer.Option("cpu", "--device", help="torch device: cpu or cuda."),
@@ -94,15 +100,25 @@ def register(app: typer.Typer) -> None:
         from hoigen.body.skeleton import default_body
         from hoigen.errors import HoigenError
         from hoigen.grasp import GraspRequest
-        from hoigen.grasp.optimizer import GraspWarning, OptimizedGraspProvider, OptimizerConfig
+        from hoigen.grasp.optimizer import (
+            GraspWarning,
+            OptimizedGraspProvider,
+            OptimizerConfig,
+        )
         from hoigen.grasp.report import draw_grasp, grasp_doc
-        from hoigen.io.atomic import atomic_path, check_writable, write_text
+        from hoigen.io.atomic import (
+            atomic_path,
+            check_out_dir,
+            check_writable,
+            write_text,
+        )
         from hoigen.scene.mesh import MeshSDF
 
         if two_hands and one_hand:
             raise HoigenError("--two-hands and --one-hand contradict each other; give at most one.")
         if device.startswith("cuda") and not torch.cuda.is_available():
             raise HoigenError(f"--device {device} asked for a GPU but torch sees none; use --device cpu.")
+        out = check_out_dir(out)
         json_path, png_path = out / GRASP_JSON, out / GRASP_PICTURE
         for p in (json_path, png_path):
             check_writable(p, force)
@@ -126,7 +142,7 @@ def register(app: typer.Typer) -> None:
         write_text(json_path, json.dumps(grasp_doc(result, source), indent=1) + "\n", force=force)
 
         w = provider.config.weights
-        console.print(f"[bold]{category}[/] {result.grasp.style}: energy {result.start_energy:.3f} → "
+        console.print(f"[bold]{for_console(category)}[/] {result.grasp.style}: energy {result.start_energy:.3f} → "
                       f"{result.energy:.3f} in {result.wall_s:.1f} s ({iterations} iterations × {candidates} "
                       f"candidates, {result.candidates_passed} passed)", highlight=False)
         for k, v in result.terms.items():
@@ -135,5 +151,5 @@ def register(app: typer.Typer) -> None:
             console.print(f"  {oc.side}: contacts within {np.abs(oc.contact_distance_m).max() * 1000:.1f} mm, "
                           f"penetration {oc.penetration_m * 1000:.1f} mm", highlight=False)
         for c in caught:
-            console.print(f"[yellow]warning[/]: {c.message}", highlight=False)
-        console.print(f"wrote {json_path} and {png_path}", highlight=False)
+            console.print(f"[yellow]warning[/]: {for_console(c.message, None)}", highlight=False)
+        console.print(f"wrote {for_console(json_path)} and {for_console(png_path)}", highlight=False)

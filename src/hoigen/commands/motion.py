@@ -8,7 +8,8 @@ from typing import Optional
 
 import typer
 
-from hoigen.commands.common import console, subgroup
+from hoigen.commands.common import console, seed_option, subgroup
+from hoigen.usertext import for_console
 
 
 def _data_group(app: typer.Typer) -> typer.Typer:
@@ -33,7 +34,7 @@ def _quality_table(quality: dict, title: str):
 
     q = Table("quality figure", "worst", "mean", "bound", "ok", title=title)
     for name, f in quality.items():
-        q.add_row(name, f"{f['worst']:.4g}", f"{f['mean']:.4g}", f["bound"],
+        q.add_row(name, f"{f['worst']:.4g}", f"{f['mean']:.4g}", for_console(f["bound"]),
                   "[green]yes[/]" if f["ok"] else "[red]no[/]")
     return q
 
@@ -57,7 +58,7 @@ def register(app: typer.Typer) -> None:
         figures = quality_figures(*sequence_quality(motion, run.body, run.scene, goals))
         quality = {name: {"worst": float(v), "mean": float(v), "bound": " ".join(map(str, QUALITY_BOUNDS[name])),
                           "ok": meets_bound(name, v)} for name, v in figures.items()}
-        console.print(_quality_table(quality, f"motion quality of {run_dir} ({motion.num_frames} frames)"))
+        console.print(_quality_table(quality, f"motion quality of {for_console(run_dir)} ({motion.num_frames} frames)"))
         if not all(f["ok"] for f in quality.values()):
             raise typer.Exit(1)
 
@@ -67,7 +68,7 @@ def register(app: typer.Typer) -> None:
         generator: str = typer.Option("procedural", "--generator", help="Motion generator (hoigen.synthesis registry)."),
         out: Optional[Path] = typer.Option(None, "-o", "--out", help="Motion file (default PLAN_DIR/motion.npz)."),  # noqa: UP007
         scene: Optional[Path] = typer.Option(None, "--scene", help="Scene file (default PLAN_DIR/scene.json)."),  # noqa: UP007
-        seed: int = typer.Option(0, "--seed", help="Seed of the walking style and speed variations."),
+        seed: int = seed_option("Seed of the walking style and speed variations."),
         force: bool = typer.Option(False, "--force", help="Overwrite an existing motion file."),
     ) -> None:
         """Turn a plan into human, finger and object motion (motion.npz)."""
@@ -79,8 +80,8 @@ def register(app: typer.Typer) -> None:
         motion = load_motion(path)
         steps = sum(1 for s in motion.segments if s.get("kind") == "interaction")
         took = motion.meta.get("timings", {}).get("total_s")
-        console.print(f"wrote {path}: {motion.num_frames} frames ({motion.duration_s:.1f} s), {steps} interaction"
-                      f"{'s' if steps != 1 else ''}, {generator} generator"
+        console.print(f"wrote {for_console(path)}: {motion.num_frames} frames ({motion.duration_s:.1f} s), {steps} interaction"
+                      f"{'s' if steps != 1 else ''}, {for_console(generator)} generator"
                       + (f", {took:.1f} s" if isinstance(took, (int, float)) else ""), highlight=False)
 
     data_app = _data_group(app)
@@ -89,7 +90,7 @@ def register(app: typer.Typer) -> None:
     def synth_cmd(
         out: Path = typer.Option(..., "--out", help="Corpus folder."),
         sequences: int = typer.Option(200, "--sequences", help="Number of sequences (interactions and walks)."),
-        seed: int = typer.Option(0, "--seed", help="Base seed; sequence i uses (seed, i)."),
+        seed: int = seed_option("Base seed; sequence i uses (seed, i)."),
         workers: int = typer.Option(1, "--workers", help="Worker processes."),
         force: bool = typer.Option(False, "--force", help="Replace a corpus made with another seed."),
     ) -> None:
@@ -109,7 +110,7 @@ def register(app: typer.Typer) -> None:
         for e in index["sequences"]:
             kinds[e["kind"]] = kinds.get(e["kind"], 0) + 1
         motion_s = sum(e["duration_s"] for e in index["sequences"] if e["kind"] in ("interaction", "locomotion"))
-        console.print(f"wrote {path}: " + ", ".join(f"{n} {k}" for k, n in sorted(kinds.items()))
+        console.print(f"wrote {for_console(path)}: " + ", ".join(f"{n} {k}" for k, n in sorted(kinds.items()))
                       + f"; {motion_s / 60:.1f} min of motion in {time.perf_counter() - t0:.1f} s", highlight=False)
 
     @data_app.command("stats")
@@ -133,7 +134,7 @@ def register(app: typer.Typer) -> None:
         if as_json:
             console.print_json(json.dumps(stats))
             return
-        console.print(f"[bold]{stats['folder']}[/] seed {stats['seed']}: {stats['sequences']} sequences, "
+        console.print(f"[bold]{for_console(stats['folder'])}[/] seed {for_console(stats['seed'])}: {stats['sequences']} sequences, "
                       f"{stats['files']} files", highlight=False)
         t = Table("kind", "files", "total s", "mean s", "min s", "max s")
         for kind, n in stats["kinds"].items():
@@ -146,7 +147,7 @@ def register(app: typer.Typer) -> None:
         if "quality" in stats:
             console.print(_quality_table(stats["quality"], f"quality over {stats['quality_sequences']} sequences"))
             for bad in stats["failing"]:
-                console.print(f"[red]{bad['id']}[/] breaks {', '.join(bad['bounds'])}", highlight=False)
+                console.print(f"[red]{for_console(bad['id'])}[/] breaks {', '.join(bad['bounds'])}", highlight=False)
 
     @data_app.command("features")
     def features_cmd(
@@ -168,6 +169,6 @@ def register(app: typer.Typer) -> None:
                                     progress=lambda done, total: bar.update(task, completed=done, total=total))
         w = m["windows"]
         parts = [f"{name} {sum(w[name].values())} ({w[name].get('train', 0)} train)" for name in w]
-        console.print(f"wrote {out}: windows " + ", ".join(parts) + f"; {m['texts']} texts; BPS {m['bps']['entries']} "
+        console.print(f"wrote {for_console(out)}: windows " + ", ".join(parts) + f"; {m['texts']} texts; BPS {m['bps']['entries']} "
                       f"entries ({m['bps']['computed']} computed); {m['bytes'] / 2**20:.1f} MB in "
                       f"{m['seconds']['total']:.1f} s", highlight=False)

@@ -7,14 +7,20 @@ from pathlib import Path
 import typer
 
 from hoigen.commands.common import console
+from hoigen.usertext import for_console
+
+GLB_SUFFIXES = (".glb",)
 
 
 def parse_size(text: str) -> tuple[int, int]:
-    """'640x360' -> (640, 360)."""
+    """'640x360' -> (640, 360); HoigenError for anything that is not WIDTHxHEIGHT."""
+    from hoigen.errors import HoigenError
+    from hoigen.usertext import plain
+
     try:
         width, height = (int(v) for v in text.lower().split("x"))
     except ValueError:
-        raise typer.BadParameter(f"size {text!r} must look like 640x360 (width x height in pixels).") from None
+        raise HoigenError(f"--size {plain(text, 40)!r} must look like 640x360 (width x height in pixels).") from None
     return width, height
 
 
@@ -31,11 +37,11 @@ def register(app: typer.Typer) -> None:
         from hoigen.io.gltf import export_glb
         from hoigen.io.rundir import load_run
 
-        check_writable(out, force)
+        check_writable(out, force, suffixes=GLB_SUFFIXES)
         run = load_run(source)
         motion = run.pick(tracked)
         export_glb(motion, run.body, run.scene, out, force=force)
-        console.print(f"wrote {out} ({motion.num_frames} frames, {motion.duration_s:.1f} s)")
+        console.print(f"wrote {for_console(out)} ({motion.num_frames} frames, {motion.duration_s:.1f} s)")
 
     @app.command("render")
     def render(
@@ -47,14 +53,20 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, "--force", help="Overwrite an existing file."),
     ) -> None:
         """Render an MP4 preview: body capsules, objects, floor; hands red and feet green in contact."""
-        from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, TimeRemainingColumn
+        from rich.progress import (
+            BarColumn,
+            MofNCompleteColumn,
+            Progress,
+            TextColumn,
+            TimeRemainingColumn,
+        )
 
         from hoigen.io.atomic import check_writable
         from hoigen.io.rundir import load_run
-        from hoigen.io.video import render_video
+        from hoigen.io.video import VIDEO_SUFFIXES, check_video_options, render_video
 
-        video_size = parse_size(size)
-        check_writable(out, force)
+        video_size = check_video_options(fps, parse_size(size))
+        check_writable(out, force, suffixes=VIDEO_SUFFIXES)
         run = load_run(source)
         motion = run.pick(tracked)
         with Progress(TextColumn("rendering"), BarColumn(), MofNCompleteColumn(), TimeRemainingColumn(),
@@ -66,7 +78,7 @@ def register(app: typer.Typer) -> None:
 
             render_video(motion, run.body, run.scene, out, fps=fps, size=video_size, force=force,
                          progress=on_frame)
-        console.print(f"wrote {out} ({video_size[0]}x{video_size[1]}, {fps} fps)")
+        console.print(f"wrote {for_console(out)} ({video_size[0]}x{video_size[1]}, {fps} fps)")
 
     @app.command("view")
     def view(
@@ -78,5 +90,5 @@ def register(app: typer.Typer) -> None:
         from hoigen.io.viewer import build_viewer
 
         app_ = build_viewer(source, port=port, host=host)
-        console.print(f"hoigen viewer at [bold]{app_.url}[/] (Ctrl-C to stop)")
+        console.print(f"hoigen viewer at [bold]{for_console(app_.url)}[/] (Ctrl-C to stop)")
         app_.serve_forever()

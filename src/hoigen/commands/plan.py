@@ -8,7 +8,9 @@ from typing import Optional
 
 import typer
 
-from hoigen.commands.common import console, subgroup
+from hoigen.commands.common import console, seed_option, subgroup
+from hoigen.planner.llm.base import DEFAULT_DEADLINE_S
+from hoigen.usertext import for_console, plain
 
 
 def _eval_group(app: typer.Typer) -> typer.Typer:
@@ -28,7 +30,9 @@ def register(app: typer.Typer) -> None:
         baseline: bool = typer.Option(
             False, "--baseline", help="Use the direct-position baseline instead of relations."
         ),
-        seed: int = typer.Option(0, "--seed", help="Seed of the solver's sampling."),
+        seed: int = seed_option("Seed of the solver's sampling."),
+        llm_timeout: float = typer.Option(DEFAULT_DEADLINE_S, "--llm-timeout",
+                                          help="Seconds an LLM server may take in all (requests and retries)."),
         force: bool = typer.Option(False, "--force", help="Overwrite an existing plan."),
     ) -> None:
         """Plan an instruction: LLM relations → scene map → ordered steps → A* paths."""
@@ -47,29 +51,29 @@ def register(app: typer.Typer) -> None:
         )
         with console.status("planning…"):
             path = plan_scene(scene, instruction, llm=llm, llm_base_url=llm_base_url, out_dir=out,
-                              baseline=baseline, seed=seed, force=force)
+                              baseline=baseline, seed=seed, force=force, llm_timeout_s=llm_timeout)
         doc = json.loads(path.read_text(encoding="utf-8"))
         if resumed:
-            console.print(f"[green]up to date[/]: {path} already holds this plan.")
+            console.print(f"[green]up to date[/]: {for_console(path)} already holds this plan.")
         llm_info = doc["llm"]
         n_steps = len(doc["steps"])
         console.print(
-            f"[bold]{doc['scene']}[/]: {n_steps} step{'s' if n_steps != 1 else ''} moving "
-            f"{', '.join(s['object'] for s in doc['steps'])}; "
-            f"{llm_info['backend']}{':' + llm_info['model'] if llm_info.get('model') else ''} "
+            f"[bold]{for_console(doc['scene'])}[/]: {n_steps} step{'s' if n_steps != 1 else ''} moving "
+            f"{for_console(', '.join(s['object'] for s in doc['steps']))}; "
+            f"{for_console(llm_info['backend'])}{':' + for_console(llm_info['model']) if llm_info.get('model') else ''} "
             f"answered in {llm_info['attempts']} attempt{'s' if llm_info['attempts'] != 1 else ''}."
         )
         for k, step in enumerate(doc["steps"], start=1):
             g = step["goal"]
             console.print(
-                f"  {k}. {step['object']} → ({g['position'][0]:.2f}, {g['position'][1]:.2f}, "
+                f"  {k}. {for_console(step['object'])} → ({g['position'][0]:.2f}, {g['position'][1]:.2f}, "
                 f"{g['position'][2]:.2f}) yaw {g['yaw']:.0f}°  "
                 f"[dim]walk {len(step['approach_path'])} / carry {len(step['carry_path'])} waypoints[/]",
                 highlight=False,
             )
         for note in doc.get("notes", []):
-            console.print(f"  [dim]note: {note}[/]", highlight=False)
-        console.print(f"wrote {path} and {path.parent / PLAN_PICTURE}", highlight=False)
+            console.print(f"  [dim]note: {for_console(note, None)}[/]", highlight=False)
+        console.print(f"wrote {for_console(path)} and {for_console(path.parent / PLAN_PICTURE)}", highlight=False)
 
     eval_app = _eval_group(app)
 
@@ -90,7 +94,7 @@ def register(app: typer.Typer) -> None:
         ),
         llm: str = typer.Option("offline", "--llm", help="offline, openai:MODEL or replay:FILE."),
         llm_base_url: Optional[str] = typer.Option(None, "--llm-base-url"),  # noqa: UP007
-        seed: int = typer.Option(0, "--seed"),
+        seed: int = seed_option(),
         force: bool = typer.Option(False, "--force", help="Overwrite plans in --out and --json."),
     ) -> None:
         """PE_p / PE_o / R_miss of ours (relations) and the direct-position baseline, per split,
@@ -122,9 +126,9 @@ def register(app: typer.Typer) -> None:
         lines = problem_lines(result, limit)
         console.print(f"failures and errors ({total}):" if total else "no failures or errors.")
         for line in lines:
-            console.print(f"  {line}", highlight=False, markup=False, soft_wrap=True)
+            console.print(f"  {plain(line, None)}", highlight=False, markup=False, soft_wrap=True)
         if out is not None:
-            console.print(f"plans in {out}", highlight=False)
+            console.print(f"plans in {for_console(out)}", highlight=False)
         if json_path is not None:
             write_text(json_path, records_json(result), force=force)
-            console.print(f"wrote {json_path}", highlight=False)
+            console.print(f"wrote {for_console(json_path)}", highlight=False)

@@ -9,17 +9,10 @@ import typer
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from hoigen.commands.common import console
-
-
-def _parse_size(text: str) -> tuple[int, int]:
-    try:
-        w, h = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise typer.BadParameter(f"size {text!r} must look like 640x360 (width x height in pixels).")
-    if w <= 0 or h <= 0:
-        raise typer.BadParameter(f"size {text!r} must have positive width and height.")
-    return w, h
+from hoigen.commands.common import console, seed_option
+from hoigen.commands.outputs import parse_size
+from hoigen.planner.llm.base import DEFAULT_DEADLINE_S
+from hoigen.usertext import for_console
 
 
 def register(app: typer.Typer) -> None:
@@ -31,16 +24,18 @@ def register(app: typer.Typer) -> None:
         llm: str = typer.Option("offline", "--llm", help="offline | openai:MODEL | replay:FILE"),
         llm_base_url: str = typer.Option(None, "--llm-base-url", help="OpenAI-compatible server URL."),
         generator: str = typer.Option("procedural", "--generator", help="Motion generator."),
-        seed: int = typer.Option(0, "--seed"),
+        seed: int = seed_option(),
         render: bool = typer.Option(True, "--render/--no-render", help="Write motion.glb and preview.mp4."),
         fps: int = typer.Option(15, "--fps", help="Preview frame rate."),
         size: str = typer.Option("640x360", "--size", help="Preview size WIDTHxHEIGHT."),
-        force: bool = typer.Option(False, "--force", help="Redo every stage."),
+        llm_timeout: float = typer.Option(DEFAULT_DEADLINE_S, "--llm-timeout",
+                                          help="Seconds an LLM server may take in all (requests and retries)."),
+        force: bool = typer.Option(False, "--force", help="Redo every stage (and replace another run in --out)."),
     ) -> None:
         """Plan, synthesize and export in one go; stages whose inputs did not change are skipped."""
         from hoigen.run import run_pipeline
 
-        video_size = _parse_size(size)
+        video_size = parse_size(size)
         t0 = time.perf_counter()
         with Progress(SpinnerColumn(), TextColumn("{task.description}"), TimeElapsedColumn(),
                       console=console, transient=False) as progress:
@@ -57,9 +52,9 @@ def register(app: typer.Typer) -> None:
             result = run_pipeline(
                 scene, instruction, out, llm=llm, llm_base_url=llm_base_url, seed=seed,
                 generator=generator, render=render, video_fps=fps, video_size=video_size,
-                force=force, on_stage=on_stage,
+                force=force, on_stage=on_stage, llm_timeout_s=llm_timeout,
             )
-        table = Table(title=f"hoigen run → {out}")
+        table = Table(title=f"hoigen run → {for_console(out)}")
         table.add_column("stage")
         table.add_column("outputs")
         table.add_column("seconds", justify="right")

@@ -7,6 +7,7 @@ from pathlib import Path
 import typer
 
 from hoigen.commands.common import console
+from hoigen.usertext import for_console
 
 
 def register(app: typer.Typer) -> None:
@@ -20,7 +21,7 @@ def register(app: typer.Typer) -> None:
 
         loaded = load_scene(scene)
         console.print(scene_table(loaded))
-        console.print(f"[green]ok[/]: {scene} is a valid scene with {len(loaded.objects)} objects.")
+        console.print(f"[green]ok[/]: {for_console(scene)} is a valid scene with {len(loaded.objects)} objects.")
 
     @scene_app.command("show")
     def show(
@@ -29,12 +30,14 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, "--force", help="Overwrite an existing picture."),
     ) -> None:
         """Draw a top-down picture: room, footprints, front arrows, human start."""
+        from hoigen.io.atomic import check_writable
         from hoigen.scene import load_scene
         from hoigen.scene.render import draw_scene
 
+        check_writable(out, force, suffixes=(".png",))
         loaded = load_scene(scene)
         draw_scene(loaded, out, force=force)
-        console.print(f"wrote {out}")
+        console.print(f"wrote {for_console(out)}")
 
     app.add_typer(scene_app, name="scene")
 

@@ -13,7 +13,9 @@ import numpy as np
 
 from hoigen.data.synth import INDEX_FILE
 from hoigen.errors import HoigenError
+from hoigen.io import jsontext
 from hoigen.metrics.bounds import QUALITY_BOUNDS, meets_bound
+from hoigen.usertext import plain
 
 # A point further than this outside an object's bounding sphere cannot touch it; its signed
 # distance is then bounded from below instead of computed (penetration and contact-frame gaps,
@@ -45,9 +47,38 @@ def load_index(corpus_dir: str | os.PathLike) -> dict:
     if not path.is_file():
         raise HoigenError(f"{path} not found; make a corpus with `hoigen data synth --out {corpus_dir}` first.")
     try:
-        return json.loads(path.read_text(encoding="utf-8"))
-    except (OSError, json.JSONDecodeError) as err:
-        raise HoigenError(f"{path} could not be read ({err}); re-run `hoigen data synth`.") from None
+        index = jsontext.loads(path.read_text(encoding="utf-8"))
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError) as err:
+        raise HoigenError(f"{plain(path)} could not be read ({plain(err, 80)}); re-run `hoigen data synth`.") from None
+    problem = _index_problem(index)
+    if problem:
+        raise HoigenError(f"{plain(path)} is not a corpus index ({problem}); re-run `hoigen data synth --out "
+                          f"{plain(corpus_dir)}`.")
+    return index
+
+
+# What every entry of index.json "sequences" holds, and the type each must have.
+_ENTRY_FIELDS = {"id": str, "file": str, "kind": str, "duration_s": (int, float)}
+
+
+def _index_problem(index) -> str | None:
+    """Why a parsed index.json is not a corpus index, or None."""
+    if not isinstance(index, dict):
+        return "it is not a JSON object"
+    entries = index.get("sequences")
+    if not isinstance(entries, list):
+        return "\"sequences\" is not a list"
+    for k, e in enumerate(entries):
+        if not isinstance(e, dict):
+            return f"sequences[{k}] is not an object"
+        for key, kind in _ENTRY_FIELDS.items():
+            if isinstance(e.get(key), bool) or not isinstance(e.get(key), kind):
+                return f"sequences[{k}].{key} is missing or not a {'number' if key == 'duration_s' else 'string'}"
+        if e["kind"] == "interaction" and not isinstance(e.get("category"), str):
+            return f"sequences[{k}].category is missing"
+        if Path(e["file"]).is_absolute() or ".." in Path(e["file"]).parts:
+            return f"sequences[{k}].file is not a file name inside the corpus folder"
+    return None
 
 
 def sequence_quality(motion, body=None, scene=None, goals=None):

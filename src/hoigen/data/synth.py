@@ -22,7 +22,7 @@ import numpy as np
 from hoigen.conventions import FPS, MOTION_FILE_VERSION, action_text, object_noun
 from hoigen.data.sequence import corpus_splits
 from hoigen.errors import HoigenError, OutputExistsError
-from hoigen.io.atomic import write_text
+from hoigen.io.atomic import check_out_dir, remove_stale_temps, write_text
 from hoigen.segments import interaction_segment, navigation_segment
 
 INDEX_FILE = "index.json"
@@ -314,7 +314,9 @@ def _existing_entries(out_dir: Path, index: int, seed: int) -> list[dict] | None
             meta = json.loads(str(data["meta"][()]))
     except Exception:  # unreadable or half-written: make it again
         return None
-    corpus = meta.get("corpus") or {}
+    corpus = meta.get("corpus") if isinstance(meta, dict) else None
+    if not isinstance(corpus, dict):
+        return None
     entries = corpus.get("entries")
     if corpus.get("seed") != int(seed) or corpus.get("index") != index or not entries or \
             corpus.get("version") != CORPUS_VERSION:
@@ -349,17 +351,20 @@ def synth_corpus(out_dir: str | os.PathLike, sequences: int, seed: int = 0, work
     progress(done, total) is called after each sequence."""
     if sequences < 1:
         raise HoigenError(f"--sequences must be at least 1, got {sequences}.")
-    out_dir = Path(out_dir)
+    out_dir = check_out_dir(out_dir)
     index_path = out_dir / INDEX_FILE
     if index_path.is_file() and not force:
         try:
             old = json.loads(index_path.read_text(encoding="utf-8"))
-        except (OSError, json.JSONDecodeError):
+        except (OSError, UnicodeDecodeError, json.JSONDecodeError, RecursionError):
+            old = {}
+        if not isinstance(old, dict):
             old = {}
         if old.get("seed") not in (None, int(seed)):
             raise OutputExistsError(f"{out_dir} holds a corpus made with seed {old.get('seed')}; pass --force to "
                                     "replace it or choose another --out.")
     out_dir.mkdir(parents=True, exist_ok=True)
+    remove_stale_temps(out_dir)  # left by a run that was killed
     done: dict[int, list[dict]] = {}
     todo = []
     for i in range(sequences):

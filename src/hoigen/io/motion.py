@@ -19,6 +19,7 @@ import torch
 from hoigen.conventions import CONTACT_NAMES, FPS, MOTION_FILE_VERSION, NUM_JOINTS
 from hoigen.errors import MotionFileError
 from hoigen.io.atomic import atomic_path, check_writable
+from hoigen.usertext import redact
 
 MOTION_KEYS = (
     "fps", "trans", "root_orient", "pose_body", "pose_hand", "joints", "contacts",
@@ -203,8 +204,8 @@ def save_motion(path: str | os.PathLike, motion: Motion, force: bool = False) ->
     arrays["object_names"] = np.array(motion.object_names, dtype=np.str_).reshape(
         len(motion.object_names)
     )
-    arrays["segments"] = np.array(_dumps(motion.segments))
-    arrays["meta"] = np.array(_dumps(motion.meta))
+    arrays["segments"] = np.array(redact(_dumps(motion.segments)))
+    arrays["meta"] = np.array(redact(_dumps(motion.meta)))
     with atomic_path(path, force) as tmp:
         with open(tmp, "wb") as f:  # a file object: numpy would append ".npz" to a bare name
             np.savez_compressed(f, **arrays)

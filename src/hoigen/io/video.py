@@ -38,6 +38,8 @@ if TYPE_CHECKING:
 DEFAULT_FPS = 15
 DEFAULT_SIZE = (640, 360)  # width, height in pixels
 MIN_SIZE_PX = 32
+MAX_SIZE_PX = 4096  # per side: beyond this the offscreen buffer and H.264 levels give out
+VIDEO_SUFFIXES = (".mp4",)
 
 BODY_RGBA = (0.85, 0.62, 0.48, 1.0)
 HAND_CONTACT_RGBA = (0.90, 0.12, 0.12, 1.0)
@@ -78,10 +80,8 @@ def render_video(
     fps: output frame rate (1..30; the 30 fps motion is subsampled); size: (width, height),
     even numbers; progress(done, total) is called after each frame. Returns the path.
     """
-    path = check_writable(path, force)
-    width, height = _check_size(size)
-    if not isinstance(fps, (int, np.integer)) or not 1 <= fps <= FPS:
-        raise HoigenError(f"--fps {fps} is not a whole number from 1 to {FPS}; pick one in that range.")
+    path = check_writable(path, force, suffixes=VIDEO_SUFFIXES)
+    width, height = check_video_options(fps, size)
     src = sample_frames(motion.num_frames, fps)
     scene_model = PreviewScene(motion, body, scene, (width, height))
     cameras = follow_camera(motion, scene_model.tracks)
@@ -112,14 +112,18 @@ def sample_frames(num_frames: int, fps: int) -> np.ndarray:
     return np.minimum(np.round(np.arange(n) * FPS / fps).astype(int), num_frames - 1)
 
 
-def _check_size(size) -> tuple[int, int]:
+def check_video_options(fps, size) -> tuple[int, int]:
+    """(width, height) of a valid --size, after checking --fps; HoigenError naming the bad one.
+    Called before any work, so that a run refuses bad preview options before its first stage."""
+    if isinstance(fps, bool) or not isinstance(fps, (int, np.integer)) or not 1 <= fps <= FPS:
+        raise HoigenError(f"--fps {fps} is not a whole number from 1 to {FPS}; pick one in that range.")
     try:
         width, height = (int(v) for v in size)
     except (TypeError, ValueError):
         raise HoigenError(f"--size {size} is not WIDTHxHEIGHT; use e.g. 640x360.") from None
-    if width < MIN_SIZE_PX or height < MIN_SIZE_PX or width % 2 or height % 2:
-        raise HoigenError(f"--size {width}x{height}: width and height must be even numbers of at "
-                          f"least {MIN_SIZE_PX} pixels (H.264 needs even sizes); use e.g. 640x360.")
+    if not (MIN_SIZE_PX <= width <= MAX_SIZE_PX and MIN_SIZE_PX <= height <= MAX_SIZE_PX) or width % 2 or height % 2:
+        raise HoigenError(f"--size {width}x{height}: width and height must be even numbers from {MIN_SIZE_PX} "
+                          f"to {MAX_SIZE_PX} pixels (H.264 needs even sizes); use e.g. 640x360.")
     return width, height
 
 

@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import math
 from dataclasses import dataclass
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
@@ -17,7 +18,9 @@ import numpy as np
 
 from hoigen.conventions import PLAN_FILE, PLAN_PICTURE, SCENE_FILE
 from hoigen.errors import OutputExistsError, PlanError
-from hoigen.io.atomic import atomic_path, check_writable, write_text
+from hoigen.io import jsontext
+from hoigen.io.atomic import atomic_path, check_out_dir, check_writable, write_text
+from hoigen.planner.llm.base import DEFAULT_DEADLINE_S
 from hoigen.planner.ordering import order_steps, unchanged_error, unchanged_objects
 from hoigen.planner.paths import StepPaths, plan_paths
 from hoigen.planner.solver import (
@@ -27,6 +30,7 @@ from hoigen.planner.solver import (
     placements_scene_map,
     solve_scene_map,
 )
+from hoigen.usertext import redact
 
 if TYPE_CHECKING:
     from hoigen.planner.relations import PlanItem
@@ -242,7 +246,7 @@ def existing_plan_hash(out_dir: str | Path) -> str | None:
     """input_hash of the plan.json in `out_dir`, or None when there is none (or it is unreadable)."""
     path = Path(out_dir) / PLAN_FILE
     try:
-        return json.loads(path.read_text(encoding="utf-8")).get("input_hash")
+        return jsontext.loads(path.read_text(encoding="utf-8")).get("input_hash")
     except (OSError, ValueError, AttributeError):
         return None
 
@@ -257,6 +261,13 @@ def scene_copy_text(scene_path: Path) -> str:
     return json.dumps(data, indent=2, ensure_ascii=False) + "\n"
 
 
+def check_llm_timeout(seconds: float) -> None:
+    """PlanError unless `seconds` (--llm-timeout) is a positive finite number."""
+    if not (isinstance(seconds, (int, float)) and math.isfinite(seconds) and seconds > 0):
+        raise PlanError(f"--llm-timeout must be a positive number of seconds, not {seconds}; e.g. "
+                        f"--llm-timeout {DEFAULT_DEADLINE_S:g}.")
+
+
 def plan_scene(
     scene_path: str | Path,
     instruction: str,
@@ -266,9 +277,11 @@ def plan_scene(
     baseline: bool = False,
     seed: int = 0,
     force: bool = False,
+    llm_timeout_s: float = DEFAULT_DEADLINE_S,
 ) -> Path:
     """Plan `instruction` in the scene file and write out_dir/plan.json, plan.png and scene.json
-    (a copy of the scene, which `hoigen synthesize` and the exporters read).
+    (a copy of the scene, which `hoigen synthesize` and the exporters read). llm_timeout_s: how
+    long an LLM server may take in all (requests, retries, re-asks).
 
     A plan.json with the same input hash (and its picture) is kept as it is (resume). An existing
     output with other inputs is only replaced with `force`. On any error nothing is written.
@@ -278,13 +291,14 @@ def plan_scene(
     from hoigen.planner.plot import draw_plan
     from hoigen.scene import load_scene
 
-    out_dir = Path(out_dir)
+    out_dir = check_out_dir(out_dir)
     json_path, png_path = out_dir / PLAN_FILE, out_dir / PLAN_PICTURE
     scene_copy = out_dir / SCENE_FILE
     scene_path = Path(scene_path)
     if not instruction or not instruction.strip():
         raise PlanError("The instruction is empty; say what should happen, e.g. --instruction "
                         "\"set up a workspace\".")
+    check_llm_timeout(llm_timeout_s)
     scene = load_scene(scene_path)
     digest = plan_input_hash(scene_path, instruction, llm, seed, baseline)
     same_inputs = existing_plan_hash(out_dir) == digest
@@ -301,7 +315,7 @@ def plan_scene(
                 f"{path} already exists (from other inputs); pass --force to overwrite it or "
                 "choose another --out."
             ) from None
-    backend = make_backend(llm, base_url=llm_base_url)
+    backend = make_backend(llm, base_url=llm_base_url, deadline_s=llm_timeout_s)
     result = make_plan(scene, instruction, backend, baseline=baseline, seed=seed)
     doc = plan_document(result, input_hash=digest)
     text = json.dumps(doc, indent=2, ensure_ascii=False) + "\n"
@@ -311,7 +325,7 @@ def plan_scene(
         if scene_text is not None:
             write_text(scene_copy, scene_text, force=True)
         with atomic_path(json_path, force=True) as tmp_json:
-            tmp_json.write_text(text, encoding="utf-8")
+            tmp_json.write_text(redact(text), encoding="utf-8")
     return json_path
 
 

@@ -18,6 +18,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 
 from hoigen.conventions import LOCAL_DIRECTIONS, WORLD_DIRECTIONS, action_text
 from hoigen.errors import PlanError
+from hoigen.io import jsontext
 
 if TYPE_CHECKING:
     from hoigen.scene import Scene
@@ -269,7 +270,7 @@ def _load_json(text: str) -> Any:
     if not stripped:
         raise PlanError("The planner's answer is empty; answer with one JSON object.")
     try:
-        return json.loads(stripped)
+        return jsontext.loads(stripped)
     except json.JSONDecodeError as first_error:
         candidates = [m.group(1) for m in _FENCE.finditer(stripped)]
         balanced = _first_balanced_object(stripped)
@@ -278,7 +279,7 @@ def _load_json(text: str) -> Any:
         last_error = first_error
         for candidate in candidates:
             try:
-                return json.loads(candidate)
+                return jsontext.loads(candidate)
             except json.JSONDecodeError as err:
                 last_error = err
         raise PlanError(

@@ -7,6 +7,7 @@ from rich.table import Table
 from hoigen.scene.catalog import CATEGORIES
 from hoigen.scene.objects import object_geometry, resting_on
 from hoigen.scene.schema import Scene
+from hoigen.usertext import for_console
 
 
 def _metres(v: float) -> str:
@@ -19,7 +20,7 @@ def _size(size) -> str:
 
 def scene_table(scene: Scene) -> Table:
     """One row per object: name, category, size, position, yaw, static, what it stands on, mass."""
-    table = Table(title=f"scene {scene.name}: {len(scene.objects)} objects", title_justify="left")
+    table = Table(title=f"scene {for_console(scene.name)}: {len(scene.objects)} objects", title_justify="left")
     table.add_column("name", style="bold")
     table.add_column("category")
     table.add_column("size w×d×h (m)", justify="right")
@@ -34,9 +35,9 @@ def scene_table(scene: Scene) -> Table:
         kind = obj.category if geo.source == "catalog" else (
             f"{obj.category} (box)" if geo.source == "box" else f"{obj.category} (mesh)")
         table.add_row(
-            obj.name, kind, _size(geo.size),
+            for_console(obj.name), for_console(kind), _size(geo.size),
             ", ".join(_metres(c) for c in obj.position), f"{obj.yaw:.0f}",
-            "yes" if obj.static else "no", on[obj.name] or "floor", f"{geo.mass_kg:.1f}")
+            "yes" if obj.static else "no", for_console(on[obj.name] or "floor"), f"{geo.mass_kg:.1f}")
     return table
 
 

@@ -15,11 +15,21 @@ from typing import Annotated, Any
 
 import numpy as np
 import pydantic
-from pydantic import BaseModel, ConfigDict, PrivateAttr, Strict, StrictBool, StrictStr
-from pydantic import field_validator, model_validator
-from shapely.geometry import Point, Polygon, box as shapely_box
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    PrivateAttr,
+    Strict,
+    StrictBool,
+    StrictStr,
+    field_validator,
+    model_validator,
+)
+from shapely.geometry import Point, Polygon
+from shapely.geometry import box as shapely_box
 
 from hoigen.errors import SceneError
+from hoigen.io import jsontext
 
 # --- tolerances (metres, square metres) --------------------------------------------------------
 ROOM_TOLERANCE_M = 0.001  # an object may touch the wall within 1 mm
@@ -267,7 +277,7 @@ def load_scene(path: str | os.PathLike) -> Scene:
     except (OSError, UnicodeDecodeError) as err:
         raise SceneError(f"scene file {label} could not be read ({err}); save it as UTF-8 text.") from err
     try:
-        data = json.loads(text)
+        data = jsontext.loads(text)
     except json.JSONDecodeError as err:
         raise SceneError(f"scene {label} is not valid JSON: {err.msg} at line {err.lineno}, "
                          f"column {err.colno}; fix the syntax there.") from None

@@ -17,12 +17,15 @@ from hoigen.planner.relations import (
     parse_program,
     validate_any,
 )
+from hoigen.usertext import cap
 
 if TYPE_CHECKING:
     from hoigen.scene import Scene
 
 Mode = Literal["relations", "placements"]
 MAX_ATTEMPTS = 3
+DEFAULT_DEADLINE_S = 120.0  # all requests, retries and re-asks of one plan, seconds (--llm-timeout)
+MAX_SHOWN_PROBLEMS = 5  # a rejected answer's problems listed in the final error; the rest counted
 Program = RelationProgram | PlacementProgram
 
 
@@ -109,8 +112,10 @@ def make_backend(
     base_url: str | None = None,
     timeout_s: float = 60.0,
     max_retries: int = 3,
+    deadline_s: float = DEFAULT_DEADLINE_S,
 ) -> LLMBackend:
-    """The backend named by `spec`: 'offline', 'openai:MODEL' or 'replay:FILE'."""
+    """The backend named by `spec`: 'offline', 'openai:MODEL' or 'replay:FILE'. deadline_s: how
+    long an LLM server may take over the whole plan (every request and retry), seconds."""
     spec = (spec or "").strip()
     kind, _, arg = spec.partition(":")
     kind = kind.strip().lower()
@@ -127,14 +132,15 @@ def make_backend(
             )
         from hoigen.planner.llm.openai_backend import OpenAIBackend
 
-        return OpenAIBackend(arg, base_url=base_url, timeout_s=timeout_s, max_retries=max_retries)
+        return OpenAIBackend(arg, base_url=base_url, timeout_s=min(timeout_s, deadline_s),
+                             max_retries=max_retries, deadline_s=deadline_s)
     if kind == "replay":
         if not arg:
             raise PlanError("--llm replay needs a file, e.g. --llm replay:program.json.")
         from hoigen.planner.llm.replay import ReplayBackend
 
         return ReplayBackend(arg)
-    raise PlanError(f"Unknown planner backend '{spec}'; use {BACKEND_SPECS}.")
+    raise PlanError(f"Unknown planner backend {cap(spec, 60)!r}; use {BACKEND_SPECS}.")
 
 
 def backend_meta(backend: LLMBackend, attempts: int) -> dict:
@@ -178,8 +184,10 @@ def ask(
         if not feedback:
             return program, attempt
     label = backend.name if backend.model is None else f"{backend.name}:{backend.model}"
-    problems = " ".join(f"({i + 1}) {e}" for i, e in enumerate(feedback))
-    instruction = request.instruction.strip()
+    problems = " ".join(f"({i + 1}) {cap(e)}" for i, e in enumerate(feedback[:MAX_SHOWN_PROBLEMS]))
+    if len(feedback) > MAX_SHOWN_PROBLEMS:
+        problems += f" (and {len(feedback) - MAX_SHOWN_PROBLEMS} more)"
+    instruction = cap(request.instruction.strip())
     if limit < max_attempts:
         raise PlanError(
             f"The {label} planner's answer for '{instruction}' is not usable, and it cannot revise "

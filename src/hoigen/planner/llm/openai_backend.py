@@ -3,18 +3,22 @@
 Asks for structured output (`response_format` json_schema, strict); a server that refuses it is
 asked for `json_object`, then for plain text that `parse_program` digs the JSON out of. Timeouts,
 connection failures, 429 and 5xx answers are retried with exponential backoff by our own loop
-(the client's retries are off so that behaviour is deterministic). The API key never appears in
-messages, `repr` or `meta`.
+(the client's retries are off so that behaviour is deterministic). One overall deadline
+(`deadline_s`, `--llm-timeout`) bounds every request, retry and backoff of a plan, including a
+server that sends its answer a byte at a time. The API key never appears in messages, `repr`,
+`meta` or the answers passed on (hoigen.usertext.redact).
 """
 
 from __future__ import annotations
 
 import os
+import threading
 import time
 
 from hoigen.errors import PlanError
-from hoigen.planner.llm.base import PlannerRequest, build_messages
+from hoigen.planner.llm.base import DEFAULT_DEADLINE_S, PlannerRequest, build_messages
 from hoigen.planner.relations import program_schema
+from hoigen.usertext import add_secret, cap, plain, redact
 
 API_KEY_ENV = "OPENAI_API_KEY"
 BASE_URL_ENV = "OPENAI_BASE_URL"
@@ -24,6 +28,7 @@ DEFAULT_BACKOFF_S = 1.0
 RESPONSE_FORMATS = ("json_schema", "json_object", "text")
 _FORMAT_WORDS = ("response_format", "json_schema", "json_object", "structured output", "schema")
 _ERROR_BODY_CHARS = 300
+_ANSWER_ECHO_CHARS = 80  # how much of an answer that is not a chat completion a message shows
 
 
 class OpenAIBackend:
@@ -40,12 +45,15 @@ class OpenAIBackend:
         max_retries: int = 3,
         backoff_s: float = DEFAULT_BACKOFF_S,
         api_key: str | None = None,
+        deadline_s: float = DEFAULT_DEADLINE_S,
     ):
         from openai import OpenAI
 
         self.model = model
         self.base_url = base_url or os.environ.get(BASE_URL_ENV) or None
         self.timeout_s = float(timeout_s)
+        self.deadline_s = float(deadline_s)
+        self._deadline: float | None = None  # monotonic time, set by the first request
         self.max_retries = int(max_retries)
         self.backoff_s = float(backoff_s)
         key = api_key or os.environ.get(API_KEY_ENV) or None
@@ -56,7 +64,7 @@ class OpenAIBackend:
                     "--llm-base-url at a local OpenAI-compatible server that needs none)."
                 )
             key = LOCAL_PLACEHOLDER_KEY
-        self._secrets = tuple(s for s in (key,) if s and s != LOCAL_PLACEHOLDER_KEY)
+        add_secret(api_key)  # the environment's key is redacted anyway
         self._client = OpenAI(
             api_key=key, base_url=self.base_url, timeout=self.timeout_s, max_retries=0
         )
@@ -102,9 +110,41 @@ class OpenAIBackend:
         return self.base_url or "https://api.openai.com/v1"
 
     def _scrub(self, text: str) -> str:
-        for secret in self._secrets:
-            text = text.replace(secret, "***")
-        return text
+        return redact(text)
+
+    def _remaining(self) -> float:
+        """Seconds left before the overall deadline (which starts with the first request)."""
+        if self._deadline is None:
+            self._deadline = time.monotonic() + self.deadline_s
+        return self._deadline - time.monotonic()
+
+    def _deadline_error(self) -> PlanError:
+        return PlanError(
+            f"The server at {self._where()} did not answer model '{self.model}' within "
+            f"{self.deadline_s:g} s; check that it is running and reachable, or allow longer with "
+            "--llm-timeout SECONDS."
+        )
+
+    def _create(self, kwargs: dict, remaining_s: float):
+        """One chat-completions request, abandoned when the overall deadline passes (a read
+        timeout alone never fires on a server that sends a byte now and then)."""
+        box: dict = {}
+
+        def work() -> None:
+            try:
+                box["value"] = self._client.chat.completions.create(
+                    timeout=min(self.timeout_s, remaining_s), **kwargs)
+            except BaseException as err:  # noqa: BLE001 - handed to the caller's thread
+                box["error"] = err
+
+        worker = threading.Thread(target=work, name="hoigen-llm-request", daemon=True)
+        worker.start()
+        worker.join(remaining_s)
+        if worker.is_alive():
+            raise self._deadline_error()
+        if "error" in box:
+            raise box["error"]
+        return box["value"]
 
     def _format_argument(self, mode: str) -> dict | None:
         fmt = self.response_format
@@ -129,14 +169,20 @@ class OpenAIBackend:
         last_problem = ""
         for attempt in range(tries):
             if attempt:
-                time.sleep(self.backoff_s * 2 ** (attempt - 1))
+                pause = self.backoff_s * 2 ** (attempt - 1)
+                if self._remaining() <= pause:
+                    raise self._deadline_error()
+                time.sleep(pause)
+            remaining = self._remaining()
+            if remaining <= 0:
+                raise self._deadline_error()
             try:
-                completion = self._client.chat.completions.create(**kwargs)
+                completion = self._create(kwargs, remaining)
             except openai.APITimeoutError:
-                last_problem = f"timed out after {self.timeout_s:g} s"
+                last_problem = f"timed out after {min(self.timeout_s, remaining):g} s"
                 continue
-            except openai.APIConnectionError:
-                last_problem = "could not connect"
+            except openai.APIConnectionError as err:
+                last_problem = _connection_problem(err)
                 continue
             except (openai.RateLimitError, openai.InternalServerError) as err:
                 last_problem = f"answered HTTP {err.status_code}"
@@ -169,11 +215,29 @@ class OpenAIBackend:
                     f"The server at {self._where()} rejected the request for model '{self.model}' "
                     f"(HTTP {err.status_code}): {detail}"
                 ) from None
-            return _content(completion)
+            return redact(self._content(completion))
         raise PlanError(
             f"The server at {self._where()} {last_problem} on all {tries} tries for model "
             f"'{self.model}'; check that it is running and reachable, or raise the timeout."
         )
+
+
+    def _content(self, completion) -> str:
+        """The text of the first choice ('' when the model returned nothing); PlanError when
+        the server's answer is not a chat completion at all (a web page, other JSON)."""
+        choices = getattr(completion, "choices", None)
+        message = choices[0].message if isinstance(choices, list) and choices else None
+        content = getattr(message, "content", None)
+        if choices is None or (choices and not hasattr(message, "content")) or not isinstance(content, (str, type(None))):
+            text = completion if isinstance(completion, str) else repr(completion)
+            what = "a web page (HTML)" if text.lstrip()[:1] == "<" else f"{cap(plain(text), _ANSWER_ECHO_CHARS)!r}"
+            raise PlanError(
+                f"The server at {self._where()} answered {what} instead of a chat completion; check that "
+                "--llm-base-url points at its OpenAI-compatible API (usually ending in /v1)."
+            )
+        if content:
+            return content
+        return getattr(message, "refusal", None) or "" if message is not None else ""
 
 
 class _FormatRefused(Exception):
@@ -195,13 +259,11 @@ def _error_detail(err) -> str:
     return message[:_ERROR_BODY_CHARS]
 
 
-def _content(completion) -> str:
-    """The text of the first choice ('' when the model returned nothing)."""
-    choices = getattr(completion, "choices", None) or []
-    if not choices:
-        return ""
-    message = choices[0].message
-    content = getattr(message, "content", None)
-    if content:
-        return content
-    return getattr(message, "refusal", None) or ""
+def _connection_problem(err) -> str:
+    """Why a request failed below HTTP: a refused connection or an answer cut short."""
+    import httpx
+
+    cause = err.__cause__
+    if isinstance(cause, (httpx.RemoteProtocolError, httpx.ReadError)):
+        return "closed the connection before its answer was complete"
+    return "could not be connected to"

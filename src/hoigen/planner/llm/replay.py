@@ -11,7 +11,9 @@ import os
 from pathlib import Path
 
 from hoigen.errors import PlanError
+from hoigen.io import jsontext
 from hoigen.planner.llm.base import PlannerRequest
+from hoigen.usertext import plain
 
 
 class ReplayBackend:
@@ -24,17 +26,23 @@ class ReplayBackend:
         self.path = Path(path)
         if not self.path.is_file():
             raise PlanError(
-                f"Replay file {self.path} does not exist; give a JSON relation program, e.g. "
+                f"Replay file {plain(self.path)} does not exist; give a JSON relation program, e.g. "
                 "--llm replay:program.json."
             )
-        text = self.path.read_text(encoding="utf-8")
         try:
-            data = json.loads(text)
+            text = self.path.read_text(encoding="utf-8")
+        except UnicodeDecodeError:
+            raise PlanError(f"Replay file {plain(self.path)} is not UTF-8 text; give a JSON relation program "
+                            "saved as UTF-8.") from None
+        except OSError as err:
+            raise PlanError(f"Replay file {plain(self.path)} cannot be read ({err.strerror or err}).") from None
+        try:
+            data = jsontext.loads(text)
         except json.JSONDecodeError:
             data = text  # a raw answer; parse_program finds the JSON inside it
         if isinstance(data, list):
             if not data:
-                raise PlanError(f"Replay file {self.path} holds an empty list; put programs in it.")
+                raise PlanError(f"Replay file {plain(self.path)} holds an empty list; put programs in it.")
             self.answers = [a if isinstance(a, str) else json.dumps(a) for a in data]
         else:
             self.answers = [data if isinstance(data, str) else json.dumps(data)]
