@@ -233,7 +233,7 @@ def synthesize(plan_dir: str | os.PathLike, generator: str = "procedural", out: 
     else:
         plan_path = plan_dir / PLAN_FILE
     out = Path(out) if out is not None else plan_dir / MOTION_FILE
-    check_writable(out, force)
+    check_writable(out, force, suffixes=(".npz",))
     GENERATOR_REGISTRY.factory(generator)  # an unknown name fails before anything is read
     t0 = time.perf_counter()
     plan = load_plan(plan_path)

@@ -189,10 +189,18 @@ def test_overlap_is_resolved_by_a_small_move_that_keeps_the_relation(tmp_path):
 def test_targets_stay_inside_the_room(tmp_path):
     objects = [dict(OFFICE[0], position=[1.2, 2.5, 0])] + OFFICE[1:]
     scene = make_scene(tmp_path, objects)
-    smap = solve_scene_map(scene, program([adj("box", "desk", "west", 1.0)]))
+    smap = solve_scene_map(scene, program([adj("box", "desk", "west", 0.1)]))
     assert room_polygon(scene).buffer(1e-6).contains(footprint(scene, smap, "box"))
-    assert any("inside the room" in n for n in smap.notes)
     assert layout_errors(scene, smap.poses) == []
+
+
+def test_a_gap_the_room_cannot_hold_is_an_error(tmp_path):
+    # West of a desk near the west wall there is far less than 1 m: clamping the box into the
+    # room would silently break the gap the relation asks for.
+    objects = [dict(OFFICE[0], position=[1.2, 2.5, 0])] + OFFICE[1:]
+    scene = make_scene(tmp_path, objects)
+    with pytest.raises(PlanError, match="no space for 'box' at 1 m west of 'desk'"):
+        solve_scene_map(scene, program([adj("box", "desk", "west", 1.0)]))
 
 
 def test_a_cycle_is_named(tmp_path):

@@ -42,11 +42,11 @@ def check_writable(path: str | os.PathLike, force: bool = False,
     (OutputExistsError), is a folder, lies under a file or an unwritable folder, or does not end
     in one of `suffixes` (e.g. (".mp4",))."""
     path = Path(path)
-    if suffixes is not None and path.suffix.lower() not in suffixes:
-        raise HoigenError(f"{plain(path)} must end in {' or '.join(suffixes)} (the file's format); "
-                          f"choose a name like {path.stem or 'out'}{suffixes[0]}.")
     if path.is_dir():
         raise HoigenError(f"{plain(path)} is a folder; give the path of a file to write.")
+    if suffixes is not None and path.suffix.lower() not in suffixes:
+        raise HoigenError(f"{plain(path)} must end in {' or '.join(suffixes)} (the file's format); "
+                          f"choose a name like {plain(path.stem or 'out', 60)}{suffixes[0]}.")
     if path.exists() and not force:
         raise OutputExistsError(f"{plain(path)} already exists; pass --force to overwrite it.")
     _writable_folder(path.parent, plain(path.name))

@@ -45,6 +45,9 @@ REACH_BANDS_M = ((0.35, 0.55), (0.30, 0.80), (0.20, 1.00))
 SNAP_RADIUS_M = 0.50  # start/goal inside an obstacle: nearest free cell this close
 CARRY_SNAP_EXTRA_M = 0.60  # carry goals on a support lie inside its inflated footprint
 MIN_OBSTACLE_HEIGHT_M = 0.05  # flatter things (a yoga mat) can be walked over
+# The largest grid the planner builds (cells): 1000 x 1000 at 5 cm is a 50 m x 50 m room, a few
+# tens of MB; the scene schema's MAX_ROOM_SIDE_M keeps rooms within it.
+MAX_GRID_CELLS = 1_000_000
 WALL = -2
 FREE = -1
 
@@ -122,6 +125,10 @@ def build_grid(
     x0, y0, x1, y1 = room.bounds
     nx = max(1, int(math.ceil((x1 - x0) / resolution)))
     ny = max(1, int(math.ceil((y1 - y0) / resolution)))
+    if nx * ny > MAX_GRID_CELLS:
+        raise PlanError(f"the room of scene {scene.label} spans {x1 - x0:.0f} m x {y1 - y0:.0f} m, more than the "
+                        f"path planner's grid holds ({MAX_GRID_CELLS} cells of {resolution * 100:g} cm); "
+                        "make the room smaller.")
     origin = np.array([x0, y0])
     xs = x0 + (np.arange(nx) + 0.5) * resolution
     ys = y0 + (np.arange(ny) + 0.5) * resolution

@@ -19,6 +19,7 @@ from pydantic import BaseModel, ConfigDict, Field, ValidationError, model_valida
 from hoigen.conventions import LOCAL_DIRECTIONS, WORLD_DIRECTIONS, action_text
 from hoigen.errors import PlanError
 from hoigen.io import jsontext
+from hoigen.usertext import cap
 
 if TYPE_CHECKING:
     from hoigen.scene import Scene
@@ -295,6 +296,8 @@ def _format_validation_error(err: ValidationError, kind: str) -> str:
         msg = e["msg"].removeprefix("Value error, ")
         if e["type"] == "extra_forbidden":
             msg = "is not a field of the program; remove it"
+        elif e["type"] in ("literal_error", "enum") and isinstance(e.get("input"), str):
+            msg = f"{msg.rstrip('.')}, not {cap(e['input'], 40)!r}"
         parts.append(f"{loc or 'program'}: {msg}" if loc else msg)
     noun = "relation program" if kind == "relations" else "placement program"
     return f"The {noun} has wrong fields: {'; '.join(parts)}."

@@ -507,6 +507,8 @@ class _Solver:
         pose = self.clamp_into_room(name, make_pose(preferred, z, yaw))
         if walls:
             pose = self.push_to_walls(name, pose, walls)
+        elif len(adjacents) == 1:
+            self.check_gap_kept(name, pose, adjacents[0])
         if self.feasible(name, pose):
             return pose
         return self.resolve(name, pose, describe=", ".join(_describe(r) for r in rels))
@@ -542,6 +544,21 @@ class _Solver:
         moved = float(np.linalg.norm(xy - pose.xy))
         self.notes.append(f"{name}: moved {moved:.2f} m to keep it inside the room.")
         return make_pose(xy, pose.z, pose.yaw_rad)
+
+    def check_gap_kept(self, name: str, pose: Pose, rel) -> None:
+        """PlanError when keeping `name` inside the room broke its one adjacent relation's gap
+        by more than ADJACENT_GAP_TOLERANCE_M (the room cannot hold that gap on that side)."""
+        rels = self.constraints(name)
+        if rel not in rels:
+            return
+        poly = np.array([self.bodies[name].footprint_at(pose.xy, pose.yaw_rad)])
+        err = float(self.relation_errors(name, pose.xy[None], pose.yaw_rad, poly)[0][rels.index(rel)])
+        if err > ADJACENT_GAP_TOLERANCE_M:
+            raise PlanError(
+                f"The room has no space for '{name}' at {float(rel.distance or 0):g} m {rel.direction} of "
+                f"'{rel.reference}' ({_describe(rel)}): inside the walls the gap would be off by "
+                f"{err:.2f} m; choose a smaller distance or another direction."
+            )
 
     def place_on(self, name: str, rel, preferred: np.ndarray | None, yaw: float) -> Pose:
         support = rel.reference

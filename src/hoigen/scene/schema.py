@@ -39,6 +39,7 @@ STACK_TOLERANCE_M = 0.01  # an object stands on a support when its bottom is wit
 HUMAN_CLEARANCE_M = 0.10  # the human's start must be this far from walls and objects
 STEP_ON_HEIGHT_M = 0.03  # objects this flat (a yoga mat) can be stood on
 FRONT_MAX_TILT = 1e-3  # |front_z| / |front| for a front that counts as horizontal
+MAX_ROOM_SIDE_M = 50.0  # a room's extent along x or y (the path planner's grid is sized for this)
 
 Num = Annotated[float, Strict()]  # a JSON number (not a string or bool); finiteness by config
 
@@ -88,6 +89,8 @@ class Room(_Model):
     def _positive_size(cls, v):
         if v is not None and min(v) <= 0:
             raise ValueError(_FIELD_HELP[("room", "size")])
+        if v is not None and max(v) > MAX_ROOM_SIDE_M:
+            raise ValueError(f"size must be at most {MAX_ROOM_SIDE_M:g} m along each side (a room, not a site)")
         return v
 
     @field_validator("polygon")
@@ -101,6 +104,9 @@ class Room(_Model):
         if not poly.is_valid or poly.area <= 0:
             raise ValueError("polygon must be a simple (not self-crossing) outline with positive "
                              "area; list its corners in order around the room")
+        x0, y0, x1, y1 = poly.bounds
+        if max(x1 - x0, y1 - y0) > MAX_ROOM_SIDE_M:
+            raise ValueError(f"polygon must span at most {MAX_ROOM_SIDE_M:g} m along x and y (a room, not a site)")
         return v
 
     @model_validator(mode="after")

@@ -186,7 +186,7 @@ def ask(
     label = backend.name if backend.model is None else f"{backend.name}:{backend.model}"
     problems = " ".join(f"({i + 1}) {cap(e)}" for i, e in enumerate(feedback[:MAX_SHOWN_PROBLEMS]))
     if len(feedback) > MAX_SHOWN_PROBLEMS:
-        problems += f" (and {len(feedback) - MAX_SHOWN_PROBLEMS} more)"
+        problems += f" (and {len(feedback) - MAX_SHOWN_PROBLEMS} more)."
     instruction = cap(request.instruction.strip())
     if limit < max_attempts:
         raise PlanError(
