@@ -97,7 +97,7 @@ def run_pipeline(
         raise HoigenError(f"scene file {plain(scene_path)} does not exist; pass --scene PATH to a scene.json.")
     if not instruction.strip():
         raise HoigenError("the instruction is empty; pass --instruction \"…\" with what the person should do.")
-    from hoigen.io.atomic import check_out_dir, remove_stale_temps
+    from hoigen.io.atomic import check_out_dir, make_out_dir, remove_stale_temps
     from hoigen.planner.llm import make_backend
     from hoigen.planner.pipeline import check_llm_timeout, plan_input_hash
     from hoigen.scene import load_scene
@@ -126,7 +126,7 @@ def run_pipeline(
             f"{plain(out_dir)} holds a run of another {what}; pass --force to replace it or choose another --out."
         )
     manifest["inputs"] = inputs
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_out_dir(out_dir)
     remove_stale_temps(out_dir)  # left by a run that was killed
     result = RunResult(out_dir)
     notify = on_stage or (lambda name, status: None)

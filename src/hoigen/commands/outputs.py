@@ -83,7 +83,7 @@ def register(app: typer.Typer) -> None:
     @app.command("view")
     def view(
         source: Path = typer.Argument(..., help="Run folder or motion.npz."),
-        port: int = typer.Option(8080, "--port", help="Port to serve on (the next free one if busy)."),
+        port: int = typer.Option(8080, "--port", min=0, max=65535, help="Port to serve on (the next free one if busy)."),
         host: str = typer.Option("127.0.0.1", "--host", help="Address to listen on (0.0.0.0: all)."),
     ) -> None:
         """Open an interactive 3D viewer in the browser: play, scrub, tracked vs kinematic, paths."""

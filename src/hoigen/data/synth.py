@@ -22,7 +22,7 @@ import numpy as np
 from hoigen.conventions import FPS, MOTION_FILE_VERSION, action_text, object_noun
 from hoigen.data.sequence import corpus_splits
 from hoigen.errors import HoigenError, OutputExistsError
-from hoigen.io.atomic import check_out_dir, remove_stale_temps, write_text
+from hoigen.io.atomic import check_out_dir, make_out_dir, remove_stale_temps, write_text
 from hoigen.segments import interaction_segment, navigation_segment
 
 INDEX_FILE = "index.json"
@@ -363,7 +363,7 @@ def synth_corpus(out_dir: str | os.PathLike, sequences: int, seed: int = 0, work
         if old.get("seed") not in (None, int(seed)):
             raise OutputExistsError(f"{out_dir} holds a corpus made with seed {old.get('seed')}; pass --force to "
                                     "replace it or choose another --out.")
-    out_dir.mkdir(parents=True, exist_ok=True)
+    make_out_dir(out_dir)
     remove_stale_temps(out_dir)  # left by a run that was killed
     done: dict[int, list[dict]] = {}
     todo = []

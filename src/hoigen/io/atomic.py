@@ -62,6 +62,17 @@ def check_out_dir(path: str | os.PathLike) -> Path:
     return path
 
 
+def make_out_dir(path: str | os.PathLike) -> Path:
+    """Create the output folder `path` (and its parents) after `check_out_dir`; HoigenError when
+    the file system refuses."""
+    path = check_out_dir(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except OSError as err:
+        raise HoigenError(f"cannot write the folder {plain(path)} ({err.strerror or err}); choose another --out.") from None
+    return path
+
+
 def _pid_alive(pid: int) -> bool:
     try:
         os.kill(pid, 0)

@@ -278,7 +278,13 @@ def build_viewer(run_dir: str | Path | RunDir, port: int = DEFAULT_PORT, host: s
     import viser
 
     run = run_dir if isinstance(run_dir, RunDir) else load_run(run_dir)
-    server = viser.ViserServer(host=host, port=port, label="hoigen", verbose=False)
+    try:
+        server = viser.ViserServer(host=host, port=port, label="hoigen", verbose=False)
+    except (OSError, OverflowError, ValueError) as err:  # an unknown host, a port out of range
+        from hoigen.usertext import plain
+
+        raise HoigenError(f"cannot serve the viewer on {plain(host, 60)}:{port} ({plain(err, 80)}); give --host an "
+                          "address of this machine (127.0.0.1, 0.0.0.0) and --port a number from 0 to 65535.") from None
     try:
         return ViewerApp(run, server, host)
     except BaseException:

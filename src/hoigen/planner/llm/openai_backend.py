@@ -100,7 +100,7 @@ class OpenAIBackend:
                 if self._format_index + 1 >= len(RESPONSE_FORMATS):
                     raise PlanError(
                         f"The server at {self._where()} rejected the request for model "
-                        f"'{self.model}' even without a response format: {refused.detail}"
+                        f"'{self.model}' even without a response format: {refused.detail.rstrip('.')}."
                     ) from None
                 self._format_index += 1
 
@@ -118,10 +118,11 @@ class OpenAIBackend:
             self._deadline = time.monotonic() + self.deadline_s
         return self._deadline - time.monotonic()
 
-    def _deadline_error(self) -> PlanError:
+    def _deadline_error(self, last_problem: str = "") -> PlanError:
+        last = f" (on the last try it {last_problem})" if last_problem else ""
         return PlanError(
             f"The server at {self._where()} did not answer model '{self.model}' within "
-            f"{self.deadline_s:g} s; check that it is running and reachable, or allow longer with "
+            f"{self.deadline_s:g} s{last}; check that it is running and reachable, or allow longer with "
             "--llm-timeout SECONDS."
         )
 
@@ -171,11 +172,11 @@ class OpenAIBackend:
             if attempt:
                 pause = self.backoff_s * 2 ** (attempt - 1)
                 if self._remaining() <= pause:
-                    raise self._deadline_error()
+                    raise self._deadline_error(last_problem)
                 time.sleep(pause)
             remaining = self._remaining()
             if remaining <= 0:
-                raise self._deadline_error()
+                raise self._deadline_error(last_problem)
             try:
                 completion = self._create(kwargs, remaining)
             except openai.APITimeoutError:
@@ -213,7 +214,7 @@ class OpenAIBackend:
                     raise _FormatRefused(detail) from None
                 raise PlanError(
                     f"The server at {self._where()} rejected the request for model '{self.model}' "
-                    f"(HTTP {err.status_code}): {detail}"
+                    f"(HTTP {err.status_code}): {detail.rstrip('.')}."
                 ) from None
             return redact(self._content(completion))
         raise PlanError(
@@ -260,10 +261,12 @@ def _error_detail(err) -> str:
 
 
 def _connection_problem(err) -> str:
-    """Why a request failed below HTTP: a refused connection or an answer cut short."""
-    import httpx
-
-    cause = err.__cause__
-    if isinstance(cause, (httpx.RemoteProtocolError, httpx.ReadError)):
-        return "closed the connection before its answer was complete"
+    """Why a request failed below HTTP: a refused connection or an answer cut short (told by
+    the HTTP library's exception names, so that any vendored copy of httpx is recognised)."""
+    seen, cause = set(), err.__cause__ or err.__context__
+    while cause is not None and id(cause) not in seen:
+        seen.add(id(cause))
+        if type(cause).__name__ in ("RemoteProtocolError", "ReadError", "IncompleteRead"):
+            return "closed the connection before its answer was complete"
+        cause = cause.__cause__ or cause.__context__
     return "could not be connected to"
