@@ -165,7 +165,7 @@ def load_plan(path: str | os.PathLike) -> Plan:
         raise PlanError(f"{path} not found; run `hoigen plan --out {path.parent}` first or pass the "
                         "folder that holds plan.json.")
     try:
-        doc = jsontext.loads(path.read_text(encoding="utf-8"))
+        doc = jsontext.loads(path.read_text(encoding="utf-8-sig"))
     except (OSError, UnicodeDecodeError, json.JSONDecodeError) as err:
         raise PlanError(f"plan file {path} could not be read ({err}); re-run `hoigen plan`.") from None
     return parse_plan(doc, label=f"plan file {path}")

@@ -254,7 +254,7 @@ def existing_plan_hash(out_dir: str | Path) -> str | None:
 def scene_copy_text(scene_path: Path) -> str:
     """The scene file as JSON text with mesh paths made absolute, so that a plan folder is
     self-contained for `hoigen synthesize` and the output commands wherever the scene lives."""
-    data = json.loads(Path(scene_path).read_text(encoding="utf-8"))
+    data = json.loads(Path(scene_path).read_text(encoding="utf-8-sig"))
     for obj in data.get("objects", []):
         if isinstance(obj, dict) and obj.get("mesh"):
             obj["mesh"] = str((Path(scene_path).parent / obj["mesh"]).resolve())

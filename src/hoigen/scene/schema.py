@@ -279,7 +279,7 @@ def load_scene(path: str | os.PathLike) -> Scene:
     if not path.is_file():
         raise SceneError(f"scene file {label} not found; check the path.")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a BOM (Windows editors) is fine
     except (OSError, UnicodeDecodeError) as err:
         raise SceneError(f"scene file {label} could not be read ({err}); save it as UTF-8 text.") from err
     try:

@@ -30,7 +30,7 @@ class ReplayBackend:
                 "--llm replay:program.json."
             )
         try:
-            text = self.path.read_text(encoding="utf-8")
+            text = self.path.read_text(encoding="utf-8-sig")
         except UnicodeDecodeError:
             raise PlanError(f"Replay file {plain(self.path)} is not UTF-8 text; give a JSON relation program "
                             "saved as UTF-8.") from None
