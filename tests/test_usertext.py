@@ -40,3 +40,12 @@ def test_long_text_is_capped_with_a_count():
     text = "y" * (MAX_ECHO_CHARS + 50)
     assert cap(text) == "y" * MAX_ECHO_CHARS + "… (50 more characters)"
     assert plain(text, None) == text
+
+
+def test_a_long_message_keeps_its_start_and_its_end():
+    from hoigen.usertext import MAX_MESSAGE_CHARS, shorten_message
+
+    message = "scene x: unknown category '" + "a" * 5000 + "'; run `hoigen catalog`."
+    short = shorten_message(message)
+    assert len(short) < MAX_MESSAGE_CHARS + 60
+    assert short.startswith("scene x: unknown category 'aaa") and short.endswith("'; run `hoigen catalog`.")

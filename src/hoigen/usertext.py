@@ -52,6 +52,15 @@ def cap(text: str, limit: int = MAX_ECHO_CHARS) -> str:
     return f"{text[:limit]}{_ELLIPSIS} ({len(text) - limit} more characters)"
 
 
+def shorten_message(message: str, limit: int = MAX_MESSAGE_CHARS) -> str:
+    """A message cut to about `limit` characters in the middle, so that its start (what is wrong)
+    and its end (what to do) both stay."""
+    if len(message) <= limit:
+        return message
+    head, tail = message[: limit * 2 // 3], message[-(limit // 4):]
+    return f"{head}{_ELLIPSIS} ({len(message) - len(head) - len(tail)} characters left out) {_ELLIPSIS}{tail}"
+
+
 def printable(text: str) -> str:
     """`text` without control codes: tabs and line breaks become spaces, other control and
     format characters (escape sequences, bidi overrides) become U+FFFD."""

@@ -88,6 +88,8 @@ BAD_SCENES = [
     ("object_mesh_missing", _scene(objects__2__mesh="nope.obj"), "nope.obj"),
     ("object_mesh_not_mesh", _scene(objects__2__mesh="scene.json"), "mesh"),
     ("markup_in_bad_name", _scene(objects__1__name="box", objects__2__name="box"), "box"),
+    ("long_category", _scene(objects__2__category="a" * 5000), "characters left out"),
+    ("long_name_in_bad_entry", _scene(objects__2__name="n" * 5000, objects__2__size="big"), "size"),
 ]
 
 
@@ -201,6 +203,13 @@ def test_bad_program_is_refused(cli, case, label, data, needle):
     res = cli("plan", "--scene", case.scene, "--instruction", "put the box by the shelf", "--llm",
               f"replay:{bad}", "--out", out)
     assert_refused(res, case.root, before, needle)
+
+
+def test_program_file_that_cannot_be_read(cli, case):
+    before = case.before()
+    res = cli("plan", "--scene", case.scene, "--instruction", "x", "--llm", "replay:/proc/self/mem",
+              "--out", case.root / "o")
+    assert_refused(res, case.root, before, "cannot be read")
 
 
 @pytest.mark.parametrize("content", [bytes(range(256)), "caf\xe9 {}".encode("latin-1")], ids=["binary", "latin1"])

@@ -34,7 +34,7 @@ def print_error(message: str) -> None:
     markup, never control codes, secrets redacted, long messages cut)."""
     from rich.text import Text
 
-    from hoigen.usertext import MAX_MESSAGE_CHARS, plain
+    from hoigen.usertext import plain, shorten_message
 
-    console_err.print(Text.assemble(("error:", "bold red"), " ", plain(message, MAX_MESSAGE_CHARS)),
+    console_err.print(Text.assemble(("error:", "bold red"), " ", shorten_message(plain(message, None))),
                       highlight=False, soft_wrap=True)

@@ -30,7 +30,7 @@ from hoigen.planner.solver import (
     placements_scene_map,
     solve_scene_map,
 )
-from hoigen.usertext import redact
+from hoigen.usertext import plain, redact
 
 if TYPE_CHECKING:
     from hoigen.planner.relations import PlanItem
@@ -235,7 +235,11 @@ def plan_input_hash(scene_path: str | Path, instruction: str, llm: str, seed: in
     kind, _, arg = (llm or "").partition(":")
     extra = b""
     if kind.strip().lower() == "replay" and Path(arg.strip()).is_file():
-        extra = Path(arg.strip()).read_bytes()
+        try:
+            extra = Path(arg.strip()).read_bytes()
+        except OSError as err:
+            raise PlanError(f"Replay file {plain(arg.strip())} cannot be read ({err.strerror or err}); give a "
+                            "JSON relation program, e.g. --llm replay:program.json.") from None
     for part in (instruction.strip(), llm.strip(), str(int(seed)), str(bool(baseline))):
         h.update(b"\0" + part.encode("utf-8"))
     h.update(b"\0" + extra)
