@@ -112,6 +112,8 @@ def run_pipeline(
 
         video_size = check_video_options(video_fps, video_size)
     check_out_dir(out_dir)
+    if out_dir.is_dir():
+        remove_stale_temps(out_dir)  # left by a run that was killed (maybe before its manifest)
     if out_dir.exists() and not (out_dir / RUN_MANIFEST).exists() and any(out_dir.iterdir()) and not force:
         raise HoigenError(
             f"{plain(out_dir)} holds files that are not a hoigen run; choose an empty --out folder or pass --force."
@@ -127,7 +129,6 @@ def run_pipeline(
         )
     manifest["inputs"] = inputs
     make_out_dir(out_dir)
-    remove_stale_temps(out_dir)  # left by a run that was killed
     result = RunResult(out_dir)
     notify = on_stage or (lambda name, status: None)
 

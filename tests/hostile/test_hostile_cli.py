@@ -210,3 +210,17 @@ def test_bad_planner_evaluation_file(cli, case, content, needle):
 def test_view_of_nothing(cli, case):
     before = case.before()
     assert_refused(cli("view", case.root / "nothing"), case.root, before, "not found")
+
+
+def test_a_run_killed_before_its_manifest_is_not_mistaken_for_user_files(cli, case):
+    # Killed while drawing plan.png, the first run left only its temporary file.
+    run = case.root / "run"
+    run.mkdir()
+    stale = run / f".plan.png.hoigen-tmp-{_dead_pid()}-tjspk7xj.png"
+    stale.write_bytes(b"half a png")
+    bad = write_json(case.root / "bad_program.json", {"reasoning": "", "relations": "none", "plan": []})
+    res = cli("run", "--scene", case.scene, "--instruction", "x", "--out", run, "--llm", f"replay:{bad}",
+              "--no-render")
+    assert res.code == 2 and "Traceback" not in res.err
+    assert "not a hoigen run" not in res.err and "relations" in res.err  # it got as far as planning
+    assert not stale.exists() and list(run.iterdir()) == []

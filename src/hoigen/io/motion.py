@@ -233,7 +233,7 @@ def load_motion(path: str | os.PathLike) -> Motion:
         for key in MOTION_KEYS:
             try:
                 raw[key] = data[key]
-            except Exception as err:  # noqa: BLE001 - any failure to decode a member is a bad file
+            except Exception as err:  # any failure to decode a member means a bad file
                 raise MotionFileError(f"{path}: '{key}' cannot be read ({err}).") from err
     fps = raw["fps"]
     if fps.shape != () or not np.issubdtype(fps.dtype, np.integer):

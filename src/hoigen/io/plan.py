@@ -185,8 +185,8 @@ def scene_problems(plan: Plan, scene: Scene) -> list[str]:
     from hoigen.usertext import plain
 
     if plan.scene_hash is not None and plan.scene_hash != scene.digest():
-        return [f"the scene {plain(scene.label)} has changed since the plan was made in it "
-                "(objects, sizes or the room differ)"]
+        changed = f"the scene {plain(scene.label)} has changed since the plan was made in it (objects, sizes or the room differ)"
+        return [changed]
     room = scene.room.outline().buffer(ROOM_TOLERANCE_M, join_style="mitre")
     problems: list[str] = []
     by_name = {o.name: o for o in scene.objects}
