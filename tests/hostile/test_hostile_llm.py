@@ -83,6 +83,16 @@ def _drip(handler):
             return
 
 
+def send_gzip_garbage(handler):
+    handler.send_response(200)
+    handler.send_header("Content-Type", "application/json")
+    handler.send_header("Content-Encoding", "gzip")
+    body = b"\x1f\x8b\x08 not gzip at all"
+    handler.send_header("Content-Length", str(len(body)))
+    handler.end_headers()
+    handler.wfile.write(body)
+
+
 def _truncated(handler):
     send(handler, 200, b'{"id": "c1", "choi', length=500)
     handler.close_connection = True
@@ -108,8 +118,12 @@ BAD_SERVERS = [
     ("bad_request_echoing_key", json_reply(400, {"error": {"message": f"nope {SECRET}"}}), "HTTP 400", []),
     ("server_error_forever", json_reply(500, {"error": {"message": "down"}}), "HTTP 500", ["--llm-timeout", "2.5"]),
     ("truncated_body", _truncated, "before its answer was complete", ["--llm-timeout", "2.5"]),
-    ("never_answers", _silent, "did not answer", ["--llm-timeout", str(DEADLINE_S)]),
-    ("slow_drip", _drip, "did not answer", ["--llm-timeout", str(DEADLINE_S)]),
+    ("never_answers", _silent, "gave no answer", ["--llm-timeout", str(DEADLINE_S)]),
+    ("slow_drip", _drip, "gave no answer", ["--llm-timeout", str(DEADLINE_S)]),
+    ("malformed_json", lambda h: send(h, 200, b'{"choices": ['), "malformed JSON", []),
+    ("gzip_garbage", lambda h: send_gzip_garbage(h), "could not be decoded", ["--llm-timeout", "2.5"]),
+    ("rate_limited_forever", json_reply(429, {"error": {"message": f"slow down {SECRET}"}}), "HTTP 429",
+     ["--llm-timeout", "2.5"]),
 ]
 
 

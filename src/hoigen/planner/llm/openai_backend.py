@@ -121,8 +121,8 @@ class OpenAIBackend:
     def _deadline_error(self, last_problem: str = "") -> PlanError:
         last = f" (on the last try it {last_problem})" if last_problem else ""
         return PlanError(
-            f"The server at {self._where()} did not answer model '{self.model}' within "
-            f"{self.deadline_s:g} s{last}; check that it is running and reachable, or allow longer with "
+            f"The server at {self._where()} gave no answer for model '{self.model}' within the "
+            f"{self.deadline_s:g} s allowed{last}; check that it is running and reachable, or allow longer with "
             "--llm-timeout SECONDS."
         )
 
@@ -182,6 +182,11 @@ class OpenAIBackend:
             except openai.APITimeoutError:
                 last_problem = f"timed out after {min(self.timeout_s, remaining):g} s"
                 continue
+            except ValueError:  # the client could not parse a JSON body (cut short, malformed)
+                raise PlanError(
+                    f"The server at {self._where()} answered malformed JSON instead of a chat completion; "
+                    "check that --llm-base-url points at its OpenAI-compatible API (usually ending in /v1)."
+                ) from None
             except openai.APIConnectionError as err:
                 last_problem = _connection_problem(err)
                 continue
@@ -268,5 +273,7 @@ def _connection_problem(err) -> str:
         seen.add(id(cause))
         if type(cause).__name__ in ("RemoteProtocolError", "ReadError", "IncompleteRead"):
             return "closed the connection before its answer was complete"
+        if type(cause).__name__ == "DecodingError":
+            return "sent an answer that could not be decoded"
         cause = cause.__cause__ or cause.__context__
     return "could not be connected to"
