@@ -274,6 +274,7 @@ BAD_PLANS = [
     ("goal_floating", _goal([1.5, 1.5, 1.2]), "neither on the floor"),
     ("goal_below_floor", _goal([1.5, 1.5, -0.4]), "neither on the floor"),
     ("approach_leaves_room", _path_point("approach", 0, [-3.0, 1.0]), "outside the room"),
+    ("approach_along_the_wall", _path_point("approach", 1, [0.0, 1.0]), "from a wall"),
     ("carry_leaves_room", _path_point("carry", -1, [2.0, 7.5]), "outside the room"),
     ("path_text", _step_field("carry_path", [["a", "b"], [1, 1]]), "carry_path"),
     ("path_one_point", _step_field("carry_path", [[1, 1]]), "carry_path"),

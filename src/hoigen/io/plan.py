@@ -187,7 +187,11 @@ def scene_problems(plan: Plan, scene: Scene) -> list[str]:
     if plan.scene_hash is not None and plan.scene_hash != scene.digest():
         changed = f"the scene {plain(scene.label)} has changed since the plan was made in it (objects, sizes or the room differ)"
         return [changed]
+    from hoigen.scene.schema import HUMAN_CLEARANCE_M
+
     room = scene.room.outline().buffer(ROOM_TOLERANCE_M, join_style="mitre")
+    # The person walks the approach path: like the scene's human start, it keeps off the walls.
+    walkable = scene.room.outline().buffer(ROOM_TOLERANCE_M - HUMAN_CLEARANCE_M, join_style="mitre")
     problems: list[str] = []
     by_name = {o.name: o for o in scene.objects}
     for k, step in enumerate(plan.steps):
@@ -211,8 +215,12 @@ def scene_problems(plan: Plan, scene: Scene) -> list[str]:
             if pts is None:
                 continue
             outside = [i for i, p in enumerate(pts) if not room.contains(Point(p))]
+            at_wall = [i for i, p in enumerate(pts) if kind == "approach" and not walkable.contains(Point(p))]
             if outside:
                 problems.append(f"{where} {kind}_path[{outside[0]}] lies outside the room")
+            elif at_wall:
+                problems.append(f"{where} approach_path[{at_wall[0]}] is less than {HUMAN_CLEARANCE_M:g} m from a "
+                                "wall, where the person cannot walk")
             elif len(pts) > 1 and not room.contains(LineString(pts)):
                 problems.append(f"{where} {kind}_path crosses a wall of the room")
     if problems:
