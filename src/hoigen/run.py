@@ -89,7 +89,7 @@ def run_pipeline(
     """Run every stage into `out_dir`; `on_stage(name, status)` reports 'start'/'done'/'skipped'.
 
     Every option is checked before the first stage runs. A folder holding a run of another
-    scene, instruction, planner or seed is only replaced with `force`.
+    scene or instruction is only replaced with `force`.
     """
     scene_path = Path(scene_path)
     out_dir = Path(out_dir)
@@ -133,7 +133,8 @@ def run_pipeline(
     notify = on_stage or (lambda name, status: None)
 
     def stage(name: str, inputs_hash: str, outputs: list[str], work: Callable[[], None]) -> None:
-        recorded = manifest["stages"].get(name, {})
+        recorded = manifest["stages"].get(name)
+        recorded = recorded if isinstance(recorded, dict) else {}  # a hand-edited manifest
         have = all((out_dir / o).exists() for o in outputs)
         if not force and have and recorded.get("input_hash") == inputs_hash:
             result.stages.append(StageResult(name, outputs, recorded.get("seconds", 0.0), True))

@@ -243,7 +243,8 @@ class OpenAIBackend:
             )
         if content:
             return content
-        return getattr(message, "refusal", None) or "" if message is not None else ""
+        refusal = getattr(message, "refusal", None)  # a model that declined says why here
+        return refusal if isinstance(refusal, str) else ""
 
 
 class _FormatRefused(Exception):
