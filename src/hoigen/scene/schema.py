@@ -6,6 +6,7 @@ sentence naming the file, the entry and the field, and what to do about it.
 
 from __future__ import annotations
 
+import hashlib
 import json
 import math
 import os
@@ -14,11 +15,21 @@ from typing import Annotated, Any
 
 import numpy as np
 import pydantic
-from pydantic import BaseModel, ConfigDict, PrivateAttr, Strict, StrictBool, StrictStr
-from pydantic import field_validator, model_validator
-from shapely.geometry import Point, Polygon, box as shapely_box
+from pydantic import (
+    BaseModel,
+    ConfigDict,
+    PrivateAttr,
+    Strict,
+    StrictBool,
+    StrictStr,
+    field_validator,
+    model_validator,
+)
+from shapely.geometry import Point, Polygon
+from shapely.geometry import box as shapely_box
 
 from hoigen.errors import SceneError
+from hoigen.io import jsontext
 
 # --- tolerances (metres, square metres) --------------------------------------------------------
 ROOM_TOLERANCE_M = 0.001  # an object may touch the wall within 1 mm
@@ -28,6 +39,7 @@ STACK_TOLERANCE_M = 0.01  # an object stands on a support when its bottom is wit
 HUMAN_CLEARANCE_M = 0.10  # the human's start must be this far from walls and objects
 STEP_ON_HEIGHT_M = 0.03  # objects this flat (a yoga mat) can be stood on
 FRONT_MAX_TILT = 1e-3  # |front_z| / |front| for a front that counts as horizontal
+MAX_ROOM_SIDE_M = 50.0  # a room's extent along x or y (the path planner's grid is sized for this)
 
 Num = Annotated[float, Strict()]  # a JSON number (not a string or bool); finiteness by config
 
@@ -77,6 +89,8 @@ class Room(_Model):
     def _positive_size(cls, v):
         if v is not None and min(v) <= 0:
             raise ValueError(_FIELD_HELP[("room", "size")])
+        if v is not None and max(v) > MAX_ROOM_SIDE_M:
+            raise ValueError(f"size must be at most {MAX_ROOM_SIDE_M:g} m along each side (a room, not a site)")
         return v
 
     @field_validator("polygon")
@@ -90,6 +104,9 @@ class Room(_Model):
         if not poly.is_valid or poly.area <= 0:
             raise ValueError("polygon must be a simple (not self-crossing) outline with positive "
                              "area; list its corners in order around the room")
+        x0, y0, x1, y1 = poly.bounds
+        if max(x1 - x0, y1 - y0) > MAX_ROOM_SIDE_M:
+            raise ValueError(f"polygon must span at most {MAX_ROOM_SIDE_M:g} m along x and y (a room, not a site)")
         return v
 
     @model_validator(mode="after")
@@ -241,6 +258,16 @@ class Scene(_Model):
             path = self._source_dir / path
         return path
 
+    def digest(self) -> str:
+        """sha256 of what the scene says (room, human, objects; mesh paths resolved), so that a
+        copy of the file with other formatting or absolute mesh paths has the same digest."""
+        data = self.model_dump(mode="json")
+        for entry, obj in zip(data["objects"], self.objects):
+            if obj.mesh is not None:
+                entry["mesh"] = str(self.resolve_mesh_path(obj).resolve())
+        text = json.dumps(data, sort_keys=True, separators=(",", ":"), ensure_ascii=True)
+        return hashlib.sha256(text.encode("ascii")).hexdigest()
+
 
 # --- loading ------------------------------------------------------------------------------------
 
@@ -252,11 +279,11 @@ def load_scene(path: str | os.PathLike) -> Scene:
     if not path.is_file():
         raise SceneError(f"scene file {label} not found; check the path.")
     try:
-        text = path.read_text(encoding="utf-8")
+        text = path.read_text(encoding="utf-8-sig")  # a BOM (Windows editors) is fine
     except (OSError, UnicodeDecodeError) as err:
         raise SceneError(f"scene file {label} could not be read ({err}); save it as UTF-8 text.") from err
     try:
-        data = json.loads(text)
+        data = jsontext.loads(text)
     except json.JSONDecodeError as err:
         raise SceneError(f"scene {label} is not valid JSON: {err.msg} at line {err.lineno}, "
                          f"column {err.colno}; fix the syntax there.") from None
