@@ -119,15 +119,13 @@ def render_side_by_side(
     motions must have the same number of frames (cut the reference to the tracked clip first).
     size is the whole picture; each half is (width / 2, height)."""
     path = check_writable(path, force)
-    width, height = _check_size(size)
+    width, height = check_video_options(fps, size)
     if width % 4:
         raise HoigenError(f"--size {width}x{height}: a side-by-side video needs a width divisible by 4 "
                           "(two halves of even width); use e.g. 1280x360.")
     if reference.num_frames != tracked.num_frames:
         raise HoigenError(f"the reference has {reference.num_frames} frames but the tracked motion "
                           f"{tracked.num_frames}; track the whole motion or cut the reference to the clip.")
-    if not isinstance(fps, (int, np.integer)) or not 1 <= fps <= FPS:
-        raise HoigenError(f"--fps {fps} is not a whole number from 1 to {FPS}; pick one in that range.")
     src = sample_frames(reference.num_frames, fps)
     half = (width // 2, height)
     left = PreviewScene(reference, body, scene, half)
