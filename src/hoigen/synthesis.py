@@ -50,7 +50,9 @@ class StepTask:
     """One plan step as a generator sees it: the object (its geometry), its pose now and its
     goal (bottom-centre (3,) metres, scene yaw radians), the planned paths ((N, 2) metres or
     None), `keep_out` (shapely, world: the footprints of every other object where it stands
-    now, which the body must not stand in) and the room's floor polygon."""
+    now, which the body must not stand in), the room's floor polygon, and `others`: every other
+    object that is in the way (not flat enough to step on) as (ObjectGeometry, position (3,),
+    yaw) where it stands now, for generators that keep the body out of the furniture in 3D."""
 
     index: int
     object: str
@@ -64,6 +66,7 @@ class StepTask:
     carry_path: np.ndarray | None
     keep_out: Any
     room: Any
+    others: tuple = ()
 
 
 class InteractionMotion(Protocol):
@@ -138,6 +141,19 @@ def _furniture(scene: Scene, poses: dict, exclude: str):
     return shapely.union_all(parts) if parts else None
 
 
+def _others(scene: Scene, poses: dict, exclude: str) -> tuple:
+    """(ObjectGeometry, position (3,), yaw) of every object but `exclude` that is in the way."""
+    from hoigen.scene import object_geometry
+
+    out = []
+    for o in scene.objects:
+        geom = object_geometry(scene, o.name)
+        if o.name != exclude and geom.height >= STEP_ON_HEIGHT_M:
+            t, yaw = poses[o.name]
+            out.append((geom, np.asarray(t, float), float(yaw)))
+    return tuple(out)
+
+
 def _task(scene: Scene, step: PlanStep, k: int, poses: dict, room) -> StepTask:
     from hoigen.scene import object_geometry
 
@@ -151,7 +167,8 @@ def _task(scene: Scene, step: PlanStep, k: int, poses: dict, room) -> StepTask:
         raise PlanError(f"{where} moves {name!r}, which the scene marks static; re-plan without it.")
     cur_t, cur_yaw = poses[name]
     return StepTask(k, name, step.action, geom, cur_t, cur_yaw, step.goal.t, step.goal.yaw_rad,
-                    step.path("approach"), step.path("carry"), _furniture(scene, poses, exclude=name), room)
+                    step.path("approach"), step.path("carry"), _furniture(scene, poses, exclude=name), room,
+                    _others(scene, poses, exclude=name))
 
 
 def generate(plan: Plan, scene: Scene, body: BodyModel, seed: int = 0,

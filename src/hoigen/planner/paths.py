@@ -603,3 +603,27 @@ def release_point(grid: OccupancyGrid, body: Body, pose: Pose, carry: np.ndarray
         f"no free standing point within {REACH_BANDS_M[-1][1]:.1f} m of {body.name} at its goal "
         f"{_fmt(pose.xy)}"
     )
+
+
+def walk_path(
+    scene: Scene,
+    poses: Mapping[str, Pose],
+    start_xy: Sequence[float],
+    end_xy: Sequence[float],
+    clearance_m: float = HUMAN_RADIUS_M,
+    resolution: float = GRID_RESOLUTION_M,
+) -> np.ndarray | None:
+    """A collision-free walk (waypoints (N, 2), world) from `start_xy` to `end_xy` around the
+    scene with its objects at `poses` (every object's current pose), each obstacle inflated by
+    `clearance_m`; ends inside an inflated obstacle (standing next to a table) are snapped to the
+    nearest free cell and joined straight. None when no such walk exists."""
+    grid = build_grid(scene, poses, clearance_m, resolution=resolution)
+    a = snap_to_free(grid, start_xy, SNAP_RADIUS_M)
+    b = snap_to_free(grid, end_xy, SNAP_RADIUS_M)
+    if a is None or b is None:
+        return None
+    labels = _labels(grid)
+    if labels[a] != labels[b]:
+        return None
+    cells = astar(grid.blocked, a, goal=b)
+    return None if cells is None else _finish(grid, cells, start_xy, end_xy)

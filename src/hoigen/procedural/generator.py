@@ -9,6 +9,7 @@ import numpy as np
 
 from hoigen.clip import Clip
 from hoigen.grasp.provider import make_grasp_provider
+from hoigen.procedural.clearance import Furniture, Obstacle
 from hoigen.procedural.posture import standing_state
 from hoigen.procedural.sequence import (
     Approach,
@@ -45,16 +46,40 @@ class ProceduralGenerator:
         from_xy = path[-1] if path is not None and len(path) else state.trans[-1, :2]
         return choose_approach(self.body, ObjectInfo.from_geometry(task.geometry), task.start_t, task.start_yaw,
                                task.goal_t, task.goal_yaw, from_xy, start_keep_out=task.keep_out,
-                               goal_keep_out=task.keep_out, room=task.room, provider=self.provider)
+                               goal_keep_out=task.keep_out, room=task.room, provider=self.provider,
+                               furniture=furniture_of(task), rng=self.rng)
 
     def navigate(self, state: Clip, task, approach: Approach) -> Clip:
-        return navigate(self.body, state, approach, task.approach_path, rng=self.rng, keep_out=task.keep_out,
-                        room=task.room)
+        """The walk to the approach's standing point, re-planned around the scene as it is now
+        (objects already moved included) from where the person really is; the planned approach
+        path when no such walk is found."""
+        path = self._walk_path(state.trans[-1, :2], approach.stand_xy, task)
+        return navigate(self.body, state, approach, task.approach_path if path is None else path, rng=self.rng,
+                        keep_out=task.keep_out, room=task.room)
+
+    def _walk_path(self, from_xy, to_xy, task):
+        from hoigen.planner.paths import walk_path
+        from hoigen.planner.solver import Pose
+
+        def pose(t, yaw):
+            p = [float(v) for v in t][:3]
+            return Pose(tuple(p + [0.0] * (3 - len(p))), float(yaw))
+
+        poses = {o.name: pose(o.position, o.yaw_rad) for o in self.scene.objects}
+        for g, t, yaw in task.others:
+            poses[g.name] = pose(t, yaw)
+        poses[task.object] = pose(task.start_t, task.start_yaw)
+        return walk_path(self.scene, poses, from_xy, to_xy)
 
     def interact(self, state: Clip, task, approach: Approach) -> Interaction:
         return interact(self.body, state, ObjectInfo.from_geometry(task.geometry), approach, task.start_t,
                         task.start_yaw, task.goal_t, task.goal_yaw, carry_path=task.carry_path, rng=self.rng,
-                        goal_keep_out=task.keep_out)
+                        goal_keep_out=task.keep_out, furniture=furniture_of(task))
 
     def meta(self) -> dict:
         return {"grasp_provider": self.provider.name}
+
+
+def furniture_of(task) -> Furniture:
+    """The step's other objects (StepTask.others) as obstacles the body stays out of."""
+    return Furniture(tuple(Obstacle.of(g, t, yaw) for g, t, yaw in task.others))

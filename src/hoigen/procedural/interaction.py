@@ -20,6 +20,7 @@ from hoigen.body.ik import solve_ik
 from hoigen.body.skeleton import BodyModel
 from hoigen.clip import Clip
 from hoigen.conventions import (
+    FINGER_CHAINS,
     FPS,
     JOINT_INDEX,
     NUM_BODY_JOINTS,
@@ -46,6 +47,7 @@ from hoigen.procedural.fingers import (
     finger_track,
     grasp_clearance,
 )
+from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, body_depth, swing_leg_points
 from hoigen.procedural.posture import (
     ARM_JOINTS,
     clip_fk,
@@ -96,15 +98,60 @@ KNEE_HEIGHT_OF_STATURE = 0.3  # wrists below this (world): the knees are what co
 MIN_STAND_DISTANCE_OF_STATURE = 0.1
 BODY_RADIUS_OF_STATURE = 0.15  # keep-out clearance of the standing body, hands at its sides (~25 cm at 1.70 m)
 KEEP_OUT_SEARCH_M = 1.5
-# A knee/trunk bend s in [0, 1]: the trunk pitches forward by up to TRUNK_PITCH_MAX_DEG (pelvis
-# and spine share it), the pelvis drops by up to KNEE_DROP_OF_LEG of the leg length (knees bend,
-# feet stay planted) and moves back to keep the balance.
-TRUNK_PITCH_MAX_DEG = 85.0
-PELVIS_PITCH_SHARE = 0.55
+# A knee/trunk bend s in [0, 1] of a Posture: the trunk pitches forward by up to its
+# trunk_pitch_max_deg (pelvis and spine share it), the pelvis drops by up to its knee_drop_of_leg
+# of the leg length (knees bend, feet stay planted) and moves back by hip_back_of_stature to keep
+# the balance. NECK_COUNTER_SHARE of the pitch is taken back at the neck (eyes on the hands).
 NECK_COUNTER_SHARE = 0.3
-KNEE_DROP_OF_LEG = 0.62
 KNEE_DROP_EXPONENT = 1.2  # the knees bend mostly in deep reaches
-HIP_BACK_OF_STATURE = 0.07
+MAX_KNEE_DROP_OF_LEG = 0.72  # deeper than this the thighs would press on the calves
+
+
+@dataclass(frozen=True)
+class Posture:
+    """How a person bends to reach down: trunk pitch at full bend (degrees), the pelvis' share
+    of it, the pelvis drop at full bend (fraction of the leg length) and the hips' move back
+    (fraction of stature)."""
+
+    name: str
+    trunk_pitch_max_deg: float
+    pelvis_pitch_share: float
+    knee_drop_of_leg: float
+    hip_back_of_stature: float
+
+
+# Stoop: legs nearly straight, hips back, the trunk folds (leaning over a table, a light thing
+# on a seat); half squat: knees and trunk share the bend; squat: the knees take it, trunk upright-
+# ish (heavy or low things).
+POSTURES = {
+    "stoop": Posture("stoop", 88.0, 0.62, 0.22, 0.11),
+    "half_squat": Posture("half_squat", 85.0, 0.55, 0.62, 0.07),
+    "squat": Posture("squat", 50.0, 0.45, 0.80, 0.035),
+}
+DEFAULT_POSTURE = "half_squat"
+# Which postures people use by how low the hands go (world height / stature) and their odds.
+POSTURE_CHOICES = (
+    (0.30, {"stoop": 0.55, "half_squat": 0.45}),  # a seat, a low table: hands above 30 % of stature
+    (0.0, {"half_squat": 0.45, "squat": 0.40, "stoop": 0.15}),  # near the floor
+)
+HEAVY_KG = 10.0  # heavier things near the floor are lifted from a squat or half squat
+
+
+def choose_posture(body: BodyModel, hand_z_world: float, mass_kg: float = 0.0,
+                   rng: np.random.Generator | None = None) -> str:
+    """The posture to reach hands at `hand_z_world`: the likeliest for that height (rng None) or
+    one drawn by the odds of POSTURE_CHOICES."""
+    h = hand_z_world / body.height_m
+    odds = next(o for lo, o in POSTURE_CHOICES if h >= lo)
+    if mass_kg > HEAVY_KG and h < POSTURE_CHOICES[0][0]:
+        odds = {"squat": 0.6, "half_squat": 0.4}
+    names = list(odds)
+    p = np.array([odds[n] for n in names])
+    if rng is None:
+        return names[int(np.argmax(p))]
+    return names[int(rng.choice(len(names), p=p / p.sum()))]
+
+
 # Bends beyond 1 squat deeper (the trunk pitch stays at its maximum): for things on the floor.
 BEND_CANDIDATES = np.round(np.arange(0.0, 1.31, 0.1), 6)
 # Hands at or above this fraction of stature need no bend; at the floor the full bend.
@@ -121,7 +168,11 @@ RELEASE_OFFSET_M = 0.10  # ... and leaves along it this far, then draws back tow
 RETRACT_FORWARD_OF_STATURE = 0.12  # wrists this far in front of the shoulders before the arms relax
 
 # --- carrying ----------------------------------------------------------------------------------
-CARRY_HAND_HEIGHTS_OF_STATURE = (0.54, 0.57, 0.51, 0.60, 0.64, 0.68, 0.72)
+# Wrist heights to carry at, in preference order: low, the arms hanging with the elbows bent a
+# little (people carry near the waist, not at the chest), higher only when the object would
+# otherwise hang in front of the knees.
+# Candidates that the swinging legs would hit (clearance.swing_leg_points) come last.
+CARRY_HAND_HEIGHTS_OF_STATURE = (0.47, 0.50, 0.53, 0.56, 0.60, 0.64, 0.68, 0.72)
 BELLY_CLEARANCE_OF_STATURE = 0.11  # the object's near face stays this far in front of the pelvis
 CARRY_MIN_FORWARD_OF_STATURE = 0.15
 MIN_LIFT_M = 0.06
@@ -169,12 +220,40 @@ def wrist_rotation_thumb(side: str, palm_in: np.ndarray, thumb_dir: np.ndarray) 
 # --- standing to a grasp --------------------------------------------------------------------
 
 
+@dataclass(frozen=True)
+class Stand:
+    """Where and how to stand to hold an object with a grasp: pelvis xy (2,), heading (scene
+    yaw), the planned knee/trunk bend in `posture`, and how deep (metres, <= 0: clear) the body
+    bent so reaches into the furniture."""
+
+    xy: np.ndarray
+    yaw: float
+    bend: float
+    posture: str
+    depth_m: float
+
+
+# Stepping back from furniture that is in the way: this far at most, in these steps.
+STAND_BACK_MAX_M = 0.45
+STAND_BACK_STEP_M = 0.03
+
+
 def standing_pose(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: float, keep_out=None
                   ) -> tuple[np.ndarray, float, float]:
     """Pelvis xy (2,), heading (scene yaw) and planned knee/trunk bend of the person who
     holds the object with `grasp` at this upright pose: the hands within comfortable reach, the legs
     clear of the object, and the body (radius BODY_RADIUS_OF_STATURE) outside `keep_out`
     (a shapely geometry, world: the table the object goes on, other furniture) if given."""
+    st = stand_for_grasp(grasp, body, obj_t, obj_yaw, keep_out)
+    return st.xy, st.yaw, st.bend
+
+
+def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: float, keep_out=None,
+                    furniture=None, posture: str = DEFAULT_POSTURE) -> Stand:
+    """The Stand of standing_pose, kept clear of `furniture` (procedural.clearance.Furniture,
+    the scene's other objects as they stand now): when the body bent in `posture` would reach
+    into it, the person stands further back (leaning across rather than into a table), trying
+    the other postures too; the clearest stand if none is clear."""
     obj_t = np.asarray(obj_t, float)
     facing = facing_vector(grasp.facing_rad)
     left = np.array([-facing[1], facing[0]])
@@ -183,6 +262,7 @@ def standing_pose(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: flo
              for h in grasp.hands]
     low = obj_t[2] + min(float(h.wrist_t[2]) for h in grasp.hands) < KNEE_HEIGHT_OF_STATURE * body.height_m
     R = rot_z(float(obj_yaw))[:2, :2]
+    yaw = float(obj_yaw + grasp.facing_rad)
 
     def world(distance: float) -> np.ndarray:
         return obj_t[:2] + R @ (mid[:2] - facing * distance + left * grasp.lateral_m)
@@ -196,8 +276,36 @@ def standing_pose(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: flo
             if not zone.contains(Point(*world(float(d)))):
                 outside = float(d)
                 break
-    distance, bend = stand_distance(body, hands, grasp.near_face_m, low, outside)
-    return world(distance), float(obj_yaw + grasp.facing_rad), bend
+    if not furniture:
+        distance, bend = stand_distance(body, hands, grasp.near_face_m, low, outside, posture)
+        return Stand(world(distance), yaw, bend, posture, -np.inf)
+    best = None
+    backs = np.arange(0.0, STAND_BACK_MAX_M + 1e-9, STAND_BACK_STEP_M)
+    for name in [posture] + [p for p in POSTURES if p != posture]:
+        cands = [stand_distance(body, hands, grasp.near_face_m, low, outside + back, name) for back in backs]
+        xys = np.array([world(d) for d, _ in cands])
+        depth = _stand_depths(body, furniture, xys, yaw, np.array([b for _, b in cands]), name)
+        k = int(np.argmax(depth <= CLEARANCE_MARGIN_M)) if (depth <= CLEARANCE_MARGIN_M).any() else None
+        if k is not None:
+            return Stand(xys[k], yaw, cands[k][1], name, float(depth[k]))
+        i = int(np.argmin(depth))
+        if best is None or depth[i] < best.depth_m - 1e-4:
+            best = Stand(xys[i], yaw, cands[i][1], name, float(depth[i]))
+    return best
+
+
+def _stand_depths(body: BodyModel, furniture, xys: np.ndarray, yaw: float, bends: np.ndarray,
+                  posture: str) -> np.ndarray:
+    """How deep (N,) the body standing at xys (N, 2) facing yaw, bent by bends (N,) in `posture`,
+    reaches into the furniture; the arms (which reach for the object) are not counted. The body
+    is posed once per distinct bend at the origin and moved to each standing point."""
+    uniq, inv = np.unique(np.round(bends, 6), return_inverse=True)
+    stance = Stance.of(body, standing_state(body, np.zeros(2), yaw))
+    tr, ro, pb = bent_body(body, stance, uniq, posture=posture)
+    joints, G = body.fk(tr, ro, pb, None)
+    joints, G = np.asarray(joints, float)[inv], np.asarray(G, float)[inv]
+    joints = joints + np.concatenate([xys, np.zeros((len(xys), 1))], axis=1)[:, None]
+    return body_depth(body, furniture, joints, G, skip_joints=_ARM_CHAIN)
 
 
 @dataclass(frozen=True)
@@ -212,14 +320,14 @@ class ReachTable:
     arm_length: float
 
 
-def reach_table(body: BodyModel) -> ReachTable:
-    """The body's ReachTable (built once, kept on the body)."""
-    return body.derived("reach_table", lambda: _build_reach_table(body))
+def reach_table(body: BodyModel, posture: str = DEFAULT_POSTURE) -> ReachTable:
+    """The body's ReachTable in a posture (built once per posture, kept on the body)."""
+    return body.derived(f"reach_table:{posture}", lambda: _build_reach_table(body, posture))
 
 
-def _build_reach_table(body: BodyModel) -> ReachTable:
+def _build_reach_table(body: BodyModel, posture: str) -> ReachTable:
     stance = Stance.of(body, standing_state(body, np.zeros(2), 0.0))
-    tr, ro, pb = bent_body(body, stance, BEND_CANDIDATES)
+    tr, ro, pb = bent_body(body, stance, BEND_CANDIDATES, posture=posture)
     joints, _ = body.fk(tr, ro, pb, None)
     sh = [JOINT_INDEX["left_shoulder"], JOINT_INDEX["right_shoulder"]]
     knee = joints[:, [JOINT_INDEX["left_knee"], JOINT_INDEX["right_knee"]], 1].max(axis=1)
@@ -230,13 +338,13 @@ def _build_reach_table(body: BodyModel) -> ReachTable:
 
 
 def stand_distance(body: BodyModel, hands: list[tuple[str, float, float]], near_face_m: float,
-                   low: bool, min_distance_m: float = 0.0) -> tuple[float, float]:
+                   low: bool, min_distance_m: float = 0.0, posture: str = DEFAULT_POSTURE) -> tuple[float, float]:
     """(distance from the pelvis to the wrists along the heading, planned bend) for wrists at
     (side, lateral offset to the pelvis' left, world height). The least bend (at least the
     natural one for the height) at which the wrists are within reach while the knees (`low`
     objects) or the belly stay clear of the object's near face; the wrists then sit at a
     comfortable reach. min_distance_m: stand at least this far back (something is in the way)."""
-    tab = reach_table(body)
+    tab = reach_table(body, posture)
     s_min = _bend_for_height(body, min(z for _, _, z in hands))
     best = None
     for i, s in enumerate(BEND_CANDIDATES):
@@ -485,6 +593,9 @@ def _plan_pole_grasp(body, mesh, size, toward, object_z, side, sdf) -> Grasp:
 
 SPINE_JOINTS = tuple(JOINT_INDEX[n] for n in ("spine1", "spine2", "spine3"))
 NECK_JOINT = JOINT_INDEX["neck"]
+# The joints whose capsules make up the arms below the shoulders (upper arms, forearms, hands).
+_ARM_CHAIN = tuple(sorted({j for s in SIDES for j in ARM_JOINTS[s][1:]}
+                          | {j for s in SIDES for chain in FINGER_CHAINS[s].values() for j in chain}))
 
 
 @dataclass
@@ -510,24 +621,27 @@ class Stance:
         return float(heading_yaw_from_root(self.root_R))
 
 
-def bent_body(body: BodyModel, stance: Stance, bend: np.ndarray, pose_hand: np.ndarray | None = None
-              ) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+def bent_body(body: BodyModel, stance: Stance, bend: np.ndarray, pose_hand: np.ndarray | None = None,
+              posture: str = DEFAULT_POSTURE) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
     """Body parameters (trans (T, 3), root_orient (T, 3), pose_body (T, 63)) of the stance bent by
-    `bend` (T,) in [0, 1]: trunk pitched forward, knees bent, feet exactly where they were.
-    Arms keep the stance's local rotations. bend 0 gives the stance itself (legs re-solved)."""
+    `bend` (T,) in [0, 1] (a little beyond for the floor) in the named POSTURES entry: trunk
+    pitched forward, knees bent, feet exactly where they were. Arms keep the stance's local
+    rotations. bend 0 gives the stance itself (legs re-solved)."""
+    pst = POSTURES[posture]
     bend = np.atleast_1d(np.asarray(bend, dtype=float))
     T = len(bend)
     H = body.height_m
-    pitch = np.radians(TRUNK_PITCH_MAX_DEG) * np.minimum(bend, 1.0)
-    drop = KNEE_DROP_OF_LEG * leg_geometry(body).leg_length * bend ** KNEE_DROP_EXPONENT
-    back = HIP_BACK_OF_STATURE * H * bend
+    pitch = np.radians(pst.trunk_pitch_max_deg) * np.minimum(bend, 1.0)
+    drop = np.minimum(pst.knee_drop_of_leg * bend ** KNEE_DROP_EXPONENT, MAX_KNEE_DROP_OF_LEG) \
+        * leg_geometry(body).leg_length
+    back = pst.hip_back_of_stature * H * bend
     fwd = facing_vector(stance.yaw)
     trans = np.repeat(stance.trans[None], T, axis=0)
     trans[:, :2] -= back[:, None] * fwd[None]
     trans[:, 2] -= drop
-    root_R = stance.root_R[None] @ rx(PELVIS_PITCH_SHARE * pitch)
+    root_R = stance.root_R[None] @ rx(pst.pelvis_pitch_share * pitch)
     pose = np.repeat(stance.pose_body.reshape(1, NUM_BODY_JOINTS, 3), T, axis=0)
-    spine = rx((1.0 - PELVIS_PITCH_SHARE) * pitch / len(SPINE_JOINTS))
+    spine = rx((1.0 - pst.pelvis_pitch_share) * pitch / len(SPINE_JOINTS))
     for j in SPINE_JOINTS:
         pose[:, j - 1] = matrix_to_axis_angle(axis_angle_to_matrix(stance.pose_body.reshape(-1, 3)[j - 1]) @ spine)
     neck = rx(-NECK_COUNTER_SHARE * pitch)
@@ -625,7 +739,9 @@ class Manipulation:
 
     obj_t (3,), obj_R (3, 3): the object's current pose (updated by the blocks); hold: the
     object's pose in the lead wrist's frame while carried (set by `lift`); bend: the current
-    knee/trunk bend; stance: the planted feet it bends over.
+    knee/trunk bend; stance: the planted feet it bends over; posture: how the body bends
+    (POSTURES; set per pick-up and put-down); furniture: the scene around (clearance.Furniture)
+    that bends and reaches keep the body out of.
     """
 
     body: BodyModel
@@ -639,6 +755,9 @@ class Manipulation:
     stance: Stance | None = None
     hold: tuple[np.ndarray, np.ndarray] | None = None
     arm_rest: np.ndarray = field(default_factory=relaxed_pose_body)
+    posture: str = DEFAULT_POSTURE
+    furniture: object = None
+    sdf: MeshSDF | None = None
 
     @property
     def lead(self) -> str:
@@ -681,17 +800,22 @@ class Manipulation:
         cands = BEND_CANDIDATES[BEND_CANDIDATES >= s_min - 1e-9]
         if len(cands) == 0:
             cands = BEND_CANDIDATES[-1:]
-        tr, ro, pb = bent_body(body, stance, cands)
-        joints, _ = body.fk(tr, ro, pb, None)
-        arm = reach_table(body).arm_length
+        tr, ro, pb = bent_body(body, stance, cands, posture=self.posture)
+        joints, G = body.fk(tr, ro, pb, None)
+        arm = reach_table(body, self.posture).arm_length
         reach = np.zeros(len(cands))
         for tg in targets_list:
             for side, (p, _) in tg.items():
                 sh = joints[:, ARM_JOINTS[side][1]]
                 reach = np.maximum(reach, np.linalg.norm(sh - p[None], axis=-1))
-        ok = np.flatnonzero(reach <= MAX_REACH_OF_ARM * arm)
-        first = int(ok[0]) if len(ok) else int(np.argmin(reach))
-        pick = sorted({first, min(first + 1, len(cands) - 1), min(first + 2, len(cands) - 1)})
+        # Bends that would put the trunk or legs into the furniture are not taken (unless all do).
+        clear = body_depth(body, self.furniture, joints, G, skip_joints=_ARM_CHAIN) <= CLEARANCE_MARGIN_M \
+            if self.furniture else np.ones(len(cands), bool)
+        if not clear.any():
+            clear[:] = True
+        ok = np.flatnonzero((reach <= MAX_REACH_OF_ARM * arm) & clear)
+        first = int(ok[0]) if len(ok) else int(np.argmin(np.where(clear, reach, np.inf)))
+        pick = [first] + [int(i) for i in np.flatnonzero(clear)[np.flatnonzero(clear) > first][:2]]
         tr, ro, pb = tr[pick], ro[pick], pb[pick]
         cands = cands[pick]
         n = len(cands)
@@ -718,9 +842,9 @@ class Manipulation:
         lo, hi = min(s_from, s_to), max(s_from, s_to)
         cands = BEND_CANDIDATES[(BEND_CANDIDATES >= lo - 1e-9) & (BEND_CANDIDATES <= hi + 1e-9)]
         cands = np.unique(np.concatenate([cands, [lo, hi]]))
-        tr, ro, pb = bent_body(body, stance, cands)
+        tr, ro, pb = bent_body(body, stance, cands, posture=self.posture)
         joints, _ = body.fk(tr, ro, pb, None)
-        arm = reach_table(body).arm_length
+        arm = reach_table(body, self.posture).arm_length
         dist = np.zeros((T, len(cands)))
         z = np.full(T, np.inf)
         for side, (p, _) in targets.items():
@@ -760,7 +884,7 @@ class Manipulation:
         # frames 0..n1: bend and swing the arms (local slerp) to the pre-grasp pose
         u1 = minimum_jerk(np.linspace(0.0, 1.0, n1 + 1))
         bend_t = np.concatenate([bend * u1, np.full(n2, bend)])
-        tr, ro, pb = bent_body(body, self.stance, bend_t)
+        tr, ro, pb = bent_body(body, self.stance, bend_t, posture=self.posture)
         arms = _slerp_pose(s0.pose_body[0], pre_arm, u1, self.arm_ids)
         pb[: n1 + 1] = _splice(pb[: n1 + 1], arms, self.arm_ids)
         hands = self._fingers(s0.pose_hand[0], T, T - 1, None)
@@ -793,8 +917,11 @@ class Manipulation:
         if self.grasp.style == "one_hand":
             forward0 = max(forward0, ONE_HAND_CARRY_FORWARD_OF_STATURE * H)
         lift_z = float(hands_mid[2]) + MIN_LIFT_M
-        out = []
         pel = stance.trans[:2]
+        legs, leg_r = swing_leg_points(body)
+        legs = legs @ rot_z(stance.yaw).T + np.array([pel[0], pel[1], 0.0])  # world, at this stance
+        sdf = self.sdf if self.sdf is not None else MeshSDF(self.mesh)
+        out, hit = [], []
         cur_fwd = float((hands_mid[:2] - pel) @ fwd)
         for hz in CARRY_HAND_HEIGHTS_OF_STATURE:
             for df in (0.0, 0.04, 0.08, -0.03):
@@ -803,8 +930,9 @@ class Manipulation:
                 delta[:2] = fwd * (forward0 + df - cur_fwd)
                 delta[2] = z - hands_mid[2]
                 t = self.obj_t + delta
-                out.append((t, self.grasp.wrists_world(t, self.obj_R)))
-        return out
+                clear = float((sdf((legs - t) @ self.obj_R) - leg_r).min()) >= CLEARANCE_MARGIN_M
+                (out if clear else hit).append((t, self.grasp.wrists_world(t, self.obj_R)))
+        return out + hit
 
     def lift(self, start: Clip) -> Clip:
         """Hold a moment, then lift the object to the carry pose while standing up; the object
@@ -813,9 +941,9 @@ class Manipulation:
         s0 = start.frame(-1)
         stance = self.stance or Stance.of(body, s0)
         cands = self._carry_targets(stance)
-        tr1, ro1, pb1 = bent_body(body, stance, np.zeros(1))
+        tr1, ro1, pb1 = bent_body(body, stance, np.zeros(1), posture=self.posture)
         joints, _ = body.fk(tr1, ro1, pb1, None)
-        arm = reach_table(body).arm_length
+        arm = reach_table(body, self.posture).arm_length
         reach = np.array([max(float(np.linalg.norm(joints[0, ARM_JOINTS[sd][1]] - c[1][sd][0])) for sd in c[1])
                           for c in cands])
         feasible = np.flatnonzero(reach <= COMFORT_REACH_OF_ARM * arm)
@@ -843,7 +971,7 @@ class Manipulation:
         obj_t[:, 2] += w_z * (carry_t - self.obj_t)[2]
         obj_R = np.repeat(self.obj_R[None], T, 0)
         tr, ro, pb = bent_body(body, stance, self._bend_profile(stance, self.grasp.wrists_world(obj_t, obj_R),
-                                                                  self.bend, 0.0))
+                                                                  self.bend, 0.0), posture=self.posture)
         init = _splice(pb, _slerp_pose(s0.pose_body[0], carry_arm, w, self.arm_ids), self.arm_ids)
         hands = np.repeat(hand[None], T, 0)
         tg = self.grasp.wrists_world(obj_t, obj_R)
@@ -915,7 +1043,7 @@ class Manipulation:
         obj_R = slerp_matrices(np.broadcast_to(R_now, (T, 3, 3)), np.broadcast_to(goal_R, (T, 3, 3)), w_xy)
         obj_t[-1], obj_R[-1] = goal_t, goal_R
         tr, ro, pb = bent_body(body, self.stance, self._bend_profile(self.stance, self.grasp.wrists_world(obj_t, obj_R),
-                                                                       0.0, bend))
+                                                                       0.0, bend), posture=self.posture)
         init = _splice(pb, _slerp_pose(s0.pose_body[0], goal_arm, w, self.arm_ids), self.arm_ids)
         hands = np.repeat(hand[None], T, 0)
         sol, _ = solve_arms(body, tr, ro, init, hands, self.grasp.wrists_world(obj_t, obj_R))
@@ -965,7 +1093,7 @@ class Manipulation:
             p1 = p + (self.obj_R @ self.grasp.hand(sd).normal) * RELEASE_OFFSET_M + np.array([0.0, 0.0, 0.02])
             # ... to RETRACT_FORWARD_OF_STATURE in front of the shoulders (which a bent trunk
             # carries forward), never closer: an arm folded up to the shoulder flips its elbow.
-            tab = reach_table(body)
+            tab = reach_table(body, self.posture)
             shoulder_fwd = float(np.interp(self.bend, BEND_CANDIDATES, tab.forward))
             ahead = float((p1 - stance.trans) @ fwd)
             p2 = p1 - fwd * max(0.0, ahead - shoulder_fwd - RETRACT_FORWARD_OF_STATURE * body.height_m)
@@ -975,7 +1103,7 @@ class Manipulation:
         T = n_ik + nu
         hands = np.concatenate([hands, np.repeat(hands[-1:], T - len(hands), 0)])
         bend_t = np.concatenate([np.full(n_ik, self.bend), self.bend * (1.0 - u3[1:])])
-        tr, ro, pb = bent_body(body, stance, bend_t)
+        tr, ro, pb = bent_body(body, stance, bend_t, posture=self.posture)
         init = _splice(pb[:n_ik], np.broadcast_to(s0.pose_body[0], (n_ik, 63)), self.arm_ids)
         sol, _ = solve_arms(body, tr[:n_ik], ro[:n_ik], init, hands[:n_ik], away)
         pb[:n_ik] = sol

@@ -22,10 +22,14 @@ from hoigen.geometry.rotations import (
 )
 from hoigen.grasp.provider import GraspProvider, GraspRequest, make_grasp_provider
 from hoigen.grasp.types import Grasp
+from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, Furniture
 from hoigen.procedural.interaction import (
     BODY_RADIUS_OF_STATURE,
+    DEFAULT_POSTURE,
     Manipulation,
-    standing_pose,
+    Stand,
+    choose_posture,
+    stand_for_grasp,
 )
 from hoigen.procedural.locomotion import walk
 from hoigen.scene.mesh import MeshSDF
@@ -54,12 +58,14 @@ class ObjectInfo:
     mesh: trimesh.Trimesh
     support_z_m: float | None = None
     sdf: MeshSDF | None = None
+    mass_kg: float = 0.0
 
     @classmethod
     def from_geometry(cls, geom) -> "ObjectInfo":
         """From a scene.objects.ObjectGeometry."""
         top = None if geom.support is None else float(geom.support.z_m)
-        return cls(geom.name, geom.category, np.asarray(geom.size, float), geom.mesh, top, geom.sdf)
+        return cls(geom.name, geom.category, np.asarray(geom.size, float), geom.mesh, top, geom.sdf,
+                   float(geom.mass_kg))
 
 
 @dataclass
@@ -149,12 +155,13 @@ def carry_waypoints(carry_path, hold_offset_xy: np.ndarray) -> np.ndarray | None
 
 @dataclass
 class Approach:
-    """The grasp choice of one step: the grasp and the pelvis pose (xy (2,), scene yaw) to stand
-    at for the pick-up."""
+    """The grasp choice of one step: the grasp, the pelvis pose (xy (2,), scene yaw) to stand
+    at for the pick-up and the posture to bend in (interaction.POSTURES)."""
 
     grasp: Grasp
     stand_xy: np.ndarray
     stand_yaw: float
+    posture: str = DEFAULT_POSTURE
 
 
 # The named parts of an interaction clip, in order; consecutive parts share their boundary frame.
@@ -205,14 +212,24 @@ def join_parts(named: list[tuple[str, Clip]]) -> tuple[Clip, dict[str, tuple[int
 
 def choose_approach(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, goal_t, goal_yaw: float,
                     from_xy: np.ndarray, variation: GraspVariation | None = None, *, start_keep_out=None,
-                    goal_keep_out=None, room=None, provider: GraspProvider | None = None) -> Approach:
+                    goal_keep_out=None, room=None, provider: GraspProvider | None = None,
+                    furniture: Furniture | None = None, rng: np.random.Generator | None = None) -> Approach:
     """The grasp choice: which side of the object to stand at (facing the person coming from
-    `from_xy`, (2,) world, if both standing points are free), with which grasp."""
+    `from_xy`, (2,) world, if both standing points are free), with which grasp, and how to bend
+    for it (a posture drawn by `rng` for the hands' height; the likeliest without one), the
+    body kept out of `furniture` (the scene's other objects as they stand now)."""
     toward = toward_local(np.asarray(start_t, float), start_yaw, from_xy)
-    grasp, xy, yaw = choose_grasp(body, obj, np.asarray(start_t, float), start_yaw, np.asarray(goal_t, float),
-                                  goal_yaw, toward, variation or GraspVariation(), start_keep_out, goal_keep_out,
-                                  room, provider=provider)
-    return Approach(grasp, xy, yaw)
+    grasp, stand = choose_grasp(body, obj, np.asarray(start_t, float), start_yaw, np.asarray(goal_t, float),
+                                goal_yaw, toward, variation or GraspVariation(), start_keep_out, goal_keep_out,
+                                room, provider=provider, furniture=furniture, rng=rng)
+    return Approach(grasp, stand.xy, stand.yaw, stand.posture)
+
+
+def _posture_for(body: BodyModel, grasp: Grasp, obj: ObjectInfo, obj_z: float,
+                 rng: np.random.Generator | None) -> str:
+    """The posture to reach the grasp's hands with the object's bottom at height obj_z."""
+    hand_z = float(obj_z) + min(float(h.wrist_t[2]) for h in grasp.hands)
+    return choose_posture(body, hand_z, obj.mass_kg, rng)
 
 
 def navigate(body: BodyModel, start: Clip, approach: Approach, approach_path=None, *, speed_mps: float = 1.1,
@@ -235,7 +252,8 @@ def navigate(body: BodyModel, start: Clip, approach: Approach, approach_path=Non
 
 def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, start_t, start_yaw: float,
              goal_t, goal_yaw: float, *, carry_path=None, speed_mps: float = 1.1, motion_speed: float = 1.0,
-             step_away: bool = True, rng: np.random.Generator | None = None, goal_keep_out=None) -> Interaction:
+             step_away: bool = True, rng: np.random.Generator | None = None, goal_keep_out=None,
+             furniture: Furniture | None = None) -> Interaction:
     """Reach and grasp the object from `start`'s last frame (standing at the approach's pose),
     lift it, carry it along `carry_path` (the object's centre path; its interior points are
     followed) to the standing pose from which it lands exactly at the goal, put it down, release
@@ -243,10 +261,13 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     start_t = np.asarray(start_t, float)
     goal_t = np.asarray(goal_t, float)
     grasp = approach.grasp
-    m = Manipulation(body, obj.name, obj.mesh, grasp, start_t.copy(), rot_z(float(start_yaw)), speed=motion_speed)
+    m = Manipulation(body, obj.name, obj.mesh, grasp, start_t.copy(), rot_z(float(start_yaw)), speed=motion_speed,
+                     posture=approach.posture, furniture=furniture, sdf=obj.sdf)
     reach = m.reach(start)
     lift = m.lift(reach)
-    end_xy, end_yaw, _ = standing_pose(grasp, body, goal_t, goal_yaw, goal_keep_out)
+    end = stand_for_grasp(grasp, body, goal_t, goal_yaw, goal_keep_out, furniture,
+                          _posture_for(body, grasp, obj, float(goal_t[2]), rng))
+    end_xy, end_yaw = end.xy, end.yaw
     pelvis_xy = lift.trans[-1, :2]
     fwd = facing_vector(float(heading_yaw_from_root(_root_R(lift))))
     left = np.array([-fwd[1], fwd[0]])
@@ -255,6 +276,7 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     carry_walk = walk_to(body, lift, carry_waypoints(carry_path, hold_offset), end_xy, end_yaw,
                          speed_mps * CARRY_SPEED_OF_WALK, rng, upper_body_hold=True)
     carry = m.carry(carry_walk)
+    m.posture = end.posture
     put = m.put_down(carry, goal_t, rot_z(float(goal_yaw)))
     release = m.release(put)
     named = [("reach", reach), ("lift", lift), ("carry", carry), ("put_down", put), ("release", release)]
@@ -273,7 +295,8 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
                          speed_mps: float = 1.1, motion_speed: float = 1.0, step_away: bool = True,
                          variation: GraspVariation | None = None, rng: np.random.Generator | None = None,
                          toward_xy: np.ndarray | None = None, start_keep_out=None, goal_keep_out=None,
-                         room=None, provider: GraspProvider | None = None) -> InteractionResult:
+                         room=None, provider: GraspProvider | None = None,
+                         furniture: Furniture | None = None) -> InteractionResult:
     """The whole interaction with one object, from `start`'s last frame (standing): the grasp
     choice, the navigation and the interaction of one step in one clip (the corpus' unit).
 
@@ -285,8 +308,9 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
     speed_mps: walking speed; motion_speed: speed factor of the reach / lift / put-down blocks.
     start_keep_out, goal_keep_out: shapely geometries (world) the body must not stand in at the
     pick-up and at the put-down (other furniture, the table the object goes on); room: the floor
-    polygon. The side to grasp from is the one facing the approach whose standing points are
-    free, else the freest. The object lands exactly at the goal pose.
+    polygon; furniture: the other objects (clearance.Furniture) the body stays out of while
+    reaching and putting down. The side to grasp from is the one facing the approach whose
+    standing points are free, else the freest. The object lands exactly at the goal pose.
     """
     s0 = start.frame(-1)
     if toward_xy is None:
@@ -294,12 +318,12 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
             else s0.trans[0, :2]
     approach = choose_approach(body, obj, start_t, start_yaw, goal_t, goal_yaw, toward_xy, variation,
                                start_keep_out=start_keep_out, goal_keep_out=goal_keep_out, room=room,
-                               provider=provider)
+                               provider=provider, furniture=furniture, rng=rng)
     nav = navigate(body, s0, approach, approach_path, speed_mps=speed_mps, rng=rng, keep_out=start_keep_out,
                    room=room)
     inter = interact(body, nav, obj, approach, start_t, start_yaw, goal_t, goal_yaw, carry_path=carry_path,
                      speed_mps=speed_mps, motion_speed=motion_speed, step_away=step_away, rng=rng,
-                     goal_keep_out=goal_keep_out)
+                     goal_keep_out=goal_keep_out, furniture=furniture)
     clip = concat([nav, inter.clip])
     nav_end = nav.num_frames
     shift = nav_end - 1  # interaction frame i is clip frame shift + i
@@ -324,16 +348,19 @@ def _clearance(xy: np.ndarray, keep_out, room, radius: float) -> float:
 
 def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, goal_t, goal_yaw: float,
                  toward: np.ndarray, variation: GraspVariation, start_keep_out=None, goal_keep_out=None,
-                 room=None, provider: GraspProvider | None = None) -> tuple[Grasp, np.ndarray, float]:
-    """The grasp (and the pick-up standing pose) to use: sides are tried starting from the one
+                 room=None, provider: GraspProvider | None = None, furniture: Furniture | None = None,
+                 rng: np.random.Generator | None = None) -> tuple[Grasp, Stand]:
+    """The grasp (and the pick-up Stand) to use: sides are tried starting from the one
     facing `toward` (object frame), turning by quarter turns, until both standing points (pick-up
-    and put-down) are clear of the keep-out zones and inside the room; else the clearest.
+    and put-down) are clear of the keep-out zones, inside the room, and the body bent there stays
+    out of `furniture`; else the clearest.
     provider: who plans the grasp from each side (default: the rule-based one); NoGraspError when
-    no side can be grasped."""
+    no side can be grasped. rng: draws the pick-up posture (interaction.choose_posture)."""
     provider = provider or make_grasp_provider("rule")
     # The same clearance standing_pose keeps (less a centimetre of its search step).
     radius = BODY_RADIUS_OF_STATURE * body.height_m - 0.01
     best, best_score, last_err = None, -np.inf, None
+    posture = None
     for k in range(4):
         c, s_ = np.cos(k * np.pi / 2), np.sin(k * np.pi / 2)
         t = np.array([c * toward[0] - s_ * toward[1], s_ * toward[0] + c * toward[1]])
@@ -346,15 +373,18 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
         except NoGraspError as err:
             last_err = err
             continue
-        xy0, yaw0, _ = standing_pose(g, body, start_t, start_yaw, start_keep_out)
-        if start_keep_out is None and goal_keep_out is None and room is None:
-            return g, xy0, yaw0
-        xy1, _, _ = standing_pose(g, body, goal_t, goal_yaw, goal_keep_out)
-        score = min(_clearance(xy0, start_keep_out, room, radius), _clearance(xy1, goal_keep_out, room, radius))
+        if posture is None:  # drawn once, so that the draw does not depend on the side tried
+            posture = _posture_for(body, g, obj, float(start_t[2]), rng)
+        st0 = stand_for_grasp(g, body, start_t, start_yaw, start_keep_out, furniture, posture)
+        if start_keep_out is None and goal_keep_out is None and room is None and not furniture:
+            return g, st0
+        st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, furniture, posture)
+        score = min(_clearance(st0.xy, start_keep_out, room, radius), _clearance(st1.xy, goal_keep_out, room, radius),
+                    -max(st0.depth_m - CLEARANCE_MARGIN_M, st1.depth_m - CLEARANCE_MARGIN_M, 0.0) * 10.0)
         if score >= 0.0:
-            return g, xy0, yaw0
+            return g, st0
         if score > best_score:
-            best, best_score = (g, xy0, yaw0), score
+            best, best_score = (g, st0), score
     if best is None:
         raise NoGraspError(str(last_err) if last_err else "no grasp found")
     return best

@@ -1,0 +1,174 @@
+"""Body-scene clearance of the procedural generator: how deep the body's capsules reach into the
+furniture around them, so that the standing spot, the reach pose and the put-down keep every
+body part out of tables, shelves and chairs (leaning over a table rather than into it).
+
+The body is its capsules (body.skeleton.Capsules) sampled along their axes; the furniture is the
+scene's other objects at their current poses, each with its exact mesh SDF (scene.mesh.MeshSDF)
+and an axis-aligned box in its own frame that prunes the points far from it.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from hoigen.body.skeleton import BodyModel
+from hoigen.conventions import FINGER_CHAINS, SIDES, WRIST
+from hoigen.geometry.rotations import rot_z
+from hoigen.scene.mesh import MeshSDF
+
+# Points per capsule axis (both ends included): with capsule radii of 3-9 cm, 4 samples leave
+# at most a few millimetres of the surface between the sample spheres uncovered.
+AXIS_SAMPLES = 4
+# A body part this close to furniture counts as touching it; deeper is in the way.
+CLEARANCE_MARGIN_M = 0.01
+
+
+@dataclass(frozen=True)
+class Obstacle:
+    """One piece of furniture: its SDF (object frame) and pose (rotation (3, 3), translation (3,)),
+    and its object-frame bounds lo, hi (3,)."""
+
+    name: str
+    sdf: MeshSDF
+    R: np.ndarray
+    t: np.ndarray
+    lo: np.ndarray
+    hi: np.ndarray
+
+    @classmethod
+    def of(cls, geometry, position, yaw_rad: float) -> "Obstacle":
+        """From a scene.objects.ObjectGeometry at an upright pose (position (3,), yaw)."""
+        lo, hi = np.asarray(geometry.mesh.bounds, float)
+        return cls(geometry.name, geometry.sdf, rot_z(float(yaw_rad)), np.asarray(position, float)[:3], lo, hi)
+
+
+@dataclass(frozen=True)
+class Furniture:
+    """The obstacles a body must stay out of (possibly none)."""
+
+    obstacles: tuple[Obstacle, ...] = ()
+
+    def __bool__(self) -> bool:
+        return bool(self.obstacles)
+
+    def depth(self, points: np.ndarray, radius: np.ndarray | float = 0.0) -> np.ndarray:
+        """How deep (metres, > 0 inside) spheres at `points` (..., 3) of `radius` (...) reach into
+        the nearest obstacle: radius minus the signed distance; -inf far from everything."""
+        pts = np.asarray(points, float)
+        shape = pts.shape[:-1]
+        flat = pts.reshape(-1, 3)
+        rad = np.broadcast_to(np.asarray(radius, float), shape).reshape(-1)
+        out = np.full(len(flat), -np.inf)
+        reach = float(rad.max()) if len(rad) else 0.0
+        for ob in self.obstacles:
+            local = (flat - ob.t) @ ob.R
+            near = np.all((local > ob.lo - reach) & (local < ob.hi + reach), axis=1)
+            if near.any():
+                out[near] = np.maximum(out[near], rad[near] - ob.sdf(local[near]))
+        return out.reshape(shape)
+
+
+@dataclass(frozen=True)
+class BodySamples:
+    """Sample spheres on the body's capsules: joint (S,) whose frame holds each, local (S, 3)
+    point in that frame, radius (S,), capsule (S,) index, and per capsule whether it belongs to
+    each hand (hand (2, L) bool, SIDES order)."""
+
+    joint: np.ndarray
+    local: np.ndarray
+    radius: np.ndarray
+    capsule: np.ndarray
+    hand: np.ndarray
+
+    def world(self, joints: np.ndarray, global_R: np.ndarray) -> np.ndarray:
+        """Sample centres (..., S, 3) for FK joints (..., 55, 3) and rotations (..., 55, 3, 3)."""
+        R = global_R[..., self.joint, :, :]
+        return joints[..., self.joint, :] + np.einsum("...sij,sj->...si", R, self.local)
+
+
+def body_samples(body: BodyModel) -> BodySamples:
+    """The body's BodySamples (built once, kept on the body)."""
+    return body.derived("clearance_samples", lambda: _build_samples(body))
+
+
+def _build_samples(body: BodyModel) -> BodySamples:
+    caps = body.capsules
+    start = caps.start.detach().cpu().double().numpy()
+    end = caps.end.detach().cpu().double().numpy()
+    joint = caps.joint.detach().cpu().numpy()
+    radius = caps.radius.detach().cpu().double().numpy()
+    w = np.linspace(0.0, 1.0, AXIS_SAMPLES)
+    local = start[:, None] + (end - start)[:, None] * w[None, :, None]  # (L, A, 3)
+    L = len(radius)
+    hand = np.zeros((2, L), bool)
+    for k, side in enumerate(SIDES):
+        js = {WRIST[side], *(j for chain in FINGER_CHAINS[side].values() for j in chain)}
+        hand[k] = np.isin(joint, sorted(js))
+    return BodySamples(np.repeat(joint, AXIS_SAMPLES), local.reshape(-1, 3), np.repeat(radius, AXIS_SAMPLES),
+                       np.repeat(np.arange(L), AXIS_SAMPLES), hand)
+
+
+def body_depth(body: BodyModel, furniture: Furniture, joints: np.ndarray, global_R: np.ndarray,
+               skip_hands: tuple[str, ...] = (), skip_joints: tuple[int, ...] = ()) -> np.ndarray:
+    """Deepest penetration (T,) (metres; <= 0 clear) of the body posed by FK output joints
+    (T, 55, 3), global_R (T, 55, 3, 3) into `furniture`. Not counted: the capsules of the hands
+    in `skip_hands` (they are meant to touch what they hold or lean on) and those held by the
+    joints in `skip_joints`."""
+    T = len(joints)
+    if not furniture:
+        return np.full(T, -np.inf)
+    smp = body_samples(body)
+    keep = ~np.isin(smp.joint, list(skip_joints))
+    for side in skip_hands:
+        keep &= ~smp.hand[SIDES.index(side)][smp.capsule]
+    pts = smp.world(np.asarray(joints, float), np.asarray(global_R, float))[:, keep]
+    return furniture.depth(pts, np.broadcast_to(smp.radius[keep], pts.shape[:-1])).max(axis=1)
+
+
+def object_depth(furniture: Furniture, points_local: np.ndarray, obj_t: np.ndarray, obj_R: np.ndarray) -> np.ndarray:
+    """Deepest penetration (T,) of an object's surface points (P, 3) (object frame) posed at
+    obj_t (T, 3), obj_R (T, 3, 3) into `furniture`."""
+    if not furniture:
+        return np.full(len(obj_t), -np.inf)
+    pts = np.asarray(obj_t, float)[:, None] + np.einsum("tij,pj->tpi", np.asarray(obj_R, float), points_local)
+    return furniture.depth(pts).max(axis=1)
+
+
+# Walking swings each thigh forward by up to ~30 deg of hip flexion with the knee bent ~40 deg
+# (Winter's gait data); a carried object must stay clear of the legs in that pose.
+SWING_HIP_FLEXION_RAD = np.radians(32.0)
+SWING_KNEE_FLEXION_RAD = np.radians(40.0)
+
+
+def swing_leg_points(body: BodyModel) -> tuple[np.ndarray, np.ndarray]:
+    """Sample centres (S, 3) on both thighs and shanks at the front of a walking swing, in the
+    pelvis' heading frame (pelvis at the origin at standing height, facing +y, z up), and their
+    radii (S,). Built once per body."""
+    return body.derived("swing_leg_points", lambda: _build_swing(body))
+
+
+def _build_swing(body: BodyModel) -> tuple[np.ndarray, np.ndarray]:
+    from hoigen.conventions import JOINT_INDEX
+    from hoigen.geometry.rotations import matrix_to_axis_angle
+    from hoigen.procedural.posture import relaxed_pose_body, rx, standing_state
+
+    c = standing_state(body, np.zeros(2), 0.0)
+    pose = c.pose_body[0].reshape(-1, 3).copy()
+    smp = body_samples(body)
+    pts, rad = [], []
+    for side in SIDES:
+        p = relaxed_pose_body().reshape(-1, 3)
+        p[:] = pose
+        hip, knee = JOINT_INDEX[f"{side}_hip"], JOINT_INDEX[f"{side}_knee"]
+        p[hip - 1] = matrix_to_axis_angle(rx(-SWING_HIP_FLEXION_RAD))
+        p[knee - 1] = matrix_to_axis_angle(rx(SWING_KNEE_FLEXION_RAD))
+        joints, G = body.fk(c.trans, c.root_orient, p.reshape(1, -1), None)
+        w = smp.world(np.asarray(joints, float), np.asarray(G, float))[0]
+        legs = np.isin(smp.joint, [hip, knee])
+        pts.append(w[legs] - np.array([0.0, 0.0, 0.0]))
+        rad.append(smp.radius[legs])
+    pts = np.concatenate(pts)
+    pts[:, :2] -= c.trans[0, :2]
+    return pts, np.concatenate(rad)
