@@ -72,7 +72,9 @@ def test_posture_follows_the_height_and_varies_across_seeds(body):
     H = body.height_m
     assert choose_posture(body, 0.95 * 0.47 * H) in ("stoop", "half_squat")
     floor = {choose_posture(body, 0.05, 2.0, np.random.default_rng(s)) for s in range(40)}
-    assert floor >= {"squat", "half_squat"} and floor <= set(POSTURES)
+    assert floor == {"squat", "half_squat"}  # nobody reaches the floor with straight legs
+    low = {choose_posture(body, 0.2 * H, 2.0, np.random.default_rng(s)) for s in range(60)}
+    assert low == set(POSTURES)
     heavy = {choose_posture(body, 0.05, 25.0, np.random.default_rng(s)) for s in range(40)}
     assert heavy <= {"squat", "half_squat"}  # nobody stoops for a heavy thing on the floor
 

@@ -163,11 +163,14 @@ def _interaction(index: int, seed: int, rng: np.random.Generator):
                   "objects": objects}
     scene = parse_scene(scene_dict, check_geometry=False)
     info = ObjectInfo.from_geometry(object_geometry(scene, "object"))
-    keep = {}
+    from hoigen.procedural.clearance import Furniture, Obstacle
+
+    keep, obstacles = {}, []
     for role in supports:
         g = object_geometry(scene, f"{role}_support")
         o = scene.object(f"{role}_support")
         keep[role] = g.footprint(o.position, o.yaw_rad)
+        obstacles.append(Obstacle.of(g, np.asarray(o.position, float), o.yaw_rad))
     carry_path = [start_t[:2], goal_t[:2]]
     if rng.random() < 0.6:
         mid = 0.5 * (start_t[:2] + goal_t[:2])
@@ -183,7 +186,8 @@ def _interaction(index: int, seed: int, rng: np.random.Generator):
     res = interaction_sequence(
         body, start, info, start_t, start_yaw, goal_t, goal_yaw, carry_path=np.array(carry_path),
         speed_mps=float(rng.uniform(*WALK_SPEED_RANGE_MPS)), motion_speed=float(rng.uniform(*MOTION_SPEED_RANGE)),
-        variation=variation, rng=rng, start_keep_out=keep.get("start"), goal_keep_out=keep.get("goal"))
+        variation=variation, rng=rng, start_keep_out=keep.get("start"), goal_keep_out=keep.get("goal"),
+        furniture=Furniture(tuple(obstacles)))
     clip = res.clip
     names = [o["name"] for o in objects]
     T = clip.num_frames

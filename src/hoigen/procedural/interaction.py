@@ -104,7 +104,7 @@ KEEP_OUT_SEARCH_M = 1.5
 # the balance. NECK_COUNTER_SHARE of the pitch is taken back at the neck (eyes on the hands).
 NECK_COUNTER_SHARE = 0.3
 KNEE_DROP_EXPONENT = 1.2  # the knees bend mostly in deep reaches
-MAX_KNEE_DROP_OF_LEG = 0.72  # deeper than this the thighs would press on the calves
+MAX_KNEE_DROP_OF_LEG = 0.86  # deeper than this the thighs would press on the calves
 
 
 @dataclass(frozen=True)
@@ -126,13 +126,14 @@ class Posture:
 POSTURES = {
     "stoop": Posture("stoop", 88.0, 0.62, 0.22, 0.11),
     "half_squat": Posture("half_squat", 85.0, 0.55, 0.62, 0.07),
-    "squat": Posture("squat", 50.0, 0.45, 0.80, 0.035),
+    "squat": Posture("squat", 68.0, 0.45, 0.85, 0.035),
 }
 DEFAULT_POSTURE = "half_squat"
 # Which postures people use by how low the hands go (world height / stature) and their odds.
 POSTURE_CHOICES = (
     (0.30, {"stoop": 0.55, "half_squat": 0.45}),  # a seat, a low table: hands above 30 % of stature
-    (0.0, {"half_squat": 0.45, "squat": 0.40, "stoop": 0.15}),  # near the floor
+    (0.15, {"half_squat": 0.5, "squat": 0.3, "stoop": 0.2}),  # a low box, a bin's rim
+    (0.0, {"half_squat": 0.6, "squat": 0.4}),  # at the floor: nobody reaches it with straight legs
 )
 HEAVY_KG = 10.0  # heavier things near the floor are lifted from a squat or half squat
 
@@ -276,22 +277,31 @@ def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: f
             if not zone.contains(Point(*world(float(d)))):
                 outside = float(d)
                 break
-    if not furniture:
-        distance, bend = stand_distance(body, hands, grasp.near_face_m, low, outside, posture)
-        return Stand(world(distance), yaw, bend, posture, -np.inf)
-    best = None
-    backs = np.arange(0.0, STAND_BACK_MAX_M + 1e-9, STAND_BACK_STEP_M)
-    for name in [posture] + [p for p in POSTURES if p != posture]:
-        cands = [stand_distance(body, hands, grasp.near_face_m, low, outside + back, name) for back in backs]
-        xys = np.array([world(d) for d, _ in cands])
-        depth = _stand_depths(body, furniture, xys, yaw, np.array([b for _, b in cands]), name)
-        k = int(np.argmax(depth <= CLEARANCE_MARGIN_M)) if (depth <= CLEARANCE_MARGIN_M).any() else None
-        if k is not None:
-            return Stand(xys[k], yaw, cands[k][1], name, float(depth[k]))
+    # A posture from which the wrists cannot be reached at all (a squat for a mat on the floor)
+    # gives way to the next; with furniture around, the first clear stand of any posture.
+    order = [posture] + [p for p in POSTURES if p != posture]
+    best, fallback = None, None
+    for name in order:
+        d0, b0, ok = _stand_search(body, hands, grasp.near_face_m, low, outside, name)
+        if fallback is None:
+            fallback = Stand(world(d0), yaw, b0, name, -np.inf)
+        if not ok:
+            continue
+        if not furniture:
+            return Stand(world(d0), yaw, b0, name, -np.inf)
+        backs = np.arange(0.0, STAND_BACK_MAX_M + 1e-9, STAND_BACK_STEP_M)
+        cands = [_stand_search(body, hands, grasp.near_face_m, low, outside + back, name) for back in backs]
+        keep = [c for c in cands if c[2]]
+        xys = np.array([world(d) for d, _, _ in keep])
+        depth = _stand_depths(body, furniture, xys, yaw, np.array([b for _, b, _ in keep]), name)
+        clear = np.flatnonzero(depth <= CLEARANCE_MARGIN_M)
+        if len(clear):
+            k = int(clear[0])
+            return Stand(xys[k], yaw, keep[k][1], name, float(depth[k]))
         i = int(np.argmin(depth))
         if best is None or depth[i] < best.depth_m - 1e-4:
-            best = Stand(xys[i], yaw, cands[i][1], name, float(depth[i]))
-    return best
+            best = Stand(xys[i], yaw, keep[i][1], name, float(depth[i]))
+    return best or fallback
 
 
 def _stand_depths(body: BodyModel, furniture, xys: np.ndarray, yaw: float, bends: np.ndarray,
@@ -339,11 +349,19 @@ def _build_reach_table(body: BodyModel, posture: str) -> ReachTable:
 
 def stand_distance(body: BodyModel, hands: list[tuple[str, float, float]], near_face_m: float,
                    low: bool, min_distance_m: float = 0.0, posture: str = DEFAULT_POSTURE) -> tuple[float, float]:
+    """(distance, bend) of _stand_search: where to stand and how far to bend for the wrists."""
+    return _stand_search(body, hands, near_face_m, low, min_distance_m, posture)[:2]
+
+
+def _stand_search(body: BodyModel, hands: list[tuple[str, float, float]], near_face_m: float,
+                  low: bool, min_distance_m: float = 0.0, posture: str = DEFAULT_POSTURE
+                  ) -> tuple[float, float, bool]:
     """(distance from the pelvis to the wrists along the heading, planned bend) for wrists at
     (side, lateral offset to the pelvis' left, world height). The least bend (at least the
     natural one for the height) at which the wrists are within reach while the knees (`low`
     objects) or the belly stay clear of the object's near face; the wrists then sit at a
-    comfortable reach. min_distance_m: stand at least this far back (something is in the way)."""
+    comfortable reach. min_distance_m: stand at least this far back (something is in the way).
+    The third value says whether the wrists are within reach at all (else the nearest miss)."""
     tab = reach_table(body, posture)
     s_min = _bend_for_height(body, min(z for _, _, z in hands))
     best = None
@@ -361,10 +379,10 @@ def stand_distance(body: BodyModel, hands: list[tuple[str, float, float]], near_
         clear = (tab.knee_forward[i] + KNEE_CLEARANCE_M) if low else BELLY_CLEARANCE_OF_STATURE * body.height_m
         need = max(near_face_m + clear, MIN_STAND_DISTANCE_OF_STATURE * body.height_m, min_distance_m)
         if d_max >= need:
-            return float(np.clip(d_comf, need, d_max)), float(s)
+            return float(np.clip(d_comf, need, d_max)), float(s), True
         if best is None or d_max > best[0]:
             best = (d_max, float(s))
-    return float(max(best[0], MIN_STAND_DISTANCE_OF_STATURE * body.height_m)), best[1]
+    return float(max(best[0], MIN_STAND_DISTANCE_OF_STATURE * body.height_m)), best[1], False
 
 
 def grasp_style(category: str, size: np.ndarray) -> str:
@@ -808,14 +826,21 @@ class Manipulation:
             for side, (p, _) in tg.items():
                 sh = joints[:, ARM_JOINTS[side][1]]
                 reach = np.maximum(reach, np.linalg.norm(sh - p[None], axis=-1))
-        # Bends that would put the trunk or legs into the furniture are not taken (unless all do).
-        clear = body_depth(body, self.furniture, joints, G, skip_joints=_ARM_CHAIN) <= CLEARANCE_MARGIN_M \
-            if self.furniture else np.ones(len(cands), bool)
-        if not clear.any():
-            clear[:] = True
-        ok = np.flatnonzero((reach <= MAX_REACH_OF_ARM * arm) & clear)
-        first = int(ok[0]) if len(ok) else int(np.argmin(np.where(clear, reach, np.inf)))
-        pick = [first] + [int(i) for i in np.flatnonzero(clear)[np.flatnonzero(clear) > first][:2]]
+        # Reaching comes first; among the bends that reach, those that would put the trunk or legs
+        # into the furniture are not taken (unless all do: then the least deep).
+        reach_ok = reach <= MAX_REACH_OF_ARM * arm
+        depth = body_depth(body, self.furniture, joints, G, skip_joints=_ARM_CHAIN) if self.furniture \
+            else np.full(len(cands), -np.inf)
+        good = reach_ok & (depth <= CLEARANCE_MARGIN_M)
+        if good.any():
+            first = int(np.argmax(good))
+        elif reach_ok.any():
+            good = reach_ok
+            first = int(np.flatnonzero(reach_ok)[np.argmin(depth[reach_ok])])
+        else:
+            good = np.ones(len(cands), bool)
+            first = int(np.argmin(reach))
+        pick = [first] + [int(i) for i in np.flatnonzero(good)[np.flatnonzero(good) > first][:2]]
         tr, ro, pb = tr[pick], ro[pick], pb[pick]
         cands = cands[pick]
         n = len(cands)
@@ -827,6 +852,10 @@ class Manipulation:
             errs.append(err)
             sols.append(sol)
         worst = np.max(errs, axis=0)
+        if worst.min() >= REACH_OK_M and self.posture != DEFAULT_POSTURE:
+            # The posture cannot bring the hands there after all: bend the usual way instead.
+            self.posture = DEFAULT_POSTURE
+            return self._search_bend(targets_list, stance, arm_init, hand_pose)
         good = np.flatnonzero(worst < REACH_OK_M)
         i = int(good[0]) if len(good) else int(np.argmin(worst))
         return float(cands[i]), [s[i] for s in sols]

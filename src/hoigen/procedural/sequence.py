@@ -229,6 +229,9 @@ def _posture_for(body: BodyModel, grasp: Grasp, obj: ObjectInfo, obj_z: float,
                  rng: np.random.Generator | None) -> str:
     """The posture to reach the grasp's hands with the object's bottom at height obj_z."""
     hand_z = float(obj_z) + min(float(h.wrist_t[2]) for h in grasp.hands)
+    if all(h.normal[2] > 0.7 for h in grasp.hands) and hand_z < 0.15 * body.height_m:
+        # Palms down on something flat at the floor (a mat): only the half squat gets them there.
+        return DEFAULT_POSTURE
     return choose_posture(body, hand_z, obj.mass_kg, rng)
 
 
