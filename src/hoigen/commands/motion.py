@@ -38,6 +38,39 @@ def _quality_table(quality: dict, title: str):
     return q
 
 
+# `hoigen eval motion --bounds`: which tables of metrics.bounds decide the exit code.
+EVAL_BOUND_SETS = ("all", "quality", "naturalness")
+
+
+def _naturalness_table(checks: dict, title: str):
+    from rich.table import Table
+
+    from hoigen.metrics.naturalness import describe_where
+
+    t = Table(title=title)
+    t.add_column("figure", no_wrap=True)
+    for col in ("value", "bound", "ok", "where"):
+        t.add_column(col)
+    for name, c in checks.items():
+        value = "n/a" if c["value"] is None else f"{c['value']:.4g}"
+        ok = "" if not c["bound"] else "[green]yes[/]" if c["ok"] else "[red]no[/]"
+        t.add_row(name, value, c["bound"], ok, describe_where(c["where"]))
+    return t
+
+
+def _naturalness_stats_table(natural: dict, title: str):
+    from rich.table import Table
+
+    t = Table(title=title)
+    t.add_column("naturalness figure", no_wrap=True)
+    for col in ("worst", "mean", "measured", "bound", "ok"):
+        t.add_column(col)
+    for name, f in natural.items():
+        ok = "" if not f["bound"] else "[green]yes[/]" if f["ok"] else "[red]no[/]"
+        t.add_row(name, f"{f['worst']:.4g}", f"{f['mean']:.4g}", str(f["measured"]), f["bound"], ok)
+    return t
+
+
 def register(app: typer.Typer) -> None:
     eval_app = subgroup(app, "eval", "Evaluate a stage against the paper's metrics.")
 
@@ -45,9 +78,27 @@ def register(app: typer.Typer) -> None:
     def eval_motion(
         run_dir: Path = typer.Argument(..., help="Run folder (or a motion.npz beside plan.json and scene.json)."),
         tracked: bool = typer.Option(False, "--tracked", help="Check tracked.npz instead of motion.npz."),
+        as_json: bool = typer.Option(False, "--json", help="Print every figure as JSON instead of tables."),
+        bounds: str = typer.Option("all", "--bounds",
+                                   help="Which bounds decide the exit code: all, quality or naturalness."),
     ) -> None:
-        """Check a run's motion against the quality bounds (foot sliding, contact, goals, speeds)."""
-        from hoigen.data.stats import quality_figures, sequence_quality
+        """Check a run's motion against the quality bounds (foot sliding, contact, goals, speeds)
+        and the naturalness bounds (furniture, turning, gait, fingertips); exit 1 if one fails."""
+        import json
+        import math
+
+        from hoigen.errors import HoigenError
+
+        if bounds not in EVAL_BOUND_SETS:
+            raise HoigenError(f"--bounds {bounds!r} is not a set of bounds; choose one of "
+                              f"{', '.join(EVAL_BOUND_SETS)}.")
+
+        from hoigen.data.stats import (
+            naturalness_checks,
+            quality_figures,
+            sequence_naturalness,
+            sequence_quality,
+        )
         from hoigen.io.rundir import load_run
         from hoigen.metrics.bounds import QUALITY_BOUNDS, meets_bound
 
@@ -57,8 +108,24 @@ def register(app: typer.Typer) -> None:
         figures = quality_figures(*sequence_quality(motion, run.body, run.scene, goals))
         quality = {name: {"worst": float(v), "mean": float(v), "bound": " ".join(map(str, QUALITY_BOUNDS[name])),
                           "ok": meets_bound(name, v)} for name, v in figures.items()}
-        console.print(_quality_table(quality, f"motion quality of {run_dir} ({motion.num_frames} frames)"))
-        if not all(f["ok"] for f in quality.values()):
+        natural = naturalness_checks(sequence_naturalness(motion, run.body, run.scene))
+        quality_ok = all(f["ok"] for f in quality.values())
+        natural_ok = all(f["ok"] for f in natural.values())
+        ok = {"all": quality_ok and natural_ok, "quality": quality_ok, "naturalness": natural_ok}[bounds]
+        if as_json:
+            def finite(v):
+                return v if v is None or math.isfinite(v) else None
+
+            report = {"run": str(run_dir), "frames": motion.num_frames, "fps": motion.fps, "bounds": bounds, "ok": ok,
+                      "quality_ok": quality_ok, "naturalness_ok": natural_ok,
+                      "quality": {n: {"value": finite(f["worst"]), "bound": f["bound"], "ok": f["ok"]}
+                                  for n, f in quality.items()},
+                      "naturalness": natural}
+            typer.echo(json.dumps(report, indent=1))
+        else:
+            console.print(_quality_table(quality, f"motion quality of {run_dir} ({motion.num_frames} frames)"))
+            console.print(_naturalness_table(natural, "naturalness"))
+        if not ok:
             raise typer.Exit(1)
 
     @app.command("synthesize")
@@ -119,7 +186,7 @@ def register(app: typer.Typer) -> None:
         all_: bool = typer.Option(False, "--all", help="Check the quality bounds on every sequence."),
         as_json: bool = typer.Option(False, "--json", help="Print the figures as JSON."),
     ) -> None:
-        """Counts, durations, contact ratios and quality figures (against the bounds) of a corpus."""
+        """Counts, durations, contact ratios, quality and naturalness figures (against the bounds) of a corpus."""
         import json
 
         from rich.table import Table
@@ -146,6 +213,11 @@ def register(app: typer.Typer) -> None:
         if "quality" in stats:
             console.print(_quality_table(stats["quality"], f"quality over {stats['quality_sequences']} sequences"))
             for bad in stats["failing"]:
+                console.print(f"[red]{bad['id']}[/] breaks {', '.join(bad['bounds'])}", highlight=False)
+        if "naturalness" in stats:
+            console.print(_naturalness_stats_table(stats["naturalness"],
+                                                   f"naturalness over {stats['quality_sequences']} sequences"))
+            for bad in stats["naturalness_failing"]:
                 console.print(f"[red]{bad['id']}[/] breaks {', '.join(bad['bounds'])}", highlight=False)
 
     @data_app.command("features")
