@@ -269,7 +269,9 @@ def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: f
         return obj_t[:2] + R @ (mid[:2] - facing * distance + left * grasp.lateral_m)
 
     outside = 0.0
-    if keep_out is not None and not keep_out.is_empty:
+    # With the furniture known in 3D, the body may come closer than the flat keep-out allows
+    # (the thighs under a tabletop's edge, the trunk leaning over it) as long as it stays out.
+    if not furniture and keep_out is not None and not keep_out.is_empty:
         from shapely.geometry import Point
 
         zone = keep_out.buffer(BODY_RADIUS_OF_STATURE * body.height_m)
