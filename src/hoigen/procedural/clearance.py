@@ -53,6 +53,14 @@ class Furniture:
     def __bool__(self) -> bool:
         return bool(self.obstacles)
 
+    def plus(self, name: str, mesh, sdf: MeshSDF | None, position, yaw_rad: float) -> "Furniture":
+        """These obstacles and one more: `mesh` (object frame; its SDF, built if None) upright at
+        `position` (3,), `yaw_rad` (e.g. the object being picked up, for the legs and trunk)."""
+        lo, hi = np.asarray(mesh.bounds, float)
+        ob = Obstacle(name, sdf if sdf is not None else MeshSDF(mesh), rot_z(float(yaw_rad)),
+                      np.asarray(position, float)[:3], lo, hi)
+        return Furniture(self.obstacles + (ob,))
+
     def depth(self, points: np.ndarray, radius: np.ndarray | float = 0.0) -> np.ndarray:
         """How deep (metres, > 0 inside) spheres at `points` (..., 3) of `radius` (...) reach into
         the nearest obstacle: radius minus the signed distance; -inf far from everything."""

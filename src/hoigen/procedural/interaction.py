@@ -38,16 +38,17 @@ from hoigen.geometry.rotations import (
     heading_yaw_from_root,
     matrix_to_axis_angle,
     rot_z,
+    yaw_from_matrix,
 )
 from hoigen.grasp.provider import GraspRequest
 from hoigen.grasp.types import Grasp, HandGrasp
+from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, body_depth, swing_leg_points
 from hoigen.procedural.fingers import (
     HAND_REACH_M,
     close_fingers,
     finger_track,
     grasp_clearance,
 )
-from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, body_depth, swing_leg_points
 from hoigen.procedural.posture import (
     ARM_JOINTS,
     clip_fk,
@@ -188,6 +189,10 @@ PUT_DOWN_S = (0.9, 0.5)
 RELEASE_S = 0.4
 RETRACT_S = 0.4
 STAND_UP_S = (0.6, 0.5)
+
+
+def _yaw_of(R: np.ndarray) -> float:
+    return float(yaw_from_matrix(np.asarray(R, float)))
 
 
 def _unit(v: np.ndarray) -> np.ndarray:
@@ -810,7 +815,8 @@ class Manipulation:
         return out
 
     def _search_bend(self, targets_list: list[dict[str, tuple[np.ndarray, np.ndarray]]], stance: Stance,
-                     arm_init: np.ndarray, hand_pose: np.ndarray) -> tuple[float, list[np.ndarray]]:
+                     arm_init: np.ndarray, hand_pose: np.ndarray, obj_pose: tuple[np.ndarray, np.ndarray]
+                     ) -> tuple[float, list[np.ndarray]]:
         """The least bend (at least the natural one for the hand height) at which every target
         set is reached, and the arm solutions (63,) for each set. The shoulders of the bent
         candidates say which bends can reach at all; IK then tries the first few of those."""
@@ -831,7 +837,9 @@ class Manipulation:
         # Reaching comes first; among the bends that reach, those that would put the trunk or legs
         # into the furniture are not taken (unless all do: then the least deep).
         reach_ok = reach <= MAX_REACH_OF_ARM * arm
-        depth = body_depth(body, self.furniture, joints, G, skip_joints=_ARM_CHAIN) if self.furniture \
+        around = self.furniture.plus(self.name, self.mesh, self.sdf, obj_pose[0], _yaw_of(obj_pose[1])) \
+            if self.furniture else None
+        depth = body_depth(body, around, joints, G, skip_joints=_ARM_CHAIN) if around \
             else np.full(len(cands), -np.inf)
         good = reach_ok & (depth <= CLEARANCE_MARGIN_M)
         if good.any():
@@ -857,7 +865,7 @@ class Manipulation:
         if worst.min() >= REACH_OK_M and self.posture != DEFAULT_POSTURE:
             # The posture cannot bring the hands there after all: bend the usual way instead.
             self.posture = DEFAULT_POSTURE
-            return self._search_bend(targets_list, stance, arm_init, hand_pose)
+            return self._search_bend(targets_list, stance, arm_init, hand_pose, obj_pose)
         good = np.flatnonzero(worst < REACH_OK_M)
         i = int(good[0]) if len(good) else int(np.argmin(worst))
         return float(cands[i]), [s[i] for s in sols]
@@ -908,7 +916,7 @@ class Manipulation:
                   for s, (p, R) in grasp_tg.items()}
         hand_grasp = self._hand_poses(s0.pose_hand[0])
         bend, (pre_arm, grasp_arm) = self._search_bend([pre_tg, grasp_tg], self.stance, s0.pose_body[0],
-                                                       s0.pose_hand[0])
+                                                       s0.pose_hand[0], (self.obj_t, self.obj_R))
         n1 = _frames(REACH_S[0] + REACH_S[1] * bend, self.speed)
         n2 = _frames(FINAL_APPROACH_S, self.speed)
         T = n1 + n2 + 1
@@ -1059,7 +1067,7 @@ class Manipulation:
             t_now, R_now = self.obj_t, self.obj_R
         goal_tg = self.grasp.wrists_world(goal_t, goal_R)
         hand = s0.pose_hand[0]
-        bend, (goal_arm,) = self._search_bend([goal_tg], self.stance, s0.pose_body[0], hand)
+        bend, (goal_arm,) = self._search_bend([goal_tg], self.stance, s0.pose_body[0], hand, (goal_t, goal_R))
         n = _frames(PUT_DOWN_S[0] + PUT_DOWN_S[1] * bend, self.speed)
         T = n + 1
         u = np.linspace(0.0, 1.0, T)

@@ -225,6 +225,14 @@ def choose_approach(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float,
     return Approach(grasp, stand.xy, stand.yaw, stand.posture)
 
 
+def _with(furniture: Furniture | None, obj: ObjectInfo, t, yaw: float) -> Furniture | None:
+    """The furniture plus the object itself at (t, yaw): the legs and trunk stay out of what the
+    hands reach for too (the knees of a squat in front of a box)."""
+    if furniture is None:
+        return None
+    return furniture.plus(obj.name, obj.mesh, obj.sdf, t, yaw)
+
+
 def _posture_for(body: BodyModel, grasp: Grasp, obj: ObjectInfo, obj_z: float,
                  rng: np.random.Generator | None) -> str:
     """The posture to reach the grasp's hands with the object's bottom at height obj_z."""
@@ -268,7 +276,7 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
                      posture=approach.posture, furniture=furniture, sdf=obj.sdf)
     reach = m.reach(start)
     lift = m.lift(reach)
-    end = stand_for_grasp(grasp, body, goal_t, goal_yaw, goal_keep_out, furniture,
+    end = stand_for_grasp(grasp, body, goal_t, goal_yaw, goal_keep_out, _with(furniture, obj, goal_t, goal_yaw),
                           _posture_for(body, grasp, obj, float(goal_t[2]), rng))
     end_xy, end_yaw = end.xy, end.yaw
     pelvis_xy = lift.trans[-1, :2]
@@ -378,10 +386,12 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
             continue
         if posture is None:  # drawn once, so that the draw does not depend on the side tried
             posture = _posture_for(body, g, obj, float(start_t[2]), rng)
-        st0 = stand_for_grasp(g, body, start_t, start_yaw, start_keep_out, furniture, posture)
+        st0 = stand_for_grasp(g, body, start_t, start_yaw, start_keep_out, _with(furniture, obj, start_t, start_yaw),
+                              posture)
         if start_keep_out is None and goal_keep_out is None and room is None and not furniture:
             return g, st0
-        st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, furniture, posture)
+        st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, _with(furniture, obj, goal_t, goal_yaw),
+                              posture)
         score = min(_clearance(st0.xy, start_keep_out, room, radius), _clearance(st1.xy, goal_keep_out, room, radius),
                     -max(st0.depth_m - CLEARANCE_MARGIN_M, st1.depth_m - CLEARANCE_MARGIN_M, 0.0) * 10.0)
         if score >= 0.0:
