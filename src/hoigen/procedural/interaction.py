@@ -24,6 +24,7 @@ from hoigen.conventions import (
     FPS,
     JOINT_INDEX,
     NUM_BODY_JOINTS,
+    NUM_JOINTS,
     REFERENCE_HEIGHT_M,
     SIDES,
     WRIST,
@@ -309,6 +310,21 @@ def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: f
         if best is None or depth[i] < best.depth_m - 1e-4:
             best = Stand(xys[i], yaw, keep[i][1], name, float(depth[i]))
     return best or fallback
+
+
+def arms_depth(body: BodyModel, grasp: Grasp, stand: Stand, furniture, obj_t: np.ndarray, obj_yaw: float) -> float:
+    """How deep (metres) the upper arms and forearms reach into `furniture` (which should hold
+    the object itself) when the person at `stand` holds the object at (obj_t, obj_yaw) with
+    `grasp` (arm IK at the grasp): an arm that would pass through a chair's backrest to reach
+    its seat rules that side out. The hands are not counted (they touch the object)."""
+    stance = Stance.of(body, standing_state(body, stand.xy, stand.yaw))
+    tr, ro, pb = bent_body(body, stance, np.array([stand.bend]), posture=stand.posture)
+    tg = grasp.wrists_world(np.asarray(obj_t, float), rot_z(float(obj_yaw)))
+    hand = np.zeros((1, 90))
+    sol, _ = solve_arms(body, tr, ro, pb, hand, {sd: (p[None], R[None]) for sd, (p, R) in tg.items()})
+    joints, G = body.fk(tr, ro, sol, None)
+    not_arms = tuple(j for j in range(NUM_JOINTS) if j not in _UPPER_ARMS)
+    return float(body_depth(body, furniture, joints, G, skip_joints=not_arms)[0])
 
 
 def _stand_depths(body: BodyModel, furniture, xys: np.ndarray, yaw: float, bends: np.ndarray,
@@ -618,6 +634,8 @@ def _plan_pole_grasp(body, mesh, size, toward, object_z, side, sdf) -> Grasp:
 
 SPINE_JOINTS = tuple(JOINT_INDEX[n] for n in ("spine1", "spine2", "spine3"))
 NECK_JOINT = JOINT_INDEX["neck"]
+# The joints holding the upper-arm and forearm capsules.
+_UPPER_ARMS = tuple(j for s in ("left", "right") for j in (JOINT_INDEX[f"{s}_shoulder"], JOINT_INDEX[f"{s}_elbow"]))
 # The joints whose capsules make up the arms below the shoulders (upper arms, forearms, hands).
 _ARM_CHAIN = tuple(sorted({j for s in SIDES for j in ARM_JOINTS[s][1:]}
                           | {j for s in SIDES for chain in FINGER_CHAINS[s].values() for j in chain}))

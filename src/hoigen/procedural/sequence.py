@@ -25,6 +25,7 @@ from hoigen.grasp.types import Grasp
 from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, Furniture
 from hoigen.procedural.interaction import (
     BODY_RADIUS_OF_STATURE,
+    arms_depth,
     DEFAULT_POSTURE,
     Manipulation,
     Stand,
@@ -45,6 +46,7 @@ MIN_WALK_M = 0.03
 MIN_TURN_RAD = np.radians(3.0)
 LEAD_IN_M = 0.5  # the last stretch of the approach, walked straight at the object
 BODY_CLEARANCE_OF_STATURE = 0.08  # a standing point this close to furniture or walls is in the way
+ARM_CLEARANCE_M = 0.02  # arms reaching deeper than this into the object or furniture rule a side out
 
 @dataclass
 class ObjectInfo:
@@ -394,6 +396,9 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
                               posture)
         score = min(_clearance(st0.xy, start_keep_out, room, radius), _clearance(st1.xy, goal_keep_out, room, radius),
                     -max(st0.depth_m - CLEARANCE_MARGIN_M, st1.depth_m - CLEARANCE_MARGIN_M, 0.0) * 10.0)
+        if score >= 0.0 and furniture is not None:
+            arms = arms_depth(body, g, st0, _with(furniture, obj, start_t, start_yaw), start_t, start_yaw)
+            score = min(score, -max(arms - ARM_CLEARANCE_M, 0.0) * 10.0)
         if score >= 0.0:
             return g, st0
         if score > best_score:
