@@ -338,7 +338,13 @@ def _stand_depths(body: BodyModel, furniture, xys: np.ndarray, yaw: float, bends
     joints, G = body.fk(tr, ro, pb, None)
     joints, G = np.asarray(joints, float)[inv], np.asarray(G, float)[inv]
     joints = joints + np.concatenate([xys, np.zeros((len(xys), 1))], axis=1)[:, None]
-    return body_depth(body, furniture, joints, G, skip_joints=_ARM_CHAIN)
+    bent = body_depth(body, furniture, joints, G, skip_joints=_ARM_CHAIN)
+    # The last steps of the walk there swing the legs forward of the stand (a knee into a seat).
+    legs, leg_r = swing_leg_points(body)
+    legs = legs @ rot_z(yaw).T
+    walking = furniture.depth(legs[None] + np.concatenate([xys, np.zeros((len(xys), 1))], axis=1)[:, None],
+                              np.broadcast_to(leg_r, (len(xys), len(leg_r)))).max(axis=1)
+    return np.maximum(bent, walking)
 
 
 @dataclass(frozen=True)
