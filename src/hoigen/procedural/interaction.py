@@ -241,7 +241,7 @@ class Stand:
 
 
 # Stepping back from furniture that is in the way: this far at most, in these steps.
-STAND_BACK_MAX_M = 0.45
+STAND_BACK_MAX_M = 0.6
 STAND_BACK_STEP_M = 0.03
 
 
@@ -298,7 +298,7 @@ def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: f
         if not furniture:
             return Stand(world(d0), yaw, b0, name, -np.inf)
         backs = np.arange(0.0, STAND_BACK_MAX_M + 1e-9, STAND_BACK_STEP_M)
-        cands = [_stand_search(body, hands, grasp.near_face_m, low, outside + back, name) for back in backs]
+        cands = [_stand_search(body, hands, grasp.near_face_m, low, max(outside, d0) + back, name) for back in backs]
         keep = [c for c in cands if c[2]]
         xys = np.array([world(d) for d, _, _ in keep])
         depth = _stand_depths(body, furniture, xys, yaw, np.array([b for _, b, _ in keep]), name)

@@ -394,7 +394,9 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
             return g, st0
         st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, _with(furniture, obj, goal_t, goal_yaw),
                               posture)
-        score = min(_clearance(st0.xy, start_keep_out, room, radius), _clearance(st1.xy, goal_keep_out, room, radius),
+        # With the furniture known in 3D its stand depths decide; the flat keep-out only without it.
+        k0, k1 = (None, None) if furniture is not None else (start_keep_out, goal_keep_out)
+        score = min(_clearance(st0.xy, k0, room, radius), _clearance(st1.xy, k1, room, radius),
                     -max(st0.depth_m - CLEARANCE_MARGIN_M, st1.depth_m - CLEARANCE_MARGIN_M, 0.0) * 10.0)
         if score >= 0.0 and furniture is not None:
             arms = arms_depth(body, g, st0, _with(furniture, obj, start_t, start_yaw), start_t, start_yaw)
