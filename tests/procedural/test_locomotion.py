@@ -3,18 +3,25 @@ with planted feet that do not slide, feet above the floor, human joint speeds an
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
 from hoigen.body.skeleton import default_body, params_to_local_rotmats
+from hoigen.clip import Clip, concat
 from hoigen.conventions import ANKLE, WRIST, facing_vector
-from hoigen.geometry.rotations import axis_angle_to_matrix, heading_rotation, heading_yaw_from_root, wrap_angle
+from hoigen.geometry.rotations import (
+    axis_angle_to_matrix,
+    heading_rotation,
+    heading_yaw_from_root,
+    wrap_angle,
+)
 from hoigen.metrics.motion import (
     angular_speed_violations,
     foot_slide_per_contact_frame,
     joint_speed_violations,
 )
-from hoigen.clip import Clip, concat
 from hoigen.procedural.locomotion import gait_params, stand_still, turn_in_place, walk
 from hoigen.procedural.posture import (
     clip_fk,
@@ -66,7 +73,7 @@ def assert_quality(body, clip: Clip, start: Clip) -> None:
     assert not turn, [str(v) for v in turn[:5]]
     assert ((clip.contacts[:, 2] + clip.contacts[:, 3]) > 0).all(), "a frame with both feet in the air"
     onsets = swing_onsets(clip.contacts)
-    assert all(a[1] != b[1] for a, b in zip(onsets, onsets[1:])), f"steps do not alternate: {onsets}"
+    assert all(a[1] != b[1] for a, b in itertools.pairwise(onsets)), f"steps do not alternate: {onsets}"
     # Ends standing: both feet down for the last frames, side by side.
     assert (clip.contacts[-5:, 2:] == 1).all()
     ankle_gap = np.linalg.norm(joints[-1, ANKLE["left"], :2] - joints[-1, ANKLE["right"], :2])
@@ -187,7 +194,7 @@ def test_upper_body_hold_keeps_the_hands_rigid_and_carries_objects(body):
     rel_t = np.einsum("tji,tj->ti", G[:, L], joints[:, R] - joints[:, L])
     assert np.abs(rel_R - rel_R[0]).max() < 1e-6
     assert np.abs(rel_t - rel_t[0]).max() < 1e-6
-    obj_t, obj_R = clip.objects["box"]
+    obj_t, _obj_R = clip.objects["box"]
     in_wrist = np.einsum("tji,tj->ti", G[:, L], obj_t - joints[:, L])
     assert np.abs(in_wrist - in_wrist[0]).max() < 1e-6
     assert np.linalg.norm(obj_t[-1, :2] - obj_t[0, :2]) > 2.0

@@ -12,12 +12,13 @@ with analytic IK and adds arm swing. numpy throughout: a 10 m walk takes a few t
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
-from scipy.ndimage import gaussian_filter1d
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from hoigen.body.hand import reference_pose_hand
 from hoigen.body.skeleton import BodyModel, params_to_local_rotmats
@@ -102,6 +103,10 @@ TURN_SWING_S, TURN_DS_S = 0.36, 0.12
 SHUFFLE_SWING_S, SHUFFLE_DS_S = 0.40, 0.14
 RELAX_S = 0.8  # upper body / pelvis height blend from the start pose to the walking pose
 MIN_SWING_FRAMES, MIN_DS_FRAMES = 6, 2
+# Pelvis lowering where a leg cannot reach its foot: a running maximum over this fraction of a
+# step period, then a Gaussian of this many seconds (sigma), so heel strikes do not drop the pelvis.
+PELVIS_LOWER_WINDOW_OF_STEP = 0.5
+PELVIS_LOWER_SIGMA_S = 0.07
 # The pelvis passes the middle of the support polygon this far into each double support.
 KEY_IN_DOUBLE_SUPPORT = 0.3
 # Path smoothing.
@@ -231,7 +236,7 @@ def _start_state(body: BodyModel, start: Clip) -> _Start:
 
 
 def _frames(seconds: float, minimum: int = 1) -> int:
-    return max(minimum, int(round(seconds * FPS)))
+    return max(minimum, round(seconds * FPS))
 
 
 def _other(side: str) -> str:
@@ -357,7 +362,7 @@ def _split_at_cusps(path: _Path, scale: float) -> list[_Path]:
         else:
             i += 1
     bounds = [0.0] + cuts + [L]
-    return [_sub_path(path, a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+    return [_sub_path(path, a, b) for a, b in itertools.pairwise(bounds)]
 
 
 # --- footstep planners ---------------------------------------------------------------------------
@@ -475,7 +480,7 @@ def _walk_steps(body, gait: GaitParams, path: _Path, feet, first_side: str, fina
         amp = AMP_CLOSE if closing else AMP_LAST if k == n - 1 and n > 1 else AMP_FIRST if k == 0 else \
             AMP_SECOND if k == 1 else AMP_WALK
         k_sw = sw * (1.15 if k == 0 else 1.05 if k == 1 else 0.9 if closing else 1.0)
-        steps.append(Footstep(side, xy, foot_yaw, max(MIN_SWING_FRAMES, int(round(k_sw))), ds, "walk",
+        steps.append(Footstep(side, xy, foot_yaw, max(MIN_SWING_FRAMES, round(k_sw)), ds, "walk",
                               roll=roll, roll_in=0.0 if closing else roll, clearance_m=gait.clearance_m *
                               (0.6 if closing else 1.0), amp=amp))
         feet[side] = (xy, foot_yaw)
@@ -599,6 +604,20 @@ def _circular_mean(a: float, b: float) -> float:
     return float(a + wrap_angle(b - a) / 2)
 
 
+def _smooth_lowering(lower: np.ndarray, step_period_s: float) -> np.ndarray:
+    """A smooth pelvis lowering profile (T,) metres, never less than `lower` (T,), the lowering
+    each frame needs for the legs to reach the feet: a running maximum over about half a step,
+    then a Gaussian, so that a heel strike does not drop the pelvis in a few frames. Frame 0
+    keeps its height (the start frame is exact)."""
+    width = max(3, round(PELVIS_LOWER_WINDOW_OF_STEP * step_period_s * FPS) | 1)
+    env = gaussian_filter1d(maximum_filter1d(lower, width, mode="nearest"), PELVIS_LOWER_SIGMA_S * FPS,
+                            mode="nearest")
+    out = np.maximum(env, lower)
+    # Frame 0 is the start; its own lowering fades in over the weight shift instead of a jump.
+    out -= out[0] * (1.0 - smoothstep(np.arange(len(out)) / max(1.0, PRE_S * FPS)))
+    return np.maximum(out, lower * (np.arange(len(out)) > 0))
+
+
 def _synthesize(body: BodyModel, st: _Start, steps: list[Footstep], gait: GaitParams, *,
                 upper_body_hold: bool, carry: Sequence[str]) -> Clip:
     pre = _frames(PRE_S, 2)
@@ -666,10 +685,7 @@ def _synthesize(body: BodyModel, st: _Start, steps: list[Footstep], gait: GaitPa
         allowed = A[:, 2] + np.sqrt(np.maximum(reach**2 - horiz2, 0.0))
         lower = np.maximum(lower, H[:, 2] - allowed)
     if lower.max() > 0:
-        # A smooth envelope of the needed lowering (never less than needed).
-        lower = np.maximum(lower, gaussian_filter1d(lower, 1.5, mode="nearest"))
-        lower[0] = 0.0
-        pelvis[:, 2] -= lower
+        pelvis[:, 2] -= _smooth_lowering(lower, gait.step_period_s)
 
     # Legs by analytic IK; the start's own leg rotations fade out over the weight shift so that
     # frame 0 is exactly the start even if its knees were not where this IK puts them.
@@ -964,7 +980,7 @@ def stand_still(start: Clip, frames: int) -> Clip:
     if frames < 1:
         raise ValueError(f"stand_still needs at least one frame, got {frames}")
     c = start.frame(-1)
-    rep = lambda a: np.repeat(a, frames, axis=0)  # noqa: E731
+    rep = lambda a: np.repeat(a, frames, axis=0)
     return Clip(rep(c.trans), rep(c.root_orient), rep(c.pose_body), rep(c.pose_hand), rep(c.contacts),
                 {n: (rep(t), rep(r)) for n, (t, r) in c.objects.items()},
                 [{"name": "stand", "start": 0, "end": frames}])

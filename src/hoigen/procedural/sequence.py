@@ -56,7 +56,7 @@ class ObjectInfo:
     sdf: MeshSDF | None = None
 
     @classmethod
-    def from_geometry(cls, geom) -> "ObjectInfo":
+    def from_geometry(cls, geom) -> ObjectInfo:
         """From a scene.objects.ObjectGeometry."""
         top = None if geom.support is None else float(geom.support.z_m)
         return cls(geom.name, geom.category, np.asarray(geom.size, float), geom.mesh, top, geom.sdf)
