@@ -89,6 +89,21 @@ CUSP_WINDOW_M = 0.6
 MAX_TURN_PER_PAIR_RAD = np.radians(60.0)  # turning in place: yaw change per pair of steps
 TURN_BEFORE_WALK_RAD = np.radians(40.0)  # a path starting further off the facing starts with a turn
 END_YAW_IN_STEPS_RAD = np.radians(40.0)  # end_yaw closer than this to the path's end heading is stepped into
+# Turning within the walk (body of REFERENCE_HEIGHT_M): a path starting more than
+# TURN_IN_WALK_MIN_RAD off the facing is entered on an arc tangent to the facing (_curved_start).
+TURN_IN_WALK_MIN_RAD = np.radians(10.0)
+TURN_RADIUS_M = 0.45
+TURN_RADIUS_MIN_M = 0.15
+TURN_TARGET_M = 2.0
+ARC_FIT = 0.7
+ARC_WAYPOINT_M = 0.1
+ARC_BLEND_SIGMA_M = 0.1  # the curve is smooth already: a light low-pass where it joins the path
+# A path starting more than RETREAT_MIN_RAD off the facing (behind) and longer than
+# RETREAT_MIN_PATH_M starts with a pair of back steps of RETREAT_M turning by RETREAT_TURN_RAD.
+RETREAT_MIN_RAD = np.radians(120.0)
+RETREAT_MIN_PATH_M = 1.0
+RETREAT_M = 0.3
+RETREAT_TURN_RAD = np.radians(45.0)
 SHUFFLE_MAX_M = 1.0  # a short move (body of REFERENCE_HEIGHT_M) ...
 SHUFFLE_MIN_ANGLE_RAD = np.radians(60.0)  # ... this far off the facing is side-stepped / back-stepped
 SHUFFLE_MAX_TURN_RAD = np.radians(45.0)  # yaw change folded into side / back steps
@@ -363,6 +378,40 @@ def _split_at_cusps(path: _Path, scale: float) -> list[_Path]:
             i += 1
     bounds = [0.0] + cuts + [L]
     return [_sub_path(path, a, b) for a, b in itertools.pairwise(bounds)]
+
+
+def _curved_start(path: _Path, yaw: float, scale: float) -> tuple[np.ndarray, str] | None:
+    """Waypoints (K, 2) that leave the start of `path` along the facing `yaw`, turn the short way
+    round on a circular arc (radius TURN_RADIUS_M, less where the path is close: the arc takes at
+    most ARC_FIT of the way) until they head for the path point TURN_TARGET_M along it, go
+    straight there and follow the path on; and the foot on the turn's side (it steps out first).
+    None when the path starts within TURN_IN_WALK_MIN_RAD of the facing or no arc of at least
+    TURN_RADIUS_MIN_M fits (the walk then turns on the spot first)."""
+    start = path.points[0]
+    target = min(path.length, TURN_TARGET_M * scale)
+    q, _ = path.at(target)
+    d = float(np.linalg.norm(q - start))
+    _, head0 = path.at(min(0.3 * scale, path.length / 2))
+    theta = float(wrap_angle(yaw_of_vector(q - start) - yaw)) if d > 1e-6 else 0.0
+    if abs(float(wrap_angle(head0 - yaw))) < TURN_IN_WALK_MIN_RAD or abs(theta) < TURN_IN_WALK_MIN_RAD:
+        return None
+    radius = min(TURN_RADIUS_M * scale, ARC_FIT * d / (2.0 * max(np.sin(abs(theta)), 1e-6)))
+    if radius < TURN_RADIUS_MIN_M * scale:
+        return None
+    sgn = 1.0 if theta > 0 else -1.0
+    centre = start + radius * facing_vector(yaw + sgn * np.pi / 2)
+    alpha = np.arange(0.0, 1.5 * np.pi, PATH_SAMPLE_M / radius)
+    arc = centre + radius * facing_vector(yaw - sgn * np.pi / 2 + sgn * alpha)
+    bearing = sgn * wrap_angle(yaw_of_vector(q - arc) - (yaw + sgn * alpha))
+    done = np.flatnonzero(bearing <= 0.0)
+    if len(done) == 0:
+        return None
+    arc = arc[1:done[0] + 1]
+    keep = max(1, round(ARC_WAYPOINT_M / PATH_SAMPLE_M))
+    arc = arc[::-1][::keep][::-1]  # every ARC_WAYPOINT_M, ending where the arc ends
+    rest = path.points[path.s > target + ARC_WAYPOINT_M][::keep]
+    tail = [] if target >= path.length else [path.points[-1:]]
+    return np.vstack([arc, q[None], rest, *tail]), ("left" if sgn > 0 else "right")
 
 
 # --- footstep planners ---------------------------------------------------------------------------
@@ -927,8 +976,27 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
         if abs(delta - in_steps) > MIN_TURN_RAD:
             steps = _join(steps, _turn_steps(body, gait, feet, yaw_now + in_steps, target_yaw)[0])
         return _finish(body, st, steps, gait, upper_body_hold, carry)
-    # Walk each piece between cusps, turning toward it first if it starts far off the facing.
+    # A path starting behind: a pair of back steps first, turning partly toward it (a person
+    # who stands at a table steps back before turning away from it).
     steps: list[Footstep] = []
+    _, head0 = path.at(min(0.3 * gait.scale, path.length / 2))
+    turn0 = float(wrap_angle(head0 - yaw_now))
+    start_xy = st.pelvis[:2]
+    arc_side = None
+    if abs(turn0) > RETREAT_MIN_RAD and path.length > RETREAT_MIN_PATH_M * gait.scale:
+        back_turn = float(np.sign(turn0)) * RETREAT_TURN_RAD
+        back_xy = start_xy - facing_vector(yaw_now) * RETREAT_M * gait.scale
+        lead = "left" if turn0 > 0 else "right"
+        steps = _shuffle_steps(body, gait, feet, start_xy, back_xy, yaw_now, yaw_now + back_turn, lead)
+        start_xy, yaw_now = back_xy, yaw_now + back_turn
+    # A path starting off the facing: walk off along the facing and turn within the first steps.
+    if steps:
+        path = _smooth_path(start_xy, path_xy, PATH_SMOOTH_SIGMA_M * gait.scale)
+    curved = _curved_start(path, yaw_now, gait.scale)
+    if curved is not None:
+        path = _smooth_path(start_xy, curved[0], ARC_BLEND_SIGMA_M * gait.scale)
+        arc_side = curved[1]
+    # Walk each piece between cusps, turning toward it first if it starts far off the facing.
     pieces = _split_at_cusps(path, gait.scale)
     for i, piece in enumerate(pieces):
         last = i == len(pieces) - 1
@@ -938,8 +1006,12 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
             steps = _join(steps, _turn_steps(body, gait, feet, yaw_now, float(head0))[0])
             yaw_now = float(head0)
             first = _other(steps[-1].side)
+        elif steps and arc_side is not None and i == 0:
+            first = arc_side  # the closing back step goes straight on into the turn
         elif steps:
             first = _other(steps[-1].side)
+        elif arc_side is not None and i == 0:
+            first = arc_side
         elif abs(turn0) > np.radians(8.0):
             first = "left" if turn0 > 0 else "right"  # step out toward the turn, never across
         else:
@@ -953,7 +1025,7 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
                 final_yaw = float(head_end + d_end)
             else:
                 end_turn = float(end_yaw_rad)
-        steps += _walk_steps(body, gait, piece, feet, first, final_yaw)
+        steps = _join(steps, _walk_steps(body, gait, piece, feet, first, final_yaw))
         yaw_now = final_yaw
         if end_turn is not None:
             steps = _join(steps, _turn_steps(body, gait, feet, final_yaw, end_turn)[0])
