@@ -77,6 +77,13 @@ BOB_M = 0.006  # pelvis lowering toward double support (2 * BOB_M), beside what 
 PELVIS_DROP_M = 0.0  # mean pelvis lowering while walking (the stance knee is nearly straight)
 SWAY_M = 0.020  # lateral pelvis shift toward the stance foot
 ARM_SWING_RAD = np.radians(16.0)  # shoulder flexion amplitude at 1.1 m/s
+CARRY_LEAN_BACK_RAD_PER_KG = np.radians(0.4)  # trunk extension under a carried load ...
+CARRY_LEAN_BACK_MAX_RAD = np.radians(7.0)  # ... at most this
+CARRY_CHEST_YAW_OF_PELVIS = 0.4  # chest counter-rotation while carrying, of the pelvis rotation
+HEAD_LEAD_S = 0.25  # the head turns toward the heading this far ahead ...
+HEAD_LEAD_GAIN = 0.8  # ... by this share of the coming heading change ...
+HEAD_TURN_MAX_RAD = np.radians(35.0)  # ... at most this (neck + head)
+HEAD_SMOOTH_S = 0.1  # Gaussian sigma of the head turn
 ELBOW_SWING_GAIN = 0.5  # extra elbow flexion per radian of forward arm swing
 LEAN_RAD = np.radians(2.5)  # forward trunk lean at 1.1 m/s
 PELVIS_YAW_OSC_RAD = np.radians(4.0)  # pelvis transverse rotation amplitude
@@ -104,9 +111,9 @@ RETREAT_MIN_RAD = np.radians(120.0)
 RETREAT_MIN_PATH_M = 1.0
 RETREAT_M = 0.3
 RETREAT_TURN_RAD = np.radians(45.0)
-SHUFFLE_MAX_M = 1.0  # a short move (body of REFERENCE_HEIGHT_M) ...
+SHUFFLE_MAX_M = 1.3  # a short move (body of REFERENCE_HEIGHT_M) ...
 SHUFFLE_MIN_ANGLE_RAD = np.radians(60.0)  # ... this far off the facing is side-stepped / back-stepped
-SHUFFLE_MAX_TURN_RAD = np.radians(45.0)  # yaw change folded into side / back steps
+SHUFFLE_MAX_TURN_RAD = np.radians(100.0)  # yaw change folded into side / back steps
 SIDE_STEP_MAX_M = 0.30
 BACK_STEP_MAX_M = 0.35
 MIN_MOVE_M = 0.03  # paths shorter than this are not walked
@@ -668,7 +675,7 @@ def _smooth_lowering(lower: np.ndarray, step_period_s: float) -> np.ndarray:
 
 
 def _synthesize(body: BodyModel, st: _Start, steps: list[Footstep], gait: GaitParams, *,
-                upper_body_hold: bool, carry: Sequence[str]) -> Clip:
+                upper_body_hold: bool, carry: Sequence[str], carry_mass_kg: float = 0.0) -> Clip:
     pre = _frames(PRE_S, 2)
     T = _schedule(steps, pre)
     phases = _phases_of(steps, T)
@@ -761,8 +768,11 @@ def _synthesize(body: BodyModel, st: _Start, steps: list[Footstep], gait: GaitPa
     cancel = rz(-osc_tilt) @ ry(-osc_yaw)
     eye = np.broadcast_to(np.eye(3), (T, 3, 3))
     if upper_body_hold:
-        local[:, s1] = cancel @ st.local_R[s1]
-        local[:, s2] = st.local_R[s2]
+        # Under a load the trunk leans back (more for a heavier one) and the chest turns a little
+        # against the pelvis; whatever the hands hold follows spine3 rigidly.
+        back = min(CARRY_LEAN_BACK_MAX_RAD, CARRY_LEAN_BACK_RAD_PER_KG * max(0.0, carry_mass_kg)) * relax
+        local[:, s1] = cancel @ rx(-back) @ st.local_R[s1]
+        local[:, s2] = ry(-CARRY_CHEST_YAW_OF_PELVIS * osc_yaw) @ st.local_R[s2]
     else:
         local[:, s1] = cancel @ slerp_matrices(np.broadcast_to(st.local_R[s1], (T, 3, 3)), eye, relax)
         local[:, s2] = slerp_matrices(np.broadcast_to(st.local_R[s2], (T, 3, 3)), eye, relax) @ ry(-0.5 * osc_yaw)
@@ -785,10 +795,19 @@ def _synthesize(body: BodyModel, st: _Start, steps: list[Footstep], gait: GaitPa
                     Rj = Rj @ ry(-flex if s == "left" else flex)
                 local[:, j] = Rj
 
+    # Head: turns toward where the heading will be HEAD_LEAD_S ahead (neck and head are children
+    # of spine3, not of the arms' chain, so this is safe while holding too).
+    ahead = np.interp(t + HEAD_LEAD_S * FPS, t, yaw) - yaw
+    look = np.clip(HEAD_LEAD_GAIN * ahead, -HEAD_TURN_MAX_RAD, HEAD_TURN_MAX_RAD)
+    look = gaussian_filter1d(look, HEAD_SMOOTH_S * FPS, mode="nearest") * smoothstep(t / max(1.0, pre))
+    for j, share in ((JOINT_INDEX["neck"], 0.4), (JOINT_INDEX["head"], 0.6)):
+        local[:, j] = ry(share * look) @ local[:, j]
+
     # Parameters.
     pose_body = st.clip.pose_body.repeat(T, axis=0)
     pb = pose_body.reshape(T, NUM_BODY_JOINTS, 3)
-    changed = [j for j in range(1, 22) if not (upper_body_hold and j in UPPER_BODY_JOINTS)]
+    head_ids = (JOINT_INDEX["neck"], JOINT_INDEX["head"])
+    changed = [j for j in range(1, 22) if not (upper_body_hold and j in UPPER_BODY_JOINTS) or j in head_ids]
     pb[:, [j - 1 for j in changed]] = matrix_to_axis_angle(local[:, changed])
     pb[0] = st.clip.pose_body[0].reshape(NUM_BODY_JOINTS, 3)
     root_orient = matrix_to_axis_angle(root_R)
@@ -844,14 +863,15 @@ def _phases_of(steps: list[Footstep], T: int) -> list[dict]:
     return phases
 
 
-def _finish(body, st, steps, gait, upper_body_hold, carry) -> Clip:
+def _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg: float = 0.0) -> Clip:
     if carry and not upper_body_hold:
         raise ValueError("carrying objects needs upper_body_hold=True (the hands must keep their grip)")
     if not steps:
         return stand_still(st.clip, 1)
     steps[-1].ds_frames = _frames(POST_S, MIN_DS_FRAMES)
     _separate_footprints(body, st, steps)
-    return _synthesize(body, st, steps, gait, upper_body_hold=upper_body_hold, carry=carry)
+    return _synthesize(body, st, steps, gait, upper_body_hold=upper_body_hold, carry=carry,
+                       carry_mass_kg=carry_mass_kg)
 
 
 # --- keeping the feet apart -----------------------------------------------------------------------
@@ -934,7 +954,7 @@ def _avoid_stance_foot(body: BodyModel, tracks: dict, steps: list[Footstep]) -> 
 
 def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = None, speed_mps: float = 1.1,
          stride_m: float | None = None, upper_body_hold: bool = False, carry: Sequence[str] = (),
-         rng: np.random.Generator | int | None = None) -> Clip:
+         carry_mass_kg: float = 0.0, rng: np.random.Generator | int | None = None) -> Clip:
     """Walk from `start`'s last frame (standing) along `path_xy` and stop standing at its end.
 
     path_xy: (N, 2) waypoints (world metres, e.g. the planner's A* path, <= 1 m apart); the
@@ -945,6 +965,7 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     fingers keep `start`'s local rotations exactly, so whatever both hands hold stays rigid
     relative to the wrists (and to spine3); hand contact labels are kept. carry: names of
     objects in `start.objects` that move rigidly with the upper body (use with upper_body_hold).
+    carry_mass_kg: mass in the hands (kg); with upper_body_hold the trunk leans back with it.
     rng: varies speed, stride, step width, arm swing, bob, sway, lean.
 
     Plans: a path starting more than 40 deg off the facing begins with a turn in place; a move
@@ -965,7 +986,7 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     yaw_now = st.yaw
     if path.length < MIN_MOVE_M * gait.scale:
         steps = [] if end_yaw_rad is None else _turn_steps(body, gait, feet, yaw_now, end_yaw_rad)[0]
-        return _finish(body, st, steps, gait, upper_body_hold, carry)
+        return _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg)
     off_facing = abs(float(wrap_angle(yaw_of_vector(direct) - yaw_now)))
     if dist < SHUFFLE_MAX_M * gait.scale and off_facing > SHUFFLE_MIN_ANGLE_RAD and path.length < 1.3 * dist + 0.1:
         target_yaw = yaw_now if end_yaw_rad is None else float(end_yaw_rad)
@@ -975,7 +996,7 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
         steps = _shuffle_steps(body, gait, feet, st.pelvis[:2], end_xy, yaw_now, yaw_now + in_steps, first)
         if abs(delta - in_steps) > MIN_TURN_RAD:
             steps = _join(steps, _turn_steps(body, gait, feet, yaw_now + in_steps, target_yaw)[0])
-        return _finish(body, st, steps, gait, upper_body_hold, carry)
+        return _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg)
     # A path starting behind: a pair of back steps first, turning partly toward it (a person
     # who stands at a table steps back before turning away from it).
     steps: list[Footstep] = []
@@ -1002,6 +1023,12 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
         last = i == len(pieces) - 1
         _, head0 = piece.at(min(0.3 * gait.scale, piece.length / 2))
         turn0 = float(wrap_angle(head0 - yaw_now))
+        if i > 0 and abs(turn0) > TURN_IN_WALK_MIN_RAD:  # after a cusp: turn within the next walk too
+            curved = _curved_start(piece, yaw_now, gait.scale)
+            if curved is not None:
+                piece = _smooth_path(piece.points[0], curved[0], ARC_BLEND_SIGMA_M * gait.scale)
+                _, head0 = piece.at(min(0.3 * gait.scale, piece.length / 2))
+                turn0 = float(wrap_angle(head0 - yaw_now))
         if abs(turn0) > TURN_BEFORE_WALK_RAD:
             steps = _join(steps, _turn_steps(body, gait, feet, yaw_now, float(head0))[0])
             yaw_now = float(head0)
@@ -1029,7 +1056,7 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
         yaw_now = final_yaw
         if end_turn is not None:
             steps = _join(steps, _turn_steps(body, gait, feet, final_yaw, end_turn)[0])
-    return _finish(body, st, steps, gait, upper_body_hold, carry)
+    return _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg)
 
 
 def turn_in_place(body: BodyModel, start: Clip, target_yaw_rad: float, *, upper_body_hold: bool = False,

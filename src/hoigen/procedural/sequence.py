@@ -40,13 +40,17 @@ APPROACH_JOIN_M = 0.4
 MIN_WALK_M = 0.03
 MIN_TURN_RAD = np.radians(3.0)
 LEAD_IN_M = 0.5  # the last stretch of the approach, walked straight at the object
+# A walk arriving more than this off the standing heading swings wide by LEAD_IN_SIDE_M into
+# its lead-in (a path doubling back would stop and turn on the spot).
+LEAD_IN_MAX_TURN_RAD = np.radians(100.0)
+LEAD_IN_SIDE_M = 0.7
 BODY_CLEARANCE_OF_STATURE = 0.08  # a standing point this close to furniture or walls is in the way
 
 @dataclass
 class ObjectInfo:
     """What an interaction needs to know about an object: its mesh (object frame), bbox size
-    (3,), catalog category, the height of its own top (object frame) if it has one, and the
-    mesh's MeshSDF (None: each grasp plan builds one)."""
+    (3,), catalog category, the height of its own top (object frame) if it has one, the
+    mesh's MeshSDF (None: each grasp plan builds one) and its mass (kg)."""
 
     name: str
     category: str
@@ -54,12 +58,14 @@ class ObjectInfo:
     mesh: trimesh.Trimesh
     support_z_m: float | None = None
     sdf: MeshSDF | None = None
+    mass_kg: float = 0.0
 
     @classmethod
     def from_geometry(cls, geom) -> ObjectInfo:
         """From a scene.objects.ObjectGeometry."""
         top = None if geom.support is None else float(geom.support.z_m)
-        return cls(geom.name, geom.category, np.asarray(geom.size, float), geom.mesh, top, geom.sdf)
+        return cls(geom.name, geom.category, np.asarray(geom.size, float), geom.mesh, top, geom.sdf,
+                   float(geom.mass_kg))
 
 
 @dataclass
@@ -108,6 +114,7 @@ def walk_to(body: BodyModel, start: Clip, waypoints, target_xy: np.ndarray, targ
     here = s0.trans[0, :2]
     pts = [] if waypoints is None else [np.asarray(p, float) for p in np.asarray(waypoints, float)]
     pts = [p for p in pts if np.linalg.norm(p - target_xy) > APPROACH_JOIN_M]
+    pts = _ahead_of(here, pts, np.asarray(target_xy, float))
     path = np.array(pts + [np.asarray(target_xy, float)])
     yaw_now = float(heading_yaw_from_root(_root_R(s0)))
     if np.linalg.norm(target_xy - here) < MIN_WALK_M and len(pts) == 0 and \
@@ -116,6 +123,20 @@ def walk_to(body: BodyModel, start: Clip, waypoints, target_xy: np.ndarray, targ
     if len(path) == 1:
         path = np.stack([here, path[0]])
     return walk(body, s0, path, end_yaw_rad=float(target_yaw), speed_mps=speed_mps, rng=rng, **kw)
+
+
+def _ahead_of(here: np.ndarray, pts: list[np.ndarray], target_xy: np.ndarray) -> list[np.ndarray]:
+    """The waypoints (each (2,)) still ahead of a person at `here` (2,) on the polyline `pts` +
+    `target_xy`: those before the segment nearest to `here` are dropped (a planned path may start
+    where the person was meant to be, not where they are; walking back to its start is a detour)."""
+    if not pts:
+        return pts
+    poly = np.array(pts + [target_xy])
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    u = np.clip(np.sum((here - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-12), 0.0, 1.0)
+    dist = np.linalg.norm(a + u[:, None] * ab - here, axis=1)
+    return pts[int(np.argmin(dist)) + 1:] if len(pts) > 1 or u[0] > 0.0 else pts
 
 
 def _root_R(c: Clip) -> np.ndarray:
@@ -222,15 +243,43 @@ def navigate(body: BodyModel, start: Clip, approach: Approach, approach_path=Non
     standing pose, the last stretch straight at the object so the person arrives facing it
     instead of turning on the spot next to it."""
     s0 = start.frame(-1)
-    stand_xy, stand_yaw = approach.stand_xy, approach.stand_yaw
     waypoints = [] if approach_path is None else list(np.asarray(approach_path, float)[:-1])
+    waypoints = with_lead_in(body, s0.trans[0, :2], waypoints, approach.stand_xy, approach.stand_yaw, keep_out, room)
+    return walk_to(body, s0, waypoints, approach.stand_xy, approach.stand_yaw, speed_mps, rng)
+
+
+def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndarray, stand_yaw: float,
+                 keep_out=None, room=None) -> np.ndarray | None:
+    """Waypoints (N, 2) (or None) ending with a lead-in point LEAD_IN_M behind the standing pose
+    (xy (2,), scene yaw), so the walk arrives along the standing heading instead of turning on the
+    spot there; unchanged when the walk is short or the lead-in point is not clear of `keep_out`
+    and inside `room`."""
+    pts = [] if waypoints is None else [np.asarray(p, float) for p in np.asarray(waypoints, float)]
     scale = body.height_m / REFERENCE_HEIGHT_M
-    lead_in = stand_xy - facing_vector(stand_yaw) * LEAD_IN_M * scale
-    here = s0.trans[0, :2]
-    if np.linalg.norm(here - stand_xy) > 1.5 * LEAD_IN_M and \
-            _clearance(lead_in, keep_out, room, BODY_CLEARANCE_OF_STATURE * body.height_m) >= 0.0:
-        waypoints = [p for p in waypoints if np.linalg.norm(p - stand_xy) > 1.2 * LEAD_IN_M] + [lead_in]
-    return walk_to(body, s0, np.array(waypoints) if waypoints else None, stand_xy, stand_yaw, speed_mps, rng)
+    fwd = facing_vector(stand_yaw)
+    lead_in = np.asarray(stand_xy, float) - fwd * LEAD_IN_M * scale
+    radius = BODY_CLEARANCE_OF_STATURE * body.height_m
+    if np.linalg.norm(np.asarray(here, float) - stand_xy) <= 1.5 * LEAD_IN_M * scale or \
+            _clearance(lead_in, keep_out, room, radius) < 0.0:
+        return np.array(pts) if pts else None
+    pts = [p for p in pts if np.linalg.norm(p - stand_xy) > 1.2 * LEAD_IN_M * scale]
+    prev = pts[-1] if pts else np.asarray(here, float)
+    lead = [lead_in]
+    incoming = lead_in - prev
+    if np.linalg.norm(incoming) > 1e-6 and float(incoming @ fwd) < np.cos(LEAD_IN_MAX_TURN_RAD) * \
+            np.linalg.norm(incoming):
+        # Arriving from in front of the standing point: swing wide on the near side, so the walk
+        # curves round into the lead-in instead of doubling back on itself.
+        left = np.array([-fwd[1], fwd[0]])
+        near = 1.0 if float((prev - stand_xy) @ left) >= 0.0 else -1.0
+        for sign in (near, -near):
+            wide = lead_in + sign * left * LEAD_IN_SIDE_M * scale
+            if _clearance(wide, keep_out, room, radius) >= 0.0:
+                lead = [wide, lead_in]
+                break
+        else:
+            return np.array(pts) if pts else None
+    return np.array(pts + lead)
 
 
 def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, start_t, start_yaw: float,
@@ -252,8 +301,10 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     left = np.array([-fwd[1], fwd[0]])
     rel = m.obj_t[:2] - pelvis_xy
     hold_offset = np.array([float(rel @ left), float(rel @ fwd)])
-    carry_walk = walk_to(body, lift, carry_waypoints(carry_path, hold_offset), end_xy, end_yaw,
-                         speed_mps * CARRY_SPEED_OF_WALK, rng, upper_body_hold=True)
+    carry_pts = with_lead_in(body, pelvis_xy, carry_waypoints(carry_path, hold_offset), end_xy, end_yaw,
+                             goal_keep_out)
+    carry_walk = walk_to(body, lift, carry_pts, end_xy, end_yaw, speed_mps * CARRY_SPEED_OF_WALK, rng,
+                         upper_body_hold=True, carry_mass_kg=obj.mass_kg)
     carry = m.carry(carry_walk)
     put = m.put_down(carry, goal_t, rot_z(float(goal_yaw)))
     release = m.release(put)
