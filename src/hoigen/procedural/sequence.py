@@ -272,13 +272,10 @@ def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndar
         # curves round into the lead-in instead of doubling back on itself.
         left = np.array([-fwd[1], fwd[0]])
         near = 1.0 if float((prev - stand_xy) @ left) >= 0.0 else -1.0
-        for sign in (near, -near):
-            wide = lead_in + sign * left * LEAD_IN_SIDE_M * scale
-            if _clearance(wide, keep_out, room, radius) >= 0.0:
-                lead = [wide, lead_in]
-                break
-        else:
+        wide = lead_in + near * left * LEAD_IN_SIDE_M * scale
+        if _clearance(wide, keep_out, room, radius) < 0.0:  # the far side would make a loop
             return np.array(pts) if pts else None
+        lead = [wide, lead_in]
     return np.array(pts + lead)
 
 

@@ -1,0 +1,189 @@
+"""Natural walking turns and gait: turning within the walk instead of on the spot, the short way
+round, back steps before turning away from something in front, a smooth pelvis height, the head
+leading turns and a lean-back under load."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hoigen.body.skeleton import default_body, params_to_local_rotmats
+from hoigen.conventions import FPS, JOINT_INDEX, facing_vector
+from hoigen.geometry.rotations import (
+    axis_angle_to_matrix,
+    heading_yaw_from_root,
+    wrap_angle,
+)
+from hoigen.metrics.motion import (
+    angular_speed_violations,
+    foot_slide_per_contact_frame,
+    joint_speed_violations,
+)
+from hoigen.procedural.locomotion import CARRY_LEAN_BACK_RAD_PER_KG, walk
+from hoigen.procedural.posture import clip_fk, foot_world_points, standing_state
+from hoigen.procedural.sequence import LEAD_IN_M, _ahead_of, with_lead_in
+
+# Turning on the spot: pelvis yaw rate above this while the pelvis moves slower than that.
+SPOT_YAW_RATE_RAD_S = np.radians(30.0)
+SPOT_SPEED_MPS = 0.25
+MAX_SPOT_FRACTION = 0.10
+MAX_PELVIS_ACC_P95_MPS2 = 4.5  # captured walking: ~3-5 m/s^2
+WALKING_MPS = 0.3
+
+
+@pytest.fixture(scope="module")
+def body():
+    return default_body()
+
+
+MAX_SLIDE_M = 0.005
+MIN_FOOT_Z_M = -0.005
+
+
+def final_yaw(clip) -> float:
+    return float(heading_yaw_from_root(axis_angle_to_matrix(clip.root_orient[-1])))
+
+
+def assert_quality(body, clip, start) -> None:
+    """Frame 0 is the start; planted feet do not slide, no foot below the floor, human joint
+    and angular speeds, a foot always down, ends with both feet down."""
+    s = start.frame(-1)
+    for key in ("trans", "root_orient", "pose_body", "pose_hand"):
+        np.testing.assert_array_equal(getattr(clip, key)[0], getattr(s, key)[0])
+    joints, G = clip_fk(body, clip)
+    assert foot_slide_per_contact_frame(joints, clip.contacts) < MAX_SLIDE_M
+    assert foot_world_points(body, joints, G)[..., 2].min() > MIN_FOOT_Z_M
+    assert not joint_speed_violations(joints)
+    assert not angular_speed_violations(params_to_local_rotmats(clip.root_orient, clip.pose_body, clip.pose_hand))
+    assert ((clip.contacts[:, 2] + clip.contacts[:, 3]) > 0).all()
+    assert (clip.contacts[-5:, 2:] == 1).all()
+
+
+def pelvis_yaw(clip) -> np.ndarray:
+    """Unwrapped pelvis heading (T,) radians."""
+    return np.unwrap(heading_yaw_from_root(axis_angle_to_matrix(clip.root_orient.astype(float))))
+
+
+def spot_turn_fraction(clip) -> float:
+    speed = np.linalg.norm(np.gradient(clip.trans[:, :2].astype(float), axis=0), axis=1) * FPS
+    rate = np.abs(np.gradient(pelvis_yaw(clip))) * FPS
+    return float(np.mean((rate > SPOT_YAW_RATE_RAD_S) & (speed < SPOT_SPEED_MPS)))
+
+
+def pelvis_acc_p95(clip) -> float:
+    p = clip.trans.astype(float)
+    speed = np.linalg.norm(np.gradient(p[:, :2], axis=0), axis=1) * FPS
+    acc = np.abs(np.diff(p[:, 2], 2)) * FPS**2
+    return float(np.percentile(acc[speed[1:-1] > WALKING_MPS], 95))
+
+
+def test_a_path_off_the_facing_is_turned_into_within_the_walk(body):
+    """A path 90 deg to the right: no turn on the spot, the first stretch along the facing."""
+    start = standing_state(body, [0.0, 0.0], 0.0)
+    path = np.array([[0.0, 0.0], [1.5, 0.0], [3.0, 0.0]])
+    clip = walk(body, start, path, rng=3)
+    assert_quality(body, clip, start)
+    assert not any(p["name"] == "turn_in_place" for p in clip.phases)
+    assert spot_turn_fraction(clip) < MAX_SPOT_FRACTION
+    yaw = pelvis_yaw(clip)
+    moved = np.linalg.norm(clip.trans[:, :2] - clip.trans[0, :2], axis=1)
+    # The first 20 cm are walked within 30 deg of the start facing (tangent to it), then it turns right.
+    assert np.abs(yaw[moved < 0.2]).max() < np.radians(30.0)
+    assert abs(wrap_angle(final_yaw(clip) + np.pi / 2)) < np.radians(10.0)
+    # The short way round: right (negative yaw), never beyond the shortest turn by more than 30 deg.
+    assert yaw.max() < np.radians(5.0) and yaw.min() > -np.pi / 2 - np.radians(30.0)
+
+
+@pytest.mark.parametrize("turn_sign", [1.0, -1.0])
+def test_a_path_behind_starts_with_back_steps_and_turns_the_short_way(body, turn_sign):
+    """A 170 deg turn: back steps first (the person stood at a table), then the turn within the
+    walk, the short way round."""
+    start = standing_state(body, [0.0, 0.0], 0.0)
+    heading = np.radians(170.0) * turn_sign
+    path = np.array([[0.0, 0.0]]) + np.linspace(0.3, 3.0, 4)[:, None] * facing_vector(heading)[None]
+    clip = walk(body, start, path, rng=5)
+    assert_quality(body, clip, start)
+    assert clip.phases[0]["name"] in ("stand", "back_step") and any(p["name"] == "back_step" for p in clip.phases)
+    first = next(p for p in clip.phases if p["name"] == "back_step")
+    # The back steps move the pelvis backward, away from what is in front.
+    back = clip.trans[first["end"], :2] - clip.trans[0, :2]
+    assert back @ facing_vector(0.0) < -0.15
+    assert spot_turn_fraction(clip) < MAX_SPOT_FRACTION
+    yaw = pelvis_yaw(clip)
+    rotation = yaw[-1] - yaw[0]
+    assert np.sign(rotation) == turn_sign  # the short way
+    assert abs(rotation) < np.radians(170.0 + 45.0)
+    assert np.linalg.norm(clip.trans[-1, :2] - path[-1]) < 0.1
+
+
+@pytest.mark.parametrize("wraps", [-1, 1])
+def test_an_end_yaw_given_a_full_turn_off_turns_the_short_way(body, wraps):
+    """end_yaw + 2 pi k is the same heading: the walk turns by the wrapped angle, not the long way."""
+    start = standing_state(body, [0.0, 0.0], 0.0)
+    path = np.array([[0.0, 0.0], [0.0, 1.5], [0.0, 3.0]])
+    plain = walk(body, start, path, end_yaw_rad=0.3, rng=1)
+    wrapped = walk(body, start, path, end_yaw_rad=0.3 + 2 * np.pi * wraps, rng=1)
+    np.testing.assert_allclose(wrapped.root_orient, plain.root_orient, atol=1e-6)
+    yaw = pelvis_yaw(wrapped)
+    assert np.abs(yaw - yaw[0]).max() < np.radians(40.0)
+    assert abs(wrap_angle(final_yaw(wrapped) - 0.3)) < np.radians(5.0)
+
+
+@pytest.mark.parametrize("hold", [False, True])
+def test_pelvis_height_is_smooth_while_walking(body, hold):
+    start = standing_state(body, [0.0, 0.0], 0.0)
+    path = np.stack([np.zeros(7), np.arange(7.0)], 1)
+    for seed in (0, 1, 2):
+        clip = walk(body, start, path, rng=seed, upper_body_hold=hold)
+        acc = pelvis_acc_p95(clip)
+        assert acc < MAX_PELVIS_ACC_P95_MPS2, f"seed {seed}: pelvis vertical acceleration p95 {acc:.1f} m/s^2"
+        assert_quality(body, clip, start)
+
+
+def test_the_head_leads_a_turn(body):
+    start = standing_state(body, [0.0, 0.0], 0.0)
+    path = np.array([[0.0, 0.0], [0.0, 1.5], [1.5, 3.0], [3.0, 3.0]])
+    clip = walk(body, start, path, rng=2)
+    _, G = clip_fk(body, clip)
+    head = np.unwrap(heading_yaw_from_root(np.asarray(G)[:, JOINT_INDEX["head"], :3, :3]))
+    yaw = pelvis_yaw(clip)
+    rate = np.gradient(yaw) * FPS
+    turning = rate < -np.radians(25.0)  # the walk turns right
+    assert turning.sum() > 10
+    lead = head[turning] - yaw[turning]
+    assert np.median(lead) < -np.radians(2.0) and lead.min() < -np.radians(5.0), "the head does not look into the turn"
+
+
+def test_a_carried_mass_leans_the_trunk_back_and_the_load_follows(body):
+    start = standing_state(body, [0.0, 0.0], 0.0)
+    path = np.stack([np.zeros(5), np.arange(5.0)], 1)
+    light = walk(body, start, path, rng=4, upper_body_hold=True)
+    heavy = walk(body, start, path, rng=4, upper_body_hold=True, carry_mass_kg=10.0)
+    (_, G0), (_, G1) = clip_fk(body, light), clip_fk(body, heavy)
+    s3 = JOINT_INDEX["spine3"]
+    # Spine3's up axis (body y) tilts back (toward -facing = -world y) by the lean.
+    up0, up1 = np.asarray(G0)[-1, s3, :3, 1], np.asarray(G1)[-1, s3, :3, 1]
+    tilt = np.arctan2(up1[1], up1[2]) - np.arctan2(up0[1], up0[2])
+    np.testing.assert_allclose(tilt, -10.0 * CARRY_LEAN_BACK_RAD_PER_KG, atol=np.radians(0.5))
+    # The arms keep their pose relative to spine3 (what the hands hold moves with it).
+    for j in ("left_shoulder", "right_elbow", "left_wrist"):
+        k = JOINT_INDEX[j] - 1
+        np.testing.assert_array_equal(heavy.pose_body[:, 3 * k:3 * k + 3], light.pose_body[:, 3 * k:3 * k + 3])
+
+
+def test_planned_waypoints_behind_the_person_are_dropped():
+    pts = [np.array([0.0, -1.0]), np.array([0.0, 1.0]), np.array([0.0, 2.0])]
+    ahead = _ahead_of(np.array([0.1, 0.8]), pts, np.array([0.0, 3.0]))
+    assert [tuple(map(float, p)) for p in ahead] == [(0.0, 1.0), (0.0, 2.0)]  # (0, -1) is behind
+
+
+def test_a_lead_in_arriving_from_in_front_swings_wide_on_the_near_side(body):
+    stand, yaw = np.array([0.0, 3.0]), np.pi  # facing -y: the object is south of the stand
+    here = np.array([0.4, 0.0])  # coming from the south, in front of the standing point
+    pts = with_lead_in(body, here, None, stand, yaw)
+    lead_in = stand - facing_vector(yaw) * LEAD_IN_M
+    np.testing.assert_allclose(pts[-1], lead_in)
+    assert len(pts) == 2 and pts[0][0] > lead_in[0] + 0.3  # the wide point is on the person's side
+    # Arriving from behind the standing point: just the lead-in.
+    straight_in = with_lead_in(body, np.array([0.0, 6.0]), None, stand, yaw)
+    np.testing.assert_allclose(straight_in, lead_in[None])
