@@ -187,3 +187,14 @@ def test_a_lead_in_arriving_from_in_front_swings_wide_on_the_near_side(body):
     # Arriving from behind the standing point: just the lead-in.
     straight_in = with_lead_in(body, np.array([0.0, 6.0]), None, stand, yaw)
     np.testing.assert_allclose(straight_in, lead_in[None])
+
+
+def test_an_end_facing_off_the_arrival_is_turned_into_over_the_last_steps(body):
+    """Arriving northward and having to face 86 deg to the left: the last steps turn, no turn on the spot."""
+    start = standing_state(body, [0.0, 0.0], 0.0)
+    clip = walk(body, start, np.array([[0.0, 0.0], [0.0, 1.5], [0.0, 3.0]]), end_yaw_rad=1.5, rng=0)
+    assert_quality(body, clip, start)
+    assert not any(p["name"] == "turn_in_place" for p in clip.phases)
+    assert spot_turn_fraction(clip) < MAX_SPOT_FRACTION
+    assert abs(wrap_angle(final_yaw(clip) - 1.5)) < np.radians(5.0)
+    assert np.linalg.norm(clip.trans[-1, :2] - [0.0, 3.0]) < 0.1

@@ -95,7 +95,8 @@ CUSP_TURN_RAD = np.radians(110.0)  # the path turns this much within CUSP_WINDOW
 CUSP_WINDOW_M = 0.6
 MAX_TURN_PER_PAIR_RAD = np.radians(60.0)  # turning in place: yaw change per pair of steps
 TURN_BEFORE_WALK_RAD = np.radians(40.0)  # a path starting further off the facing starts with a turn
-END_YAW_IN_STEPS_RAD = np.radians(40.0)  # end_yaw closer than this to the path's end heading is stepped into
+END_YAW_IN_STEPS_RAD = np.radians(100.0)  # end_yaw closer than this to the path's end heading is stepped into ...
+END_TURN_BLEND_M = 1.0  # ... turning the footprints toward it over this last stretch of the path
 # Turning within the walk (body of REFERENCE_HEIGHT_M): a path starting more than
 # TURN_IN_WALK_MIN_RAD off the facing is entered on an arc tangent to the facing (_curved_start).
 TURN_IN_WALK_MIN_RAD = np.radians(10.0)
@@ -511,8 +512,10 @@ def _walk_steps(body, gait: GaitParams, path: _Path, feet, first_side: str, fina
     period = gait.step_period_s
     sw = _frames(period * gait.swing_fraction, MIN_SWING_FRAMES)
     ds = _frames(period - sw / FPS, MIN_DS_FRAMES)
-    end_xy, _ = path.at(path.length)
+    end_xy, end_heading = path.at(path.length)
     end_stance = stance_ankles_xy(body, end_xy, final_yaw, gait.stance_width_m)
+    end_turn = float(wrap_angle(final_yaw - end_heading))
+    blend = max(min(END_TURN_BLEND_M * gait.scale, path.length), 1e-6)
     steps = []
     side = first_side
     back = leg_geometry(body)
@@ -520,6 +523,8 @@ def _walk_steps(body, gait: GaitParams, path: _Path, feet, first_side: str, fina
     for k in range(n + 1):
         if k < n - 1:
             p, yaw = path.at(sigma[k])
+            # Turning toward the end facing over the last steps, not on the spot after them.
+            yaw = yaw + end_turn * smoothstep((sigma[k] - (path.length - blend)) / blend)
             lateral = facing_vector(yaw + np.pi / 2) * (gait.step_width_m / 2) * (1 if side == "left" else -1)
             xy = p + facing_vector(yaw) * back + lateral
             foot_yaw = float(yaw + gait.toe_out_rad * (1 if side == "left" else -1))
