@@ -95,7 +95,7 @@ CUSP_TURN_RAD = np.radians(110.0)  # the path turns this much within CUSP_WINDOW
 CUSP_WINDOW_M = 0.6
 MAX_TURN_PER_PAIR_RAD = np.radians(60.0)  # turning in place: yaw change per pair of steps
 TURN_BEFORE_WALK_RAD = np.radians(40.0)  # a path starting further off the facing starts with a turn
-END_YAW_IN_STEPS_RAD = np.radians(100.0)  # end_yaw closer than this to the path's end heading is stepped into ...
+END_YAW_IN_STEPS_RAD = np.radians(120.0)  # end_yaw closer than this to the path's end heading is stepped into ...
 END_TURN_BLEND_M = 1.0  # ... turning the footprints toward it over this last stretch of the path
 # Turning within the walk (body of REFERENCE_HEIGHT_M): a path starting more than
 # TURN_IN_WALK_MIN_RAD off the facing is entered on an arc tangent to the facing (_curved_start).
