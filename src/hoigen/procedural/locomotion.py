@@ -6,8 +6,9 @@ standing with the feet side by side, so blocks chain with `clip.concat`. The gen
 footsteps first (alternating feet, stride and width from speed and body size, shorter steps in
 tight turns, start and stop steps), then moves each foot (planted feet are fixed in the world;
 swing feet follow a smooth arc with toe clearance; heel strike -> flat -> toe-off roll), then the
-pelvis through the support points with gait-phase bob, sway and rotation, then solves the legs
-with analytic IK and adds arm swing. numpy throughout: a 10 m walk takes a few tens of ms.
+pelvis through the support points with gait-phase bob, sway and rotation (lowered smoothly where
+a leg cannot reach), then solves the legs with analytic IK and adds arm swing, a head leading
+turns and, under a load, a lean-back. numpy throughout: a 10 m walk takes a few tens of ms.
 """
 
 from __future__ import annotations
@@ -973,10 +974,14 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     carry_mass_kg: mass in the hands (kg); with upper_body_hold the trunk leans back with it.
     rng: varies speed, stride, step width, arm swing, bob, sway, lean.
 
-    Plans: a path starting more than 40 deg off the facing begins with a turn in place; a move
-    under 1 m more than 60 deg off the facing is done with side- or back-steps while facing
-    forward; where the path doubles back (turns > 110 deg within 0.6 m) the walk stops and turns
-    in place; an end_yaw more than 40 deg off the path's end heading ends with a turn in place.
+    Plans: a path starting more than 10 deg off the facing is entered on an arc tangent to the
+    facing (radius 0.45 m, the short way round), turning within the first steps; one starting
+    more than 120 deg off (behind) begins with a pair of back steps turning 45 deg; a move under
+    1.3 m more than 60 deg off the facing is done with side- or back-steps (turning up to 100 deg
+    within them); where the path doubles back (turns > 110 deg within 0.6 m) the walk stops and
+    the next piece again starts on an arc; an end_yaw up to 120 deg off the path's end heading is
+    turned into over the last metre of footprints, beyond that with a turn in place. The turn on
+    the spot remains only where no arc fits. The head turns toward the heading 0.25 s ahead.
     The returned clip's frame 0 equals `start`'s last frame; feet contacts (columns 2, 3) are 1
     during stance; object poses in `start` are held (carried ones follow the body).
     """
