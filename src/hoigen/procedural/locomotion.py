@@ -6,18 +6,20 @@ standing with the feet side by side, so blocks chain with `clip.concat`. The gen
 footsteps first (alternating feet, stride and width from speed and body size, shorter steps in
 tight turns, start and stop steps), then moves each foot (planted feet are fixed in the world;
 swing feet follow a smooth arc with toe clearance; heel strike -> flat -> toe-off roll), then the
-pelvis through the support points with gait-phase bob, sway and rotation, then solves the legs
-with analytic IK and adds arm swing. numpy throughout: a 10 m walk takes a few tens of ms.
+pelvis through the support points with gait-phase bob, sway and rotation (lowered smoothly where
+a leg cannot reach), then solves the legs with analytic IK and adds arm swing, a head leading
+turns and, under a load, a lean-back. numpy throughout: a 10 m walk takes a few tens of ms.
 """
 
 from __future__ import annotations
 
+import itertools
+from collections.abc import Sequence
 from dataclasses import dataclass, field
-from typing import Sequence
 
 import numpy as np
 from scipy.interpolate import CubicHermiteSpline
-from scipy.ndimage import gaussian_filter1d
+from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from hoigen.body.hand import reference_pose_hand
 from hoigen.body.skeleton import BodyModel, params_to_local_rotmats
@@ -76,6 +78,13 @@ BOB_M = 0.006  # pelvis lowering toward double support (2 * BOB_M), beside what 
 PELVIS_DROP_M = 0.0  # mean pelvis lowering while walking (the stance knee is nearly straight)
 SWAY_M = 0.020  # lateral pelvis shift toward the stance foot
 ARM_SWING_RAD = np.radians(16.0)  # shoulder flexion amplitude at 1.1 m/s
+CARRY_LEAN_BACK_RAD_PER_KG = np.radians(0.4)  # trunk extension under a carried load ...
+CARRY_LEAN_BACK_MAX_RAD = np.radians(7.0)  # ... at most this
+CARRY_CHEST_YAW_OF_PELVIS = 0.4  # chest counter-rotation while carrying, of the pelvis rotation
+HEAD_LEAD_S = 0.25  # the head turns toward the heading this far ahead ...
+HEAD_LEAD_GAIN = 0.8  # ... by this share of the coming heading change ...
+HEAD_TURN_MAX_RAD = np.radians(35.0)  # ... at most this (neck + head)
+HEAD_SMOOTH_S = 0.1  # Gaussian sigma of the head turn
 ELBOW_SWING_GAIN = 0.5  # extra elbow flexion per radian of forward arm swing
 LEAN_RAD = np.radians(2.5)  # forward trunk lean at 1.1 m/s
 PELVIS_YAW_OSC_RAD = np.radians(4.0)  # pelvis transverse rotation amplitude
@@ -87,10 +96,26 @@ CUSP_TURN_RAD = np.radians(110.0)  # the path turns this much within CUSP_WINDOW
 CUSP_WINDOW_M = 0.6
 MAX_TURN_PER_PAIR_RAD = np.radians(60.0)  # turning in place: yaw change per pair of steps
 TURN_BEFORE_WALK_RAD = np.radians(40.0)  # a path starting further off the facing starts with a turn
-END_YAW_IN_STEPS_RAD = np.radians(40.0)  # end_yaw closer than this to the path's end heading is stepped into
-SHUFFLE_MAX_M = 1.0  # a short move (body of REFERENCE_HEIGHT_M) ...
+END_YAW_IN_STEPS_RAD = np.radians(120.0)  # end_yaw closer than this to the path's end heading is stepped into ...
+END_TURN_BLEND_M = 1.0  # ... turning the footprints toward it over this last stretch of the path
+# Turning within the walk (body of REFERENCE_HEIGHT_M): a path starting more than
+# TURN_IN_WALK_MIN_RAD off the facing is entered on an arc tangent to the facing (_curved_start).
+TURN_IN_WALK_MIN_RAD = np.radians(10.0)
+TURN_RADIUS_M = 0.45
+TURN_RADIUS_MIN_M = 0.15
+TURN_TARGET_M = 2.0
+ARC_FIT = 0.7
+ARC_WAYPOINT_M = 0.1
+ARC_BLEND_SIGMA_M = 0.1  # the curve is smooth already: a light low-pass where it joins the path
+# A path starting more than RETREAT_MIN_RAD off the facing (behind) and longer than
+# RETREAT_MIN_PATH_M starts with a pair of back steps of RETREAT_M turning by RETREAT_TURN_RAD.
+RETREAT_MIN_RAD = np.radians(120.0)
+RETREAT_MIN_PATH_M = 1.0
+RETREAT_M = 0.3
+RETREAT_TURN_RAD = np.radians(45.0)
+SHUFFLE_MAX_M = 1.3  # a short move (body of REFERENCE_HEIGHT_M) ...
 SHUFFLE_MIN_ANGLE_RAD = np.radians(60.0)  # ... this far off the facing is side-stepped / back-stepped
-SHUFFLE_MAX_TURN_RAD = np.radians(45.0)  # yaw change folded into side / back steps
+SHUFFLE_MAX_TURN_RAD = np.radians(100.0)  # yaw change folded into side / back steps
 SIDE_STEP_MAX_M = 0.30
 BACK_STEP_MAX_M = 0.35
 MIN_MOVE_M = 0.03  # paths shorter than this are not walked
@@ -102,6 +127,10 @@ TURN_SWING_S, TURN_DS_S = 0.36, 0.12
 SHUFFLE_SWING_S, SHUFFLE_DS_S = 0.40, 0.14
 RELAX_S = 0.8  # upper body / pelvis height blend from the start pose to the walking pose
 MIN_SWING_FRAMES, MIN_DS_FRAMES = 6, 2
+# Pelvis lowering where a leg cannot reach its foot: a running maximum over this fraction of a
+# step period, then a Gaussian of this many seconds (sigma), so heel strikes do not drop the pelvis.
+PELVIS_LOWER_WINDOW_OF_STEP = 0.5
+PELVIS_LOWER_SIGMA_S = 0.07
 # The pelvis passes the middle of the support polygon this far into each double support.
 KEY_IN_DOUBLE_SUPPORT = 0.3
 # Path smoothing.
@@ -231,7 +260,7 @@ def _start_state(body: BodyModel, start: Clip) -> _Start:
 
 
 def _frames(seconds: float, minimum: int = 1) -> int:
-    return max(minimum, int(round(seconds * FPS)))
+    return max(minimum, round(seconds * FPS))
 
 
 def _other(side: str) -> str:
@@ -357,7 +386,41 @@ def _split_at_cusps(path: _Path, scale: float) -> list[_Path]:
         else:
             i += 1
     bounds = [0.0] + cuts + [L]
-    return [_sub_path(path, a, b) for a, b in zip(bounds[:-1], bounds[1:])]
+    return [_sub_path(path, a, b) for a, b in itertools.pairwise(bounds)]
+
+
+def _curved_start(path: _Path, yaw: float, scale: float) -> tuple[np.ndarray, str] | None:
+    """Waypoints (K, 2) that leave the start of `path` along the facing `yaw`, turn the short way
+    round on a circular arc (radius TURN_RADIUS_M, less where the path is close: the arc takes at
+    most ARC_FIT of the way) until they head for the path point TURN_TARGET_M along it, go
+    straight there and follow the path on; and the foot on the turn's side (it steps out first).
+    None when the path starts within TURN_IN_WALK_MIN_RAD of the facing or no arc of at least
+    TURN_RADIUS_MIN_M fits (the walk then turns on the spot first)."""
+    start = path.points[0]
+    target = min(path.length, TURN_TARGET_M * scale)
+    q, _ = path.at(target)
+    d = float(np.linalg.norm(q - start))
+    _, head0 = path.at(min(0.3 * scale, path.length / 2))
+    theta = float(wrap_angle(yaw_of_vector(q - start) - yaw)) if d > 1e-6 else 0.0
+    if abs(float(wrap_angle(head0 - yaw))) < TURN_IN_WALK_MIN_RAD or abs(theta) < TURN_IN_WALK_MIN_RAD:
+        return None
+    radius = min(TURN_RADIUS_M * scale, ARC_FIT * d / (2.0 * max(np.sin(abs(theta)), 1e-6)))
+    if radius < TURN_RADIUS_MIN_M * scale:
+        return None
+    sgn = 1.0 if theta > 0 else -1.0
+    centre = start + radius * facing_vector(yaw + sgn * np.pi / 2)
+    alpha = np.arange(0.0, 1.5 * np.pi, PATH_SAMPLE_M / radius)
+    arc = centre + radius * facing_vector(yaw - sgn * np.pi / 2 + sgn * alpha)
+    bearing = sgn * wrap_angle(yaw_of_vector(q - arc) - (yaw + sgn * alpha))
+    done = np.flatnonzero(bearing <= 0.0)
+    if len(done) == 0:
+        return None
+    arc = arc[1:done[0] + 1]
+    keep = max(1, round(ARC_WAYPOINT_M / PATH_SAMPLE_M))
+    arc = arc[::-1][::keep][::-1]  # every ARC_WAYPOINT_M, ending where the arc ends
+    rest = path.points[path.s > target + ARC_WAYPOINT_M][::keep]
+    tail = [] if target >= path.length else [path.points[-1:]]
+    return np.vstack([arc, q[None], rest, *tail]), ("left" if sgn > 0 else "right")
 
 
 # --- footstep planners ---------------------------------------------------------------------------
@@ -450,8 +513,10 @@ def _walk_steps(body, gait: GaitParams, path: _Path, feet, first_side: str, fina
     period = gait.step_period_s
     sw = _frames(period * gait.swing_fraction, MIN_SWING_FRAMES)
     ds = _frames(period - sw / FPS, MIN_DS_FRAMES)
-    end_xy, _ = path.at(path.length)
+    end_xy, end_heading = path.at(path.length)
     end_stance = stance_ankles_xy(body, end_xy, final_yaw, gait.stance_width_m)
+    end_turn = float(wrap_angle(final_yaw - end_heading))
+    blend = max(min(END_TURN_BLEND_M * gait.scale, path.length), 1e-6)
     steps = []
     side = first_side
     back = leg_geometry(body)
@@ -459,6 +524,8 @@ def _walk_steps(body, gait: GaitParams, path: _Path, feet, first_side: str, fina
     for k in range(n + 1):
         if k < n - 1:
             p, yaw = path.at(sigma[k])
+            # Turning toward the end facing over the last steps, not on the spot after them.
+            yaw = yaw + end_turn * smoothstep((sigma[k] - (path.length - blend)) / blend)
             lateral = facing_vector(yaw + np.pi / 2) * (gait.step_width_m / 2) * (1 if side == "left" else -1)
             xy = p + facing_vector(yaw) * back + lateral
             foot_yaw = float(yaw + gait.toe_out_rad * (1 if side == "left" else -1))
@@ -475,7 +542,7 @@ def _walk_steps(body, gait: GaitParams, path: _Path, feet, first_side: str, fina
         amp = AMP_CLOSE if closing else AMP_LAST if k == n - 1 and n > 1 else AMP_FIRST if k == 0 else \
             AMP_SECOND if k == 1 else AMP_WALK
         k_sw = sw * (1.15 if k == 0 else 1.05 if k == 1 else 0.9 if closing else 1.0)
-        steps.append(Footstep(side, xy, foot_yaw, max(MIN_SWING_FRAMES, int(round(k_sw))), ds, "walk",
+        steps.append(Footstep(side, xy, foot_yaw, max(MIN_SWING_FRAMES, round(k_sw)), ds, "walk",
                               roll=roll, roll_in=0.0 if closing else roll, clearance_m=gait.clearance_m *
                               (0.6 if closing else 1.0), amp=amp))
         feet[side] = (xy, foot_yaw)
@@ -599,8 +666,22 @@ def _circular_mean(a: float, b: float) -> float:
     return float(a + wrap_angle(b - a) / 2)
 
 
+def _smooth_lowering(lower: np.ndarray, step_period_s: float) -> np.ndarray:
+    """A smooth pelvis lowering profile (T,) metres, never less than `lower` (T,), the lowering
+    each frame needs for the legs to reach the feet: a running maximum over about half a step,
+    then a Gaussian, so that a heel strike does not drop the pelvis in a few frames. Frame 0
+    keeps its height (the start frame is exact)."""
+    width = max(3, round(PELVIS_LOWER_WINDOW_OF_STEP * step_period_s * FPS) | 1)
+    env = gaussian_filter1d(maximum_filter1d(lower, width, mode="nearest"), PELVIS_LOWER_SIGMA_S * FPS,
+                            mode="nearest")
+    out = np.maximum(env, lower)
+    # Frame 0 is the start; its own lowering fades in over the weight shift instead of a jump.
+    out -= out[0] * (1.0 - smoothstep(np.arange(len(out)) / max(1.0, PRE_S * FPS)))
+    return np.maximum(out, lower * (np.arange(len(out)) > 0))
+
+
 def _synthesize(body: BodyModel, st: _Start, steps: list[Footstep], gait: GaitParams, *,
-                upper_body_hold: bool, carry: Sequence[str]) -> Clip:
+                upper_body_hold: bool, carry: Sequence[str], carry_mass_kg: float = 0.0) -> Clip:
     pre = _frames(PRE_S, 2)
     T = _schedule(steps, pre)
     phases = _phases_of(steps, T)
@@ -666,10 +747,7 @@ def _synthesize(body: BodyModel, st: _Start, steps: list[Footstep], gait: GaitPa
         allowed = A[:, 2] + np.sqrt(np.maximum(reach**2 - horiz2, 0.0))
         lower = np.maximum(lower, H[:, 2] - allowed)
     if lower.max() > 0:
-        # A smooth envelope of the needed lowering (never less than needed).
-        lower = np.maximum(lower, gaussian_filter1d(lower, 1.5, mode="nearest"))
-        lower[0] = 0.0
-        pelvis[:, 2] -= lower
+        pelvis[:, 2] -= _smooth_lowering(lower, gait.step_period_s)
 
     # Legs by analytic IK; the start's own leg rotations fade out over the weight shift so that
     # frame 0 is exactly the start even if its knees were not where this IK puts them.
@@ -696,8 +774,11 @@ def _synthesize(body: BodyModel, st: _Start, steps: list[Footstep], gait: GaitPa
     cancel = rz(-osc_tilt) @ ry(-osc_yaw)
     eye = np.broadcast_to(np.eye(3), (T, 3, 3))
     if upper_body_hold:
-        local[:, s1] = cancel @ st.local_R[s1]
-        local[:, s2] = st.local_R[s2]
+        # Under a load the trunk leans back (more for a heavier one) and the chest turns a little
+        # against the pelvis; whatever the hands hold follows spine3 rigidly.
+        back = min(CARRY_LEAN_BACK_MAX_RAD, CARRY_LEAN_BACK_RAD_PER_KG * max(0.0, carry_mass_kg)) * relax
+        local[:, s1] = cancel @ rx(-back) @ st.local_R[s1]
+        local[:, s2] = ry(-CARRY_CHEST_YAW_OF_PELVIS * osc_yaw) @ st.local_R[s2]
     else:
         local[:, s1] = cancel @ slerp_matrices(np.broadcast_to(st.local_R[s1], (T, 3, 3)), eye, relax)
         local[:, s2] = slerp_matrices(np.broadcast_to(st.local_R[s2], (T, 3, 3)), eye, relax) @ ry(-0.5 * osc_yaw)
@@ -720,10 +801,19 @@ def _synthesize(body: BodyModel, st: _Start, steps: list[Footstep], gait: GaitPa
                     Rj = Rj @ ry(-flex if s == "left" else flex)
                 local[:, j] = Rj
 
+    # Head: turns toward where the heading will be HEAD_LEAD_S ahead (neck and head are children
+    # of spine3, not of the arms' chain, so this is safe while holding too).
+    ahead = np.interp(t + HEAD_LEAD_S * FPS, t, yaw) - yaw
+    look = np.clip(HEAD_LEAD_GAIN * ahead, -HEAD_TURN_MAX_RAD, HEAD_TURN_MAX_RAD)
+    look = gaussian_filter1d(look, HEAD_SMOOTH_S * FPS, mode="nearest") * smoothstep(t / max(1.0, pre))
+    for j, share in ((JOINT_INDEX["neck"], 0.4), (JOINT_INDEX["head"], 0.6)):
+        local[:, j] = ry(share * look) @ local[:, j]
+
     # Parameters.
     pose_body = st.clip.pose_body.repeat(T, axis=0)
     pb = pose_body.reshape(T, NUM_BODY_JOINTS, 3)
-    changed = [j for j in range(1, 22) if not (upper_body_hold and j in UPPER_BODY_JOINTS)]
+    head_ids = (JOINT_INDEX["neck"], JOINT_INDEX["head"])
+    changed = [j for j in range(1, 22) if not (upper_body_hold and j in UPPER_BODY_JOINTS) or j in head_ids]
     pb[:, [j - 1 for j in changed]] = matrix_to_axis_angle(local[:, changed])
     pb[0] = st.clip.pose_body[0].reshape(NUM_BODY_JOINTS, 3)
     root_orient = matrix_to_axis_angle(root_R)
@@ -779,14 +869,15 @@ def _phases_of(steps: list[Footstep], T: int) -> list[dict]:
     return phases
 
 
-def _finish(body, st, steps, gait, upper_body_hold, carry) -> Clip:
+def _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg: float = 0.0) -> Clip:
     if carry and not upper_body_hold:
         raise ValueError("carrying objects needs upper_body_hold=True (the hands must keep their grip)")
     if not steps:
         return stand_still(st.clip, 1)
     steps[-1].ds_frames = _frames(POST_S, MIN_DS_FRAMES)
     _separate_footprints(body, st, steps)
-    return _synthesize(body, st, steps, gait, upper_body_hold=upper_body_hold, carry=carry)
+    return _synthesize(body, st, steps, gait, upper_body_hold=upper_body_hold, carry=carry,
+                       carry_mass_kg=carry_mass_kg)
 
 
 # --- keeping the feet apart -----------------------------------------------------------------------
@@ -869,7 +960,7 @@ def _avoid_stance_foot(body: BodyModel, tracks: dict, steps: list[Footstep]) -> 
 
 def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = None, speed_mps: float = 1.1,
          stride_m: float | None = None, upper_body_hold: bool = False, carry: Sequence[str] = (),
-         rng: np.random.Generator | int | None = None) -> Clip:
+         carry_mass_kg: float = 0.0, rng: np.random.Generator | int | None = None) -> Clip:
     """Walk from `start`'s last frame (standing) along `path_xy` and stop standing at its end.
 
     path_xy: (N, 2) waypoints (world metres, e.g. the planner's A* path, <= 1 m apart); the
@@ -880,12 +971,17 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     fingers keep `start`'s local rotations exactly, so whatever both hands hold stays rigid
     relative to the wrists (and to spine3); hand contact labels are kept. carry: names of
     objects in `start.objects` that move rigidly with the upper body (use with upper_body_hold).
+    carry_mass_kg: mass in the hands (kg); with upper_body_hold the trunk leans back with it.
     rng: varies speed, stride, step width, arm swing, bob, sway, lean.
 
-    Plans: a path starting more than 40 deg off the facing begins with a turn in place; a move
-    under 1 m more than 60 deg off the facing is done with side- or back-steps while facing
-    forward; where the path doubles back (turns > 110 deg within 0.6 m) the walk stops and turns
-    in place; an end_yaw more than 40 deg off the path's end heading ends with a turn in place.
+    Plans: a path starting more than 10 deg off the facing is entered on an arc tangent to the
+    facing (radius 0.45 m, the short way round), turning within the first steps; one starting
+    more than 120 deg off (behind) begins with a pair of back steps turning 45 deg; a move under
+    1.3 m more than 60 deg off the facing is done with side- or back-steps (turning up to 100 deg
+    within them); where the path doubles back (turns > 110 deg within 0.6 m) the walk stops and
+    the next piece again starts on an arc; an end_yaw up to 120 deg off the path's end heading is
+    turned into over the last metre of footprints, beyond that with a turn in place. The turn on
+    the spot remains only where no arc fits. The head turns toward the heading 0.25 s ahead.
     The returned clip's frame 0 equals `start`'s last frame; feet contacts (columns 2, 3) are 1
     during stance; object poses in `start` are held (carried ones follow the body).
     """
@@ -900,7 +996,7 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     yaw_now = st.yaw
     if path.length < MIN_MOVE_M * gait.scale:
         steps = [] if end_yaw_rad is None else _turn_steps(body, gait, feet, yaw_now, end_yaw_rad)[0]
-        return _finish(body, st, steps, gait, upper_body_hold, carry)
+        return _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg)
     off_facing = abs(float(wrap_angle(yaw_of_vector(direct) - yaw_now)))
     if dist < SHUFFLE_MAX_M * gait.scale and off_facing > SHUFFLE_MIN_ANGLE_RAD and path.length < 1.3 * dist + 0.1:
         target_yaw = yaw_now if end_yaw_rad is None else float(end_yaw_rad)
@@ -910,20 +1006,49 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
         steps = _shuffle_steps(body, gait, feet, st.pelvis[:2], end_xy, yaw_now, yaw_now + in_steps, first)
         if abs(delta - in_steps) > MIN_TURN_RAD:
             steps = _join(steps, _turn_steps(body, gait, feet, yaw_now + in_steps, target_yaw)[0])
-        return _finish(body, st, steps, gait, upper_body_hold, carry)
-    # Walk each piece between cusps, turning toward it first if it starts far off the facing.
+        return _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg)
+    # A path starting behind: a pair of back steps first, turning partly toward it (a person
+    # who stands at a table steps back before turning away from it).
     steps: list[Footstep] = []
+    _, head0 = path.at(min(0.3 * gait.scale, path.length / 2))
+    turn0 = float(wrap_angle(head0 - yaw_now))
+    start_xy = st.pelvis[:2]
+    arc_side = None
+    if abs(turn0) > RETREAT_MIN_RAD and path.length > RETREAT_MIN_PATH_M * gait.scale:
+        back_turn = float(np.sign(turn0)) * RETREAT_TURN_RAD
+        back_xy = start_xy - facing_vector(yaw_now) * RETREAT_M * gait.scale
+        lead = "left" if turn0 > 0 else "right"
+        steps = _shuffle_steps(body, gait, feet, start_xy, back_xy, yaw_now, yaw_now + back_turn, lead)
+        start_xy, yaw_now = back_xy, yaw_now + back_turn
+    # A path starting off the facing: walk off along the facing and turn within the first steps.
+    if steps:
+        path = _smooth_path(start_xy, path_xy, PATH_SMOOTH_SIGMA_M * gait.scale)
+    curved = _curved_start(path, yaw_now, gait.scale)
+    if curved is not None:
+        path = _smooth_path(start_xy, curved[0], ARC_BLEND_SIGMA_M * gait.scale)
+        arc_side = curved[1]
+    # Walk each piece between cusps, turning toward it first if it starts far off the facing.
     pieces = _split_at_cusps(path, gait.scale)
     for i, piece in enumerate(pieces):
         last = i == len(pieces) - 1
         _, head0 = piece.at(min(0.3 * gait.scale, piece.length / 2))
         turn0 = float(wrap_angle(head0 - yaw_now))
+        if i > 0 and abs(turn0) > TURN_IN_WALK_MIN_RAD:  # after a cusp: turn within the next walk too
+            curved = _curved_start(piece, yaw_now, gait.scale)
+            if curved is not None:
+                piece = _smooth_path(piece.points[0], curved[0], ARC_BLEND_SIGMA_M * gait.scale)
+                _, head0 = piece.at(min(0.3 * gait.scale, piece.length / 2))
+                turn0 = float(wrap_angle(head0 - yaw_now))
         if abs(turn0) > TURN_BEFORE_WALK_RAD:
             steps = _join(steps, _turn_steps(body, gait, feet, yaw_now, float(head0))[0])
             yaw_now = float(head0)
             first = _other(steps[-1].side)
+        elif steps and arc_side is not None and i == 0:
+            first = arc_side  # the closing back step goes straight on into the turn
         elif steps:
             first = _other(steps[-1].side)
+        elif arc_side is not None and i == 0:
+            first = arc_side
         elif abs(turn0) > np.radians(8.0):
             first = "left" if turn0 > 0 else "right"  # step out toward the turn, never across
         else:
@@ -937,11 +1062,11 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
                 final_yaw = float(head_end + d_end)
             else:
                 end_turn = float(end_yaw_rad)
-        steps += _walk_steps(body, gait, piece, feet, first, final_yaw)
+        steps = _join(steps, _walk_steps(body, gait, piece, feet, first, final_yaw))
         yaw_now = final_yaw
         if end_turn is not None:
             steps = _join(steps, _turn_steps(body, gait, feet, final_yaw, end_turn)[0])
-    return _finish(body, st, steps, gait, upper_body_hold, carry)
+    return _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg)
 
 
 def turn_in_place(body: BodyModel, start: Clip, target_yaw_rad: float, *, upper_body_hold: bool = False,
@@ -964,7 +1089,7 @@ def stand_still(start: Clip, frames: int) -> Clip:
     if frames < 1:
         raise ValueError(f"stand_still needs at least one frame, got {frames}")
     c = start.frame(-1)
-    rep = lambda a: np.repeat(a, frames, axis=0)  # noqa: E731
+    rep = lambda a: np.repeat(a, frames, axis=0)
     return Clip(rep(c.trans), rep(c.root_orient), rep(c.pose_body), rep(c.pose_hand), rep(c.contacts),
                 {n: (rep(t), rep(r)) for n, (t, r) in c.objects.items()},
                 [{"name": "stand", "start": 0, "end": frames}])
