@@ -611,13 +611,15 @@ def walk_path(
     start_xy: Sequence[float],
     end_xy: Sequence[float],
     clearance_m: float = HUMAN_RADIUS_M,
+    exclude: Sequence[str] = (),
     resolution: float = GRID_RESOLUTION_M,
 ) -> np.ndarray | None:
     """A collision-free walk (waypoints (N, 2), world) from `start_xy` to `end_xy` around the
     scene with its objects at `poses` (every object's current pose), each obstacle inflated by
-    `clearance_m`; ends inside an inflated obstacle (standing next to a table) are snapped to the
-    nearest free cell and joined straight. None when no such walk exists."""
-    grid = build_grid(scene, poses, clearance_m, resolution=resolution)
+    `clearance_m` (those in `exclude` left out: an object being carried); ends inside an inflated
+    obstacle (standing next to a table) are snapped to the nearest free cell and joined straight.
+    None when no such walk exists."""
+    grid = build_grid(scene, poses, clearance_m, exclude=exclude, resolution=resolution)
     a = snap_to_free(grid, start_xy, SNAP_RADIUS_M)
     b = snap_to_free(grid, end_xy, SNAP_RADIUS_M)
     if a is None or b is None:

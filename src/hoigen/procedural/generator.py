@@ -57,8 +57,10 @@ class ProceduralGenerator:
         return navigate(self.body, state, approach, task.approach_path if path is None else path, rng=self.rng,
                         keep_out=task.keep_out, room=task.room)
 
-    def _walk_path(self, from_xy, to_xy, task):
-        from hoigen.planner.paths import walk_path
+    def _walk_path(self, from_xy, to_xy, task, carrying: bool = False):
+        """A walk around the scene as it is at this step (A*, planner.paths.walk_path); carrying:
+        without the carried object, with room for it in front."""
+        from hoigen.planner.paths import CARRY_MARGIN_M, HUMAN_RADIUS_M, walk_path
         from hoigen.planner.solver import Pose
 
         def pose(t, yaw):
@@ -69,12 +71,15 @@ class ProceduralGenerator:
         for g, t, yaw in task.others:
             poses[g.name] = pose(t, yaw)
         poses[task.object] = pose(task.start_t, task.start_yaw)
+        if carrying:
+            return walk_path(self.scene, poses, from_xy, to_xy, HUMAN_RADIUS_M + CARRY_MARGIN_M, exclude=(task.object,))
         return walk_path(self.scene, poses, from_xy, to_xy)
 
     def interact(self, state: Clip, task, approach: Approach) -> Interaction:
         return interact(self.body, state, ObjectInfo.from_geometry(task.geometry), approach, task.start_t,
                         task.start_yaw, task.goal_t, task.goal_yaw, carry_path=task.carry_path, rng=self.rng,
-                        goal_keep_out=task.keep_out, furniture=furniture_of(task))
+                        goal_keep_out=task.keep_out, furniture=furniture_of(task),
+                        route=lambda a, b: self._walk_path(a, b, task, carrying=True))
 
     def meta(self) -> dict:
         return {"grasp_provider": self.provider.name}

@@ -301,7 +301,7 @@ def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: f
         cands = [_stand_search(body, hands, grasp.near_face_m, low, max(outside, d0) + back, name) for back in backs]
         keep = [c for c in cands if c[2]]
         xys = np.array([world(d) for d, _, _ in keep])
-        depth = _stand_depths(body, furniture, xys, yaw, np.array([b for _, b, _ in keep]), name)
+        depth = stand_depths(body, furniture, xys, yaw, np.array([b for _, b, _ in keep]), name)
         clear = np.flatnonzero(depth <= CLEARANCE_MARGIN_M)
         if len(clear):
             k = int(clear[0])
@@ -327,7 +327,7 @@ def arms_depth(body: BodyModel, grasp: Grasp, stand: Stand, furniture, obj_t: np
     return float(body_depth(body, furniture, joints, G, skip_joints=not_arms)[0])
 
 
-def _stand_depths(body: BodyModel, furniture, xys: np.ndarray, yaw: float, bends: np.ndarray,
+def stand_depths(body: BodyModel, furniture, xys: np.ndarray, yaw: float, bends: np.ndarray,
                   posture: str) -> np.ndarray:
     """How deep (N,) the body standing at xys (N, 2) facing yaw, bent by bends (N,) in `posture`,
     reaches into the furniture; the arms (which reach for the object) are not counted. The body

@@ -22,14 +22,15 @@ from hoigen.geometry.rotations import (
 )
 from hoigen.grasp.provider import GraspProvider, GraspRequest, make_grasp_provider
 from hoigen.grasp.types import Grasp
-from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, Furniture
+from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, Furniture, swing_leg_points
 from hoigen.procedural.interaction import (
     BODY_RADIUS_OF_STATURE,
-    arms_depth,
     DEFAULT_POSTURE,
     Manipulation,
     Stand,
+    arms_depth,
     choose_posture,
+    stand_depths,
     stand_for_grasp,
 )
 from hoigen.procedural.locomotion import walk
@@ -51,6 +52,9 @@ LEAD_IN_MAX_TURN_RAD = np.radians(100.0)
 LEAD_IN_SIDE_M = 0.7
 BODY_CLEARANCE_OF_STATURE = 0.08  # a standing point this close to furniture or walls is in the way
 ARM_CLEARANCE_M = 0.02  # arms reaching deeper than this into the object or furniture rule a side out
+# After a pick-up this close (metres) in front of furniture, the person backs off RETREAT_M first.
+RETREAT_NEAR_M = 0.08
+RETREAT_M = 0.3
 
 @dataclass
 class ObjectInfo:
@@ -310,11 +314,12 @@ def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndar
 def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, start_t, start_yaw: float,
              goal_t, goal_yaw: float, *, carry_path=None, speed_mps: float = 1.1, motion_speed: float = 1.0,
              step_away: bool = True, rng: np.random.Generator | None = None, goal_keep_out=None,
-             furniture: Furniture | None = None) -> Interaction:
+             furniture: Furniture | None = None, route=None) -> Interaction:
     """Reach and grasp the object from `start`'s last frame (standing at the approach's pose),
     lift it, carry it along `carry_path` (the object's centre path; its interior points are
     followed) to the standing pose from which it lands exactly at the goal, put it down, release
-    and (step_away) step back."""
+    and (step_away) step back. route(from_xy, to_xy) -> (N, 2) waypoints or None, if given, plans
+    the carry walk around the scene as it is (else the carry path's interior points are followed)."""
     start_t = np.asarray(start_t, float)
     goal_t = np.asarray(goal_t, float)
     grasp = approach.grasp
@@ -325,13 +330,22 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     end = stand_for_grasp(grasp, body, goal_t, goal_yaw, goal_keep_out, _with(furniture, obj, goal_t, goal_yaw),
                           _posture_for(body, grasp, obj, float(goal_t[2]), rng))
     end_xy, end_yaw = end.xy, end.yaw
+    # Standing close in front of furniture (the table the object came off), step back with the
+    # object before turning away, so the legs do not sweep through it.
+    back = _retreat(body, lift, furniture, speed_mps * CARRY_SPEED_OF_WALK, rng, obj.mass_kg)
+    if back is not None:
+        lift = concat([lift, m.carry(back)])
     pelvis_xy = lift.trans[-1, :2]
     fwd = facing_vector(float(heading_yaw_from_root(_root_R(lift))))
     left = np.array([-fwd[1], fwd[0]])
     rel = m.obj_t[:2] - pelvis_xy
     hold_offset = np.array([float(rel @ left), float(rel @ fwd)])
-    carry_pts = with_lead_in(body, pelvis_xy, carry_waypoints(carry_path, hold_offset), end_xy, end_yaw,
-                             goal_keep_out)
+    planned = carry_waypoints(carry_path, hold_offset)
+    if route is not None:
+        pts = route(pelvis_xy, end_xy)
+        if pts is not None:
+            planned = pts[1:-1] if len(pts) > 2 else None
+    carry_pts = with_lead_in(body, pelvis_xy, planned, end_xy, end_yaw, goal_keep_out)
     carry_walk = walk_to(body, lift, carry_pts, end_xy, end_yaw, speed_mps * CARRY_SPEED_OF_WALK, rng,
                          upper_body_hold=True, carry_mass_kg=obj.mass_kg)
     carry = m.carry(carry_walk)
@@ -347,6 +361,27 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
         named.append(("step_away", away))
     clip, parts = join_parts(named)
     return Interaction(clip, parts, grasp)
+
+
+def _retreat(body: BodyModel, start: Clip, furniture: Furniture | None, speed_mps: float, rng,
+             carry_mass_kg: float) -> Clip | None:
+    """Back steps (holding what the upper body holds) from `start`'s last frame when a walking
+    leg would come within RETREAT_NEAR_M of the furniture; None when there is room to walk off."""
+    if not furniture:
+        return None
+    s0 = start.frame(-1)
+    yaw = float(heading_yaw_from_root(_root_R(s0)))
+    here = s0.trans[0, :2]
+    legs, radius = swing_leg_points(body)
+    pts = legs @ rot_z(yaw).T + np.array([here[0], here[1], 0.0])
+    if float(furniture.depth(pts, radius).max()) < -RETREAT_NEAR_M:
+        return None
+    for frac in (1.0, 0.5):  # only as far back as there is room (a chair behind)
+        back = here - facing_vector(yaw) * frac * RETREAT_M * body.height_m / REFERENCE_HEIGHT_M
+        if stand_depths(body, furniture, back[None], yaw, np.zeros(1), DEFAULT_POSTURE)[0] <= CLEARANCE_MARGIN_M:
+            return walk(body, s0, np.stack([here, back]), end_yaw_rad=yaw, speed_mps=speed_mps, rng=rng,
+                        upper_body_hold=True, carry=tuple(s0.objects), carry_mass_kg=carry_mass_kg)
+    return None
 
 
 def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t: np.ndarray, start_yaw: float,
