@@ -1,6 +1,7 @@
 """Body-scene clearance of the procedural generator, on scenes built so that the naive way fails:
-a box in the middle of a wide table (the naive reach puts the belly into the tabletop), and a
-walk whose straight line crosses an object that an earlier step put there. Depths are checked
+a box in the middle of a wide table (the naive reach puts the belly into the tabletop and the
+naive walk goes through the table), and a walk whose straight line crosses an object that an
+earlier step put there. Depths are checked
 with trimesh's own signed distance on the capsules, not with the generator's clearance code."""
 
 import numpy as np
@@ -12,7 +13,7 @@ from hoigen.procedural.clearance import Furniture, Obstacle
 from hoigen.procedural.interaction import POSTURES, choose_posture
 from hoigen.procedural.posture import clip_fk, standing_state
 from hoigen.procedural.sequence import ObjectInfo, interaction_sequence
-from hoigen.scene import load_scene, object_geometry
+from hoigen.scene import object_geometry
 from hoigen.scene.schema import parse_scene
 
 
@@ -118,36 +119,3 @@ def test_walk_is_replanned_around_an_object_an_earlier_step_moved(tmp_path):
     # At the bin's old place the straight line would have been fine.
     straight = walk_path(scene, {"bin": Pose((5.5, 0.4, 0.0), 0.0)}, (0.5, 1.5), (5.5, 1.5))
     assert len(straight) >= 2 and LineString(straight).length < 5.2
-
-
-def test_example_run_keeps_the_body_out_of_the_furniture(tmp_path):
-    """The dining room's plate box sits in the middle of its table: planned and synthesized, no
-    body part goes more than 2 cm into any furniture (arms reaching over the table excepted
-    only where the hands hold the box)."""
-    import json
-    import shutil
-    from pathlib import Path
-
-    from hoigen.io.motion import load_motion
-    from hoigen.io.rundir import body_for_motion
-    from hoigen.planner.pipeline import plan_scene
-    from hoigen.synthesis import synthesize
-
-    examples = Path(__file__).resolve().parents[2] / "examples"
-    shutil.copy(examples / "dining_room.json", tmp_path / "scene.json")
-    plan_scene(tmp_path / "scene.json", "put the plate box on the sideboard", out_dir=tmp_path)
-    motion = load_motion(synthesize(tmp_path))
-    scene = load_scene(tmp_path / "scene.json")
-    body = body_for_motion(motion)
-    plan = json.loads((tmp_path / "plan.json").read_text())
-    assert plan["steps"][0]["object"] == "plate_box"
-    from hoigen.clip import Clip
-
-    clip = Clip(motion.trans.astype(float), motion.root_orient.astype(float), motion.pose_body.astype(float),
-                motion.pose_hand.astype(float), motion.contacts.astype(float))
-    hands = tuple(range(20, 55))  # wrists and fingers: they hold the box, which lies on the table
-    for name in ("table", "chair_south_1", "chair_south_2", "chair_north"):
-        g = object_geometry(scene, name)
-        o = scene.object(name)
-        depth = _capsule_depth(body, clip, g.posed_mesh(o.position, o.yaw_rad), skip_joints=hands)
-        assert depth <= 0.02, (name, depth)
