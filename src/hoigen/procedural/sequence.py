@@ -22,10 +22,16 @@ from hoigen.geometry.rotations import (
 )
 from hoigen.grasp.provider import GraspProvider, GraspRequest, make_grasp_provider
 from hoigen.grasp.types import Grasp
+from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, Furniture, swing_leg_points
 from hoigen.procedural.interaction import (
     BODY_RADIUS_OF_STATURE,
+    DEFAULT_POSTURE,
     Manipulation,
-    standing_pose,
+    Stand,
+    arms_depth,
+    choose_posture,
+    stand_depths,
+    stand_for_grasp,
 )
 from hoigen.procedural.locomotion import walk
 from hoigen.scene.mesh import MeshSDF
@@ -40,13 +46,21 @@ APPROACH_JOIN_M = 0.4
 MIN_WALK_M = 0.03
 MIN_TURN_RAD = np.radians(3.0)
 LEAD_IN_M = 0.5  # the last stretch of the approach, walked straight at the object
+# A walk arriving more than this off the standing heading swings wide by LEAD_IN_SIDE_M into
+# its lead-in (a path doubling back would stop and turn on the spot).
+LEAD_IN_MAX_TURN_RAD = np.radians(100.0)
+LEAD_IN_SIDE_M = 0.7
 BODY_CLEARANCE_OF_STATURE = 0.08  # a standing point this close to furniture or walls is in the way
+ARM_CLEARANCE_M = 0.02  # arms reaching deeper than this into the object or furniture rule a side out
+# After a pick-up this close (metres) in front of furniture, the person backs off RETREAT_M first.
+RETREAT_NEAR_M = 0.08
+RETREAT_M = 0.3
 
 @dataclass
 class ObjectInfo:
     """What an interaction needs to know about an object: its mesh (object frame), bbox size
-    (3,), catalog category, the height of its own top (object frame) if it has one, and the
-    mesh's MeshSDF (None: each grasp plan builds one)."""
+    (3,), catalog category, the height of its own top (object frame) if it has one, the
+    mesh's MeshSDF (None: each grasp plan builds one) and its mass (kg)."""
 
     name: str
     category: str
@@ -54,12 +68,14 @@ class ObjectInfo:
     mesh: trimesh.Trimesh
     support_z_m: float | None = None
     sdf: MeshSDF | None = None
+    mass_kg: float = 0.0
 
     @classmethod
-    def from_geometry(cls, geom) -> "ObjectInfo":
+    def from_geometry(cls, geom) -> ObjectInfo:
         """From a scene.objects.ObjectGeometry."""
         top = None if geom.support is None else float(geom.support.z_m)
-        return cls(geom.name, geom.category, np.asarray(geom.size, float), geom.mesh, top, geom.sdf)
+        return cls(geom.name, geom.category, np.asarray(geom.size, float), geom.mesh, top, geom.sdf,
+                   float(geom.mass_kg))
 
 
 @dataclass
@@ -108,6 +124,7 @@ def walk_to(body: BodyModel, start: Clip, waypoints, target_xy: np.ndarray, targ
     here = s0.trans[0, :2]
     pts = [] if waypoints is None else [np.asarray(p, float) for p in np.asarray(waypoints, float)]
     pts = [p for p in pts if np.linalg.norm(p - target_xy) > APPROACH_JOIN_M]
+    pts = _ahead_of(here, pts, np.asarray(target_xy, float))
     path = np.array(pts + [np.asarray(target_xy, float)])
     yaw_now = float(heading_yaw_from_root(_root_R(s0)))
     if np.linalg.norm(target_xy - here) < MIN_WALK_M and len(pts) == 0 and \
@@ -116,6 +133,20 @@ def walk_to(body: BodyModel, start: Clip, waypoints, target_xy: np.ndarray, targ
     if len(path) == 1:
         path = np.stack([here, path[0]])
     return walk(body, s0, path, end_yaw_rad=float(target_yaw), speed_mps=speed_mps, rng=rng, **kw)
+
+
+def _ahead_of(here: np.ndarray, pts: list[np.ndarray], target_xy: np.ndarray) -> list[np.ndarray]:
+    """The waypoints (each (2,)) still ahead of a person at `here` (2,) on the polyline `pts` +
+    `target_xy`: those before the segment nearest to `here` are dropped (a planned path may start
+    where the person was meant to be, not where they are; walking back to its start is a detour)."""
+    if not pts:
+        return pts
+    poly = np.array(pts + [target_xy])
+    a, b = poly[:-1], poly[1:]
+    ab = b - a
+    u = np.clip(np.sum((here - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-12), 0.0, 1.0)
+    dist = np.linalg.norm(a + u[:, None] * ab - here, axis=1)
+    return pts[int(np.argmin(dist)) + 1:] if len(pts) > 1 or u[0] > 0.0 else pts
 
 
 def _root_R(c: Clip) -> np.ndarray:
@@ -149,12 +180,13 @@ def carry_waypoints(carry_path, hold_offset_xy: np.ndarray) -> np.ndarray | None
 
 @dataclass
 class Approach:
-    """The grasp choice of one step: the grasp and the pelvis pose (xy (2,), scene yaw) to stand
-    at for the pick-up."""
+    """The grasp choice of one step: the grasp, the pelvis pose (xy (2,), scene yaw) to stand
+    at for the pick-up and the posture to bend in (interaction.POSTURES)."""
 
     grasp: Grasp
     stand_xy: np.ndarray
     stand_yaw: float
+    posture: str = DEFAULT_POSTURE
 
 
 # The named parts of an interaction clip, in order; consecutive parts share their boundary frame.
@@ -205,14 +237,35 @@ def join_parts(named: list[tuple[str, Clip]]) -> tuple[Clip, dict[str, tuple[int
 
 def choose_approach(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, goal_t, goal_yaw: float,
                     from_xy: np.ndarray, variation: GraspVariation | None = None, *, start_keep_out=None,
-                    goal_keep_out=None, room=None, provider: GraspProvider | None = None) -> Approach:
+                    goal_keep_out=None, room=None, provider: GraspProvider | None = None,
+                    furniture: Furniture | None = None, rng: np.random.Generator | None = None) -> Approach:
     """The grasp choice: which side of the object to stand at (facing the person coming from
-    `from_xy`, (2,) world, if both standing points are free), with which grasp."""
+    `from_xy`, (2,) world, if both standing points are free), with which grasp, and how to bend
+    for it (a posture drawn by `rng` for the hands' height; the likeliest without one), the
+    body kept out of `furniture` (the scene's other objects as they stand now)."""
     toward = toward_local(np.asarray(start_t, float), start_yaw, from_xy)
-    grasp, xy, yaw = choose_grasp(body, obj, np.asarray(start_t, float), start_yaw, np.asarray(goal_t, float),
-                                  goal_yaw, toward, variation or GraspVariation(), start_keep_out, goal_keep_out,
-                                  room, provider=provider)
-    return Approach(grasp, xy, yaw)
+    grasp, stand = choose_grasp(body, obj, np.asarray(start_t, float), start_yaw, np.asarray(goal_t, float),
+                                goal_yaw, toward, variation or GraspVariation(), start_keep_out, goal_keep_out,
+                                room, provider=provider, furniture=furniture, rng=rng)
+    return Approach(grasp, stand.xy, stand.yaw, stand.posture)
+
+
+def _with(furniture: Furniture | None, obj: ObjectInfo, t, yaw: float) -> Furniture | None:
+    """The furniture plus the object itself at (t, yaw): the legs and trunk stay out of what the
+    hands reach for too (the knees of a squat in front of a box)."""
+    if furniture is None:
+        return None
+    return furniture.plus(obj.name, obj.mesh, obj.sdf, t, yaw)
+
+
+def _posture_for(body: BodyModel, grasp: Grasp, obj: ObjectInfo, obj_z: float,
+                 rng: np.random.Generator | None) -> str:
+    """The posture to reach the grasp's hands with the object's bottom at height obj_z."""
+    hand_z = float(obj_z) + min(float(h.wrist_t[2]) for h in grasp.hands)
+    if all(h.normal[2] > 0.7 for h in grasp.hands) and hand_z < 0.15 * body.height_m:
+        # Palms down on something flat at the floor (a mat): only the half squat gets them there.
+        return DEFAULT_POSTURE
+    return choose_posture(body, hand_z, obj.mass_kg, rng)
 
 
 def navigate(body: BodyModel, start: Clip, approach: Approach, approach_path=None, *, speed_mps: float = 1.1,
@@ -222,39 +275,81 @@ def navigate(body: BodyModel, start: Clip, approach: Approach, approach_path=Non
     standing pose, the last stretch straight at the object so the person arrives facing it
     instead of turning on the spot next to it."""
     s0 = start.frame(-1)
-    stand_xy, stand_yaw = approach.stand_xy, approach.stand_yaw
     waypoints = [] if approach_path is None else list(np.asarray(approach_path, float)[:-1])
+    waypoints = with_lead_in(body, s0.trans[0, :2], waypoints, approach.stand_xy, approach.stand_yaw, keep_out, room)
+    return walk_to(body, s0, waypoints, approach.stand_xy, approach.stand_yaw, speed_mps, rng)
+
+
+def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndarray, stand_yaw: float,
+                 keep_out=None, room=None) -> np.ndarray | None:
+    """Waypoints (N, 2) (or None) ending with a lead-in point LEAD_IN_M behind the standing pose
+    (xy (2,), scene yaw), so the walk arrives along the standing heading instead of turning on the
+    spot there; unchanged when the walk is short or the lead-in point is not clear of `keep_out`
+    and inside `room`."""
+    pts = [] if waypoints is None else [np.asarray(p, float) for p in np.asarray(waypoints, float)]
     scale = body.height_m / REFERENCE_HEIGHT_M
-    lead_in = stand_xy - facing_vector(stand_yaw) * LEAD_IN_M * scale
-    here = s0.trans[0, :2]
-    if np.linalg.norm(here - stand_xy) > 1.5 * LEAD_IN_M and \
-            _clearance(lead_in, keep_out, room, BODY_CLEARANCE_OF_STATURE * body.height_m) >= 0.0:
-        waypoints = [p for p in waypoints if np.linalg.norm(p - stand_xy) > 1.2 * LEAD_IN_M] + [lead_in]
-    return walk_to(body, s0, np.array(waypoints) if waypoints else None, stand_xy, stand_yaw, speed_mps, rng)
+    fwd = facing_vector(stand_yaw)
+    lead_in = np.asarray(stand_xy, float) - fwd * LEAD_IN_M * scale
+    radius = BODY_CLEARANCE_OF_STATURE * body.height_m
+    if np.linalg.norm(np.asarray(here, float) - stand_xy) <= 1.5 * LEAD_IN_M * scale or \
+            _clearance(lead_in, keep_out, room, radius) < 0.0:
+        return np.array(pts) if pts else None
+    pts = [p for p in pts if np.linalg.norm(p - stand_xy) > 1.2 * LEAD_IN_M * scale]
+    prev = pts[-1] if pts else np.asarray(here, float)
+    lead = [lead_in]
+    incoming = lead_in - prev
+    if np.linalg.norm(incoming) > 1e-6 and float(incoming @ fwd) < np.cos(LEAD_IN_MAX_TURN_RAD) * \
+            np.linalg.norm(incoming):
+        # Arriving from in front of the standing point: swing wide on the near side, so the walk
+        # curves round into the lead-in instead of doubling back on itself.
+        left = np.array([-fwd[1], fwd[0]])
+        near = 1.0 if float((prev - stand_xy) @ left) >= 0.0 else -1.0
+        wide = lead_in + near * left * LEAD_IN_SIDE_M * scale
+        if _clearance(wide, keep_out, room, radius) < 0.0:  # the far side would make a loop
+            return np.array(pts) if pts else None
+        lead = [wide, lead_in]
+    return np.array(pts + lead)
 
 
 def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, start_t, start_yaw: float,
              goal_t, goal_yaw: float, *, carry_path=None, speed_mps: float = 1.1, motion_speed: float = 1.0,
-             step_away: bool = True, rng: np.random.Generator | None = None, goal_keep_out=None) -> Interaction:
+             step_away: bool = True, rng: np.random.Generator | None = None, goal_keep_out=None,
+             furniture: Furniture | None = None, route=None) -> Interaction:
     """Reach and grasp the object from `start`'s last frame (standing at the approach's pose),
     lift it, carry it along `carry_path` (the object's centre path; its interior points are
     followed) to the standing pose from which it lands exactly at the goal, put it down, release
-    and (step_away) step back."""
+    and (step_away) step back. route(from_xy, to_xy) -> (N, 2) waypoints or None, if given, plans
+    the carry walk around the scene as it is (else the carry path's interior points are followed)."""
     start_t = np.asarray(start_t, float)
     goal_t = np.asarray(goal_t, float)
     grasp = approach.grasp
-    m = Manipulation(body, obj.name, obj.mesh, grasp, start_t.copy(), rot_z(float(start_yaw)), speed=motion_speed)
+    m = Manipulation(body, obj.name, obj.mesh, grasp, start_t.copy(), rot_z(float(start_yaw)), speed=motion_speed,
+                     posture=approach.posture, furniture=furniture, sdf=obj.sdf)
     reach = m.reach(start)
     lift = m.lift(reach)
-    end_xy, end_yaw, _ = standing_pose(grasp, body, goal_t, goal_yaw, goal_keep_out)
+    end = stand_for_grasp(grasp, body, goal_t, goal_yaw, goal_keep_out, _with(furniture, obj, goal_t, goal_yaw),
+                          _posture_for(body, grasp, obj, float(goal_t[2]), rng))
+    end_xy, end_yaw = end.xy, end.yaw
+    # Standing close in front of furniture (the table the object came off), step back with the
+    # object before turning away, so the legs do not sweep through it.
+    back = _retreat(body, lift, furniture, speed_mps * CARRY_SPEED_OF_WALK, rng, obj.mass_kg)
+    if back is not None:
+        lift = concat([lift, m.carry(back)])
     pelvis_xy = lift.trans[-1, :2]
     fwd = facing_vector(float(heading_yaw_from_root(_root_R(lift))))
     left = np.array([-fwd[1], fwd[0]])
     rel = m.obj_t[:2] - pelvis_xy
     hold_offset = np.array([float(rel @ left), float(rel @ fwd)])
-    carry_walk = walk_to(body, lift, carry_waypoints(carry_path, hold_offset), end_xy, end_yaw,
-                         speed_mps * CARRY_SPEED_OF_WALK, rng, upper_body_hold=True)
+    planned = carry_waypoints(carry_path, hold_offset)
+    if route is not None:
+        pts = route(pelvis_xy, end_xy)
+        if pts is not None:
+            planned = pts[1:-1] if len(pts) > 2 else None
+    carry_pts = with_lead_in(body, pelvis_xy, planned, end_xy, end_yaw, goal_keep_out)
+    carry_walk = walk_to(body, lift, carry_pts, end_xy, end_yaw, speed_mps * CARRY_SPEED_OF_WALK, rng,
+                         upper_body_hold=True, carry_mass_kg=obj.mass_kg)
     carry = m.carry(carry_walk)
+    m.posture = end.posture
     put = m.put_down(carry, goal_t, rot_z(float(goal_yaw)))
     release = m.release(put)
     named = [("reach", reach), ("lift", lift), ("carry", carry), ("put_down", put), ("release", release)]
@@ -268,12 +363,34 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     return Interaction(clip, parts, grasp)
 
 
+def _retreat(body: BodyModel, start: Clip, furniture: Furniture | None, speed_mps: float, rng,
+             carry_mass_kg: float) -> Clip | None:
+    """Back steps (holding what the upper body holds) from `start`'s last frame when a walking
+    leg would come within RETREAT_NEAR_M of the furniture; None when there is room to walk off."""
+    if not furniture:
+        return None
+    s0 = start.frame(-1)
+    yaw = float(heading_yaw_from_root(_root_R(s0)))
+    here = s0.trans[0, :2]
+    legs, radius = swing_leg_points(body)
+    pts = legs @ rot_z(yaw).T + np.array([here[0], here[1], 0.0])
+    if float(furniture.depth(pts, radius).max()) < -RETREAT_NEAR_M:
+        return None
+    for frac in (1.0, 0.5):  # only as far back as there is room (a chair behind)
+        back = here - facing_vector(yaw) * frac * RETREAT_M * body.height_m / REFERENCE_HEIGHT_M
+        if stand_depths(body, furniture, back[None], yaw, np.zeros(1), DEFAULT_POSTURE)[0] <= CLEARANCE_MARGIN_M:
+            return walk(body, s0, np.stack([here, back]), end_yaw_rad=yaw, speed_mps=speed_mps, rng=rng,
+                        upper_body_hold=True, carry=tuple(s0.objects), carry_mass_kg=carry_mass_kg)
+    return None
+
+
 def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t: np.ndarray, start_yaw: float,
                          goal_t: np.ndarray, goal_yaw: float, *, approach_path=None, carry_path=None,
                          speed_mps: float = 1.1, motion_speed: float = 1.0, step_away: bool = True,
                          variation: GraspVariation | None = None, rng: np.random.Generator | None = None,
                          toward_xy: np.ndarray | None = None, start_keep_out=None, goal_keep_out=None,
-                         room=None, provider: GraspProvider | None = None) -> InteractionResult:
+                         room=None, provider: GraspProvider | None = None,
+                         furniture: Furniture | None = None) -> InteractionResult:
     """The whole interaction with one object, from `start`'s last frame (standing): the grasp
     choice, the navigation and the interaction of one step in one clip (the corpus' unit).
 
@@ -285,8 +402,9 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
     speed_mps: walking speed; motion_speed: speed factor of the reach / lift / put-down blocks.
     start_keep_out, goal_keep_out: shapely geometries (world) the body must not stand in at the
     pick-up and at the put-down (other furniture, the table the object goes on); room: the floor
-    polygon. The side to grasp from is the one facing the approach whose standing points are
-    free, else the freest. The object lands exactly at the goal pose.
+    polygon; furniture: the other objects (clearance.Furniture) the body stays out of while
+    reaching and putting down. The side to grasp from is the one facing the approach whose
+    standing points are free, else the freest. The object lands exactly at the goal pose.
     """
     s0 = start.frame(-1)
     if toward_xy is None:
@@ -294,12 +412,12 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
             else s0.trans[0, :2]
     approach = choose_approach(body, obj, start_t, start_yaw, goal_t, goal_yaw, toward_xy, variation,
                                start_keep_out=start_keep_out, goal_keep_out=goal_keep_out, room=room,
-                               provider=provider)
+                               provider=provider, furniture=furniture, rng=rng)
     nav = navigate(body, s0, approach, approach_path, speed_mps=speed_mps, rng=rng, keep_out=start_keep_out,
                    room=room)
     inter = interact(body, nav, obj, approach, start_t, start_yaw, goal_t, goal_yaw, carry_path=carry_path,
                      speed_mps=speed_mps, motion_speed=motion_speed, step_away=step_away, rng=rng,
-                     goal_keep_out=goal_keep_out)
+                     goal_keep_out=goal_keep_out, furniture=furniture)
     clip = concat([nav, inter.clip])
     nav_end = nav.num_frames
     shift = nav_end - 1  # interaction frame i is clip frame shift + i
@@ -324,16 +442,19 @@ def _clearance(xy: np.ndarray, keep_out, room, radius: float) -> float:
 
 def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, goal_t, goal_yaw: float,
                  toward: np.ndarray, variation: GraspVariation, start_keep_out=None, goal_keep_out=None,
-                 room=None, provider: GraspProvider | None = None) -> tuple[Grasp, np.ndarray, float]:
-    """The grasp (and the pick-up standing pose) to use: sides are tried starting from the one
+                 room=None, provider: GraspProvider | None = None, furniture: Furniture | None = None,
+                 rng: np.random.Generator | None = None) -> tuple[Grasp, Stand]:
+    """The grasp (and the pick-up Stand) to use: sides are tried starting from the one
     facing `toward` (object frame), turning by quarter turns, until both standing points (pick-up
-    and put-down) are clear of the keep-out zones and inside the room; else the clearest.
+    and put-down) are clear of the keep-out zones, inside the room, and the body bent there stays
+    out of `furniture`; else the clearest.
     provider: who plans the grasp from each side (default: the rule-based one); NoGraspError when
-    no side can be grasped."""
+    no side can be grasped. rng: draws the pick-up posture (interaction.choose_posture)."""
     provider = provider or make_grasp_provider("rule")
     # The same clearance standing_pose keeps (less a centimetre of its search step).
     radius = BODY_RADIUS_OF_STATURE * body.height_m - 0.01
     best, best_score, last_err = None, -np.inf, None
+    posture = None
     for k in range(4):
         c, s_ = np.cos(k * np.pi / 2), np.sin(k * np.pi / 2)
         t = np.array([c * toward[0] - s_ * toward[1], s_ * toward[0] + c * toward[1]])
@@ -346,15 +467,25 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
         except NoGraspError as err:
             last_err = err
             continue
-        xy0, yaw0, _ = standing_pose(g, body, start_t, start_yaw, start_keep_out)
-        if start_keep_out is None and goal_keep_out is None and room is None:
-            return g, xy0, yaw0
-        xy1, _, _ = standing_pose(g, body, goal_t, goal_yaw, goal_keep_out)
-        score = min(_clearance(xy0, start_keep_out, room, radius), _clearance(xy1, goal_keep_out, room, radius))
+        if posture is None:  # drawn once, so that the draw does not depend on the side tried
+            posture = _posture_for(body, g, obj, float(start_t[2]), rng)
+        st0 = stand_for_grasp(g, body, start_t, start_yaw, start_keep_out, _with(furniture, obj, start_t, start_yaw),
+                              posture)
+        if start_keep_out is None and goal_keep_out is None and room is None and not furniture:
+            return g, st0
+        st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, _with(furniture, obj, goal_t, goal_yaw),
+                              posture)
+        # With the furniture known in 3D its stand depths decide; the flat keep-out only without it.
+        k0, k1 = (None, None) if furniture is not None else (start_keep_out, goal_keep_out)
+        score = min(_clearance(st0.xy, k0, room, radius), _clearance(st1.xy, k1, room, radius),
+                    -max(st0.depth_m - CLEARANCE_MARGIN_M, st1.depth_m - CLEARANCE_MARGIN_M, 0.0) * 10.0)
+        if score >= 0.0 and furniture is not None:
+            arms = arms_depth(body, g, st0, _with(furniture, obj, start_t, start_yaw), start_t, start_yaw)
+            score = min(score, -max(arms - ARM_CLEARANCE_M, 0.0) * 10.0)
         if score >= 0.0:
-            return g, xy0, yaw0
+            return g, st0
         if score > best_score:
-            best, best_score = (g, xy0, yaw0), score
+            best, best_score = (g, st0), score
     if best is None:
         raise NoGraspError(str(last_err) if last_err else "no grasp found")
     return best
