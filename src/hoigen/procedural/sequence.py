@@ -55,6 +55,8 @@ ARM_CLEARANCE_M = 0.02  # arms reaching deeper than this into the object or furn
 # After a pick-up this close (metres) in front of furniture, the person backs off RETREAT_M first.
 RETREAT_NEAR_M = 0.08
 RETREAT_M = 0.3
+CARRY_CLEARANCE_M = 0.02  # a carrying walk whose body or object goes deeper into furniture is re-made
+CARRY_CHECK_EVERY = 2  # frames
 
 @dataclass
 class ObjectInfo:
@@ -331,23 +333,22 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
                           _posture_for(body, grasp, obj, float(goal_t[2]), rng))
     end_xy, end_yaw = end.xy, end.yaw
     # Standing close in front of furniture (the table the object came off), step back with the
-    # object before turning away, so the legs do not sweep through it.
-    back = _retreat(body, lift, furniture, speed_mps * CARRY_SPEED_OF_WALK, rng, obj.mass_kg)
-    if back is not None:
-        lift = concat([lift, m.carry(back)])
-    pelvis_xy = lift.trans[-1, :2]
-    fwd = facing_vector(float(heading_yaw_from_root(_root_R(lift))))
-    left = np.array([-fwd[1], fwd[0]])
-    rel = m.obj_t[:2] - pelvis_xy
-    hold_offset = np.array([float(rel @ left), float(rel @ fwd)])
-    planned = carry_waypoints(carry_path, hold_offset)
-    if route is not None:
-        pts = route(pelvis_xy, end_xy)
-        if pts is not None:
-            planned = pts[1:-1] if len(pts) > 2 else None
-    carry_pts = with_lead_in(body, pelvis_xy, planned, end_xy, end_yaw, goal_keep_out)
-    carry_walk = walk_to(body, lift, carry_pts, end_xy, end_yaw, speed_mps * CARRY_SPEED_OF_WALK, rng,
-                         upper_body_hold=True, carry_mass_kg=obj.mass_kg)
+    # object before turning away, so the legs do not sweep through it; if the walk off still
+    # brushes the furniture (body or the carried object), back off further and walk again.
+    lifted = lift
+    best = None
+    for extra in (0.0, 1.0, 2.0):
+        back = _retreat(body, lifted, furniture, speed_mps * CARRY_SPEED_OF_WALK, rng, obj.mass_kg,
+                        force_m=extra * RETREAT_M)
+        start_clip = concat([lifted, m.carry(back)]) if back is not None else lifted
+        walk_clip = _carry_walk(body, m, start_clip, carry_path, route, end_xy, end_yaw, goal_keep_out,
+                                speed_mps * CARRY_SPEED_OF_WALK, rng, obj.mass_kg)
+        depth = _carry_depth(body, m, furniture, walk_clip)
+        if best is None or depth < best[0] - 1e-4:
+            best = (depth, start_clip, walk_clip)
+        if depth <= CARRY_CLEARANCE_M or not furniture:
+            break
+    _, lift, carry_walk = best
     carry = m.carry(carry_walk)
     m.posture = end.posture
     put = m.put_down(carry, goal_t, rot_z(float(goal_yaw)))
@@ -363,10 +364,48 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     return Interaction(clip, parts, grasp)
 
 
+def _carry_walk(body: BodyModel, m: Manipulation, start: Clip, carry_path, route, end_xy, end_yaw, keep_out,
+                speed_mps: float, rng, mass_kg: float) -> Clip:
+    """The carrying walk from `start`'s last frame to the put-down stand (end_xy, end_yaw): along
+    the route (if given) or the carry path's interior points, with a lead-in."""
+    pelvis_xy = start.trans[-1, :2]
+    fwd = facing_vector(float(heading_yaw_from_root(_root_R(start))))
+    left = np.array([-fwd[1], fwd[0]])
+    rel = m.attached_object(start.frame(-1))[0][0, :2] - pelvis_xy
+    hold_offset = np.array([float(rel @ left), float(rel @ fwd)])
+    planned = carry_waypoints(carry_path, hold_offset)
+    if route is not None:
+        pts = route(pelvis_xy, end_xy)
+        if pts is not None:
+            planned = pts[1:-1] if len(pts) > 2 else None
+    carry_pts = with_lead_in(body, pelvis_xy, planned, end_xy, end_yaw, keep_out)
+    return walk_to(body, start, carry_pts, end_xy, end_yaw, speed_mps, rng, upper_body_hold=True,
+                   carry_mass_kg=mass_kg)
+
+
+def _carry_depth(body: BodyModel, m: Manipulation, furniture: Furniture | None, walk: Clip) -> float:
+    """How deep (metres) the body (less the holding hands) or the carried object (its mesh's
+    vertices) reaches into the furniture during a carrying walk."""
+    if not furniture:
+        return -np.inf
+    from hoigen.procedural.clearance import body_depth, object_depth
+    from hoigen.procedural.posture import clip_fk
+
+    frames = slice(None, None, CARRY_CHECK_EVERY)
+    sub = Clip(walk.trans[frames], walk.root_orient[frames], walk.pose_body[frames], walk.pose_hand[frames],
+               walk.contacts[frames])
+    joints, G = clip_fk(body, sub)
+    d_body = body_depth(body, furniture, joints, G, skip_hands=m.grasp.sides)
+    obj_t, obj_R = m.attached_object(sub)
+    d_obj = object_depth(furniture, np.asarray(m.mesh.vertices, float), obj_t, obj_R)
+    return float(max(d_body.max(), d_obj.max()))
+
+
 def _retreat(body: BodyModel, start: Clip, furniture: Furniture | None, speed_mps: float, rng,
-             carry_mass_kg: float) -> Clip | None:
+             carry_mass_kg: float, force_m: float = 0.0) -> Clip | None:
     """Back steps (holding what the upper body holds) from `start`'s last frame when a walking
-    leg would come within RETREAT_NEAR_M of the furniture; None when there is room to walk off."""
+    leg would come within RETREAT_NEAR_M of the furniture (or `force_m` further back anyway);
+    None when there is room to walk off."""
     if not furniture:
         return None
     s0 = start.frame(-1)
@@ -374,10 +413,11 @@ def _retreat(body: BodyModel, start: Clip, furniture: Furniture | None, speed_mp
     here = s0.trans[0, :2]
     legs, radius = swing_leg_points(body)
     pts = legs @ rot_z(yaw).T + np.array([here[0], here[1], 0.0])
-    if float(furniture.depth(pts, radius).max()) < -RETREAT_NEAR_M:
+    if force_m <= 0.0 and float(furniture.depth(pts, radius).max()) < -RETREAT_NEAR_M:
         return None
+    dist = max(RETREAT_M, force_m)
     for frac in (1.0, 0.5):  # only as far back as there is room (a chair behind)
-        back = here - facing_vector(yaw) * frac * RETREAT_M * body.height_m / REFERENCE_HEIGHT_M
+        back = here - facing_vector(yaw) * frac * dist * body.height_m / REFERENCE_HEIGHT_M
         if stand_depths(body, furniture, back[None], yaw, np.zeros(1), DEFAULT_POSTURE)[0] <= CLEARANCE_MARGIN_M:
             return walk(body, s0, np.stack([here, back]), end_yaw_rad=yaw, speed_mps=speed_mps, rng=rng,
                         upper_body_hold=True, carry=tuple(s0.objects), carry_mass_kg=carry_mass_kg)
