@@ -46,6 +46,11 @@ from hoigen.scene.mesh import MeshSDF, sample_surface
 CONTACT_TOL_M = 0.005  # success: every contact point this close to the surface
 PENETRATION_TOL_M = 0.002  # success: nothing deeper than this inside the other
 REACH_MARGIN_M = 0.05  # object samples and triangles kept within the hand's reach plus this
+# Contacts are drawn among the palm-side points this close to the surface in a start pose: on a
+# thin pole most of the palm is out of reach (the wrist end of the palm lies ~7 cm from it), and
+# contacts drawn there are either rejected or drag the hand off; the finger pads wrapped around
+# it are the ones the contact energy can pull onto the surface.
+CONTACT_REACH_M = 0.008
 
 
 class GraspWarning(UserWarning):
@@ -179,6 +184,22 @@ def _hand_ball(hand: GraspHand, wrist_R: np.ndarray, wrist_t: np.ndarray) -> tup
     return wrist_t + wrist_R @ centre, float(np.linalg.norm(pts - centre, axis=1).max())
 
 
+def _reachable_candidates(hand: GraspHand, sdf: MeshSDF, wrist_R: torch.Tensor, wrist_t: torch.Tensor,
+                          start_angles: torch.Tensor, contacts: int) -> torch.Tensor:
+    """Indices (k,) into hand.candidates of the palm-side points within CONTACT_REACH_M of the
+    surface in any of the start finger poses start_angles (B, 15) at the start wrist (3, 3), (3,);
+    all candidates where fewer than `contacts` are that close (a start away from the surface)."""
+    with torch.no_grad():
+        angles = torch.unique(start_angles, dim=0)
+        pose = pose_hand(hand, wrist_R, wrist_t, angles)
+        x = surface_points(hand, pose, hand.candidates.expand(len(angles), -1))  # (A, K, 3)
+    d = np.abs(sdf(x.cpu().double().numpy().reshape(-1, 3))).reshape(len(angles), -1).min(0)
+    near = np.flatnonzero(d <= CONTACT_REACH_M)
+    if len(near) < contacts:
+        return torch.arange(len(hand.candidates), device=hand.candidates.device)
+    return torch.as_tensor(near, dtype=torch.long, device=hand.candidates.device)
+
+
 def _signed_distance(sdf: MeshSDF, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
     """Signed distance (...,) of points x (..., 3) with its exact gradient for autograd (the
     value at x, linear in x around it), and the outward normals (..., 3) (no gradient)."""
@@ -308,8 +329,19 @@ def _optimize(body, request, starts, config, seed, device, start_angles) -> dict
     for h, side in enumerate(sides):  # every other candidate from the given fingers, if any
         if side in start_angles:
             params[1::2, h, 6:] = torch.as_tensor(start_angles[side], dtype=dtype, device=device)
-    n_cand = torch.tensor([len(h.candidates) for h in hands], device=device)
-    contact_idx = (rand(B, H, K) * n_cand[None, :, None]).long()
+    reach = [_reachable_candidates(hand, problem.sdf[h], R0[h], t0[h], params[:, h, 6:], K)
+             for h, hand in enumerate(hands)]
+    n_cand = torch.tensor([len(r) for r in reach], device=device)
+    table = torch.zeros(H, int(n_cand.max()), dtype=torch.long, device=device)
+    for h, r in enumerate(reach):
+        table[h, :len(r)] = r
+    hand_of = torch.arange(H, device=device)[None, :, None].expand(B, H, K)
+
+    def draw():
+        """Contact indices (B, H, K) into each hand's candidates, uniform over its reachable ones."""
+        return table[hand_of, (rand(B, H, K) * n_cand[None, :, None]).long()]
+
+    contact_idx = draw()
 
     def evaluate(p, idx):
         p = p.detach().requires_grad_(True)
@@ -331,7 +363,7 @@ def _optimize(body, request, starts, config, seed, device, start_angles) -> dict
         proposal = params - config.step_scale_at(it) * steps * grad / scale
         resample = config.switch_probability if it < config.switch_until * config.iterations else 0.0
         switch = rand(B, H, K) < resample
-        new_idx = torch.where(switch, (rand(B, H, K) * n_cand[None, :, None]).long(), contact_idx)
+        new_idx = torch.where(switch, draw(), contact_idx)
         new_energy, new_grad = evaluate(proposal, new_idx)
         accept = rand(B) < torch.exp((energy - new_energy) / config.temperature_at(it))
         params = torch.where(accept[:, None, None], proposal, params)
