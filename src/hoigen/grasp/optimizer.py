@@ -46,6 +46,10 @@ from hoigen.scene.mesh import MeshSDF, sample_surface
 CONTACT_TOL_M = 0.005  # success: every contact point this close to the surface
 PENETRATION_TOL_M = 0.002  # success: nothing deeper than this inside the other
 REACH_MARGIN_M = 0.05  # object samples and triangles kept within the hand's reach plus this
+# Object samples near a hand lie at most this far apart (a finger capsule is ~8 mm thick): the
+# paper's 20,000 over a whole table would be one per 12 mm, and fingers slip between them.
+MAX_SAMPLE_SPACING_M = 0.004
+MAX_SURFACE_DRAWS = 2_000_000  # surface points drawn at most to reach that spacing
 # Contacts are drawn among the palm-side points this close to the surface in a start pose: on a
 # thin pole most of the palm is out of reach (the wrist end of the palm lies ~7 cm from it), and
 # contacts drawn there are either rejected or drag the hand off; the finger pads wrapped around
@@ -153,8 +157,7 @@ class _Problem:
 
     The paper raises DexGraspNet's 2,000 samples to 20,000 to keep them dense on large objects;
     over a whole table that is still one per 12 mm, and a finger (8 mm radius) slips between
-    them. So the 20,000 are drawn from the triangles within each hand's reach (whole triangles:
-    for a hand on the large box, 26 of its triangles, 1.3 m^2 of its 1.5 m^2)."""
+    them. So the 20,000 are drawn within each hand's reach (`_samples_in_ball`)."""
 
     def __init__(self, mesh, sdf: MeshSDF, hands: list[tuple[np.ndarray, float]], samples: int, seed: int,
                  device, dtype):
@@ -168,9 +171,23 @@ class _Problem:
             faces = np.flatnonzero(np.linalg.norm(centroid - centre, axis=1) - extent <= radius)
             near = np.zeros((0, 3))
             if len(faces):
-                pts, _ = sample_surface(mesh.submesh([faces], append=True), samples, seed)
-                near = pts[np.linalg.norm(pts - centre, axis=1) < radius]
+                near = _samples_in_ball(mesh.submesh([faces], append=True), centre, radius, samples, seed)
             self.samples.append(SurfaceSamples(near, device, dtype))
+
+
+def _samples_in_ball(mesh, centre: np.ndarray, radius: float, samples: int, seed: int) -> np.ndarray:
+    """Area-uniform surface points (M, 3) of `mesh` inside the ball (centre (3,), radius m):
+    `samples` drawn over the mesh and kept inside, redrawn denser where the kept ones are further
+    apart than MAX_SAMPLE_SPACING_M (a hand on one big triangle, a table top, keeps few of them)."""
+    pts, _ = sample_surface(mesh, samples, seed)
+    near = pts[np.linalg.norm(pts - centre, axis=1) < radius]
+    area_m2 = mesh.area * len(near) / samples  # of the surface inside the ball
+    wanted = int(np.ceil(area_m2 / MAX_SAMPLE_SPACING_M**2))
+    if len(near) and wanted > len(near):
+        n = min(MAX_SURFACE_DRAWS, int(samples * wanted / len(near)))
+        pts, _ = sample_surface(mesh, n, seed)
+        near = pts[np.linalg.norm(pts - centre, axis=1) < radius]
+    return near
 
 
 def _hand_ball(hand: GraspHand, wrist_R: np.ndarray, wrist_t: np.ndarray) -> tuple[np.ndarray, float]:
