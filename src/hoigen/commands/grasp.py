@@ -143,7 +143,7 @@ def register(app: typer.Typer) -> None:
 
         w = provider.config.weights
         console.print(f"[bold]{for_console(category)}[/] {result.grasp.style}: energy {result.start_energy:.3f} → "
-                      f"{result.energy:.3f} in {result.wall_s:.1f} s ({iterations} iterations × {candidates} "
+                      f"{result.energy:.3f} in {result.wall_s:.1f} s ({len(result.history)} of {iterations} iterations × {candidates} "
                       f"candidates, {result.candidates_passed} passed)", highlight=False)
         for k, v in result.terms.items():
             console.print(f"  E_{k:<6} {v:10.5f}  × {getattr(w, k):>5g} = {v * getattr(w, k):9.4f}", highlight=False)

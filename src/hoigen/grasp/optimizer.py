@@ -92,6 +92,11 @@ class OptimizerConfig:
     wrist_scale_m: float = 0.05  # E_wrist = 1 for a 5 cm move ...
     wrist_scale_rad: float = 0.35  # ... or a 20 deg turn
     weights: EnergyWeights = field(default_factory=EnergyWeights)
+    # Early stop: from this share of the run on, every `check_every` iterations the lowest-energy
+    # candidate is checked against the success thresholds (exactly), and the run ends once it
+    # passes. None runs every iteration.
+    stop_check_from: float | None = 0.4
+    check_every: int = 10
     # CPU threads while optimizing: the tensors are small, so one thread beats several (and on a
     # shared machine by far); None keeps torch's setting.
     threads: int | None = 1
@@ -135,7 +140,7 @@ class GraspResult:
     start_energy: float
     hands: list[HandOutcome]
     candidates_passed: int
-    history: np.ndarray
+    history: np.ndarray  # (iterations run,): an early stop ends it before config.iterations
     wall_s: float
 
     @property
@@ -388,6 +393,11 @@ def _optimize(body, request, starts, config, seed, device, start_angles) -> dict
         grad = torch.where(accept[:, None, None], new_grad, grad)
         energy = torch.where(accept, new_energy, energy)
         history[it] = float(energy.min())
+        if config.stop_check_from is not None and it + 1 >= config.stop_check_from * config.iterations \
+                and (it + 1) % config.check_every == 0 and _lowest_passes(hands, problem, R0, t0, params,
+                                                                         contact_idx, energy, config):
+            history = history[:it + 1]
+            break
 
     with torch.no_grad():
         terms, posed, contacts = grasp_terms(hands, problem, R0, t0, params, contact_idx, config)
@@ -419,6 +429,14 @@ def _outcome(hands, problem: _Problem, posed: list[HandPose], contacts: torch.Te
         pen = max(float(-d_hand.min()), float(obj_in_hand.max()) if len(obj_in_hand) else 0.0, 0.0)
         out.append(HandOutcome(hand.side, x, d_contact, pen))
     return out
+
+
+def _lowest_passes(hands, problem: _Problem, R0, t0, params, contact_idx, energy, config) -> bool:
+    """Whether the lowest-energy candidate meets the success thresholds now."""
+    b = int(torch.argmin(energy))
+    with torch.no_grad():
+        _, posed, contacts = grasp_terms(hands, problem, R0, t0, params[b:b + 1], contact_idx[b:b + 1], config)
+    return _passes(_outcome(hands, problem, posed, contacts, 0))
 
 
 def _passes(outcome: list[HandOutcome]) -> bool:
