@@ -18,12 +18,12 @@ from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
 
-from hoigen.body.hand import flexion_angles, hand_model
+from hoigen.body.hand import hand_model
 from hoigen.body.skeleton import BodyModel
 from hoigen.conventions import SIDES
 from hoigen.errors import NoGraspError
@@ -41,6 +41,7 @@ from hoigen.grasp.energy import (
 from hoigen.grasp.hand import GraspHand, HandPose, grasp_hand, pose_hand, surface_points
 from hoigen.grasp.provider import GraspRequest
 from hoigen.grasp.types import Grasp, HandGrasp
+from hoigen.grasp.wrap import wrap_angles
 from hoigen.scene.mesh import MeshSDF, sample_surface
 
 CONTACT_TOL_M = 0.005  # success: every contact point this close to the surface
@@ -49,6 +50,7 @@ REACH_MARGIN_M = 0.05  # object samples and triangles kept within the hand's rea
 # Object samples near a hand lie at most this far apart (a finger capsule is ~8 mm thick): the
 # paper's 20,000 over a whole table would be one per 12 mm, and fingers slip between them.
 MAX_SAMPLE_SPACING_M = 0.004
+WRAP_REACH_M = 0.2  # the wrap start looks at the surface this far around the hand's middle
 MAX_SURFACE_DRAWS = 2_000_000  # surface points drawn at most to reach that spacing
 # Contacts are drawn among the palm-side points this close to the surface in a start pose: on a
 # thin pole most of the palm is out of reach (the wrist end of the palm lies ~7 cm from it), and
@@ -408,14 +410,14 @@ def _optimize(body, request, starts, config, seed, device, start_angles) -> dict
     p = params[best]
     wrist_R = (R0 @ axis_angle_to_matrix(p[:, 3:6])).cpu().double().numpy()
     wrist_t = (t0 + p[:, :3]).cpu().double().numpy()
-    return dict(
-        sides=sides, hands=hands, wrist_R=wrist_R, wrist_t=wrist_t, angles=p[:, 6:].cpu().double().numpy(),
-        palm=np.stack([pose.palm[best].cpu().double().numpy() for pose in posed]),
-        passed=bool(passing), energy=float(energy[best]),
-        terms={k: float(v[best]) if torch.is_tensor(v) else float(v) for k, v in terms.items()},
-        start_energy=start_energy, outcomes=outcomes[best], candidates_passed=len(passing),
-        history=history, wall_s=time.perf_counter() - t_start, sdf=sdf,
-    )
+    return {
+        "sides": sides, "hands": hands, "wrist_R": wrist_R, "wrist_t": wrist_t, "angles": p[:, 6:].cpu().double().numpy(),
+        "palm": np.stack([pose.palm[best].cpu().double().numpy() for pose in posed]),
+        "passed": bool(passing), "energy": float(energy[best]),
+        "terms": {k: float(v[best]) if torch.is_tensor(v) else float(v) for k, v in terms.items()},
+        "start_energy": start_energy, "outcomes": outcomes[best], "candidates_passed": len(passing),
+        "history": history, "wall_s": time.perf_counter() - t_start, "sdf": sdf,
+    }
 
 
 def _outcome(hands, problem: _Problem, posed: list[HandPose], contacts: torch.Tensor, b: int) -> list[HandOutcome]:
@@ -473,14 +475,19 @@ class OptimizedGraspProvider:
             rule = None
         starts = dict(request.wrist_start) if request.wrist_start else \
             {h.side: (h.wrist_R, h.wrist_t) for h in rule.hands}
-        # The rule's closed fingers are a second start (a pole needs them wrapped around it,
-        # which flat fingers rarely reach in 200 iterations); a given wrist start has none.
-        angles = {} if request.wrist_start else \
-            {h.side: flexion_angles(hand_model(body, h.side), h.pose) for h in rule.hands}
+        # Fingers wrapped around what the palm faces are a second start (a pole needs them
+        # curled around it, which flat fingers rarely reach in 200 iterations).
+        sdf = request.sdf if isinstance(request.sdf, MeshSDF) else MeshSDF(request.mesh)
+        angles = {}
+        for side, (R, t) in starts.items():
+            hand = grasp_hand(body, side)
+            angles[side] = wrap_angles(hand, sdf.restricted(_hand_ball(hand, R, t)[0], WRAP_REACH_M), R, t,
+                                       hand_model(body, side).closed_rad)
+        request = replace(request, sdf=sdf)
         out = optimize_grasp(body, request, starts, self.config, self.seed, self.device, angles)
         hands = []
         for h, side in enumerate(out["sides"]):
-            d, normal = out["sdf"].nearest(out["palm"][h])
+            _d, normal = out["sdf"].nearest(out["palm"][h])
             oc = out["outcomes"][h]
             pose = out["hands"][h].pose_axis_angle(torch.as_tensor(out["angles"][h])).numpy()
             hands.append(HandGrasp(side, out["wrist_R"][h], out["wrist_t"][h], pose.astype(float), normal,
