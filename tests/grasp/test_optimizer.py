@@ -1,5 +1,6 @@
-"""The grasp optimizer: it lowers the energy, grasps a box's side within the success thresholds,
-puts two hands on opposite sides of a large box, and warns when no candidate passes."""
+"""The grasp optimizer: it lowers the energy, grasps a box's side and a thin pole within the
+success thresholds, puts two hands on opposite sides of a large box, keeps object samples dense
+near the hand, and warns when no candidate passes."""
 
 from __future__ import annotations
 
@@ -9,21 +10,24 @@ import numpy as np
 import pytest
 import trimesh
 
+from hoigen.body.hand import flexion_angles, hand_model
 from hoigen.body.skeleton import default_body
 from hoigen.grasp import GraspRequest, make_grasp_provider
 from hoigen.grasp.optimizer import (
     CONTACT_TOL_M,
+    MAX_SAMPLE_SPACING_M,
     PENETRATION_TOL_M,
     GraspWarning,
     OptimizedGraspProvider,
     OptimizerConfig,
+    _samples_in_ball,
 )
-from hoigen.scene.catalog import catalog_mesh
+from hoigen.scene.catalog import CATEGORIES, catalog_mesh
 from hoigen.scene.mesh import MeshSDF
-
 
 # Fewer candidates and iterations than the defaults (12 x 200) keep the one-hand test fast.
 FAST = OptimizerConfig(iterations=120, candidates=8)
+POLE_RADIUS_M = 0.015  # the floor lamp's pole (scene.catalog)
 
 
 @pytest.fixture(scope="module")
@@ -44,7 +48,7 @@ def two_hand_large_box(body):
 
 
 def test_two_handed_large_box_passes_with_the_hands_on_opposite_sides(two_hand_large_box):
-    mesh, result = two_hand_large_box
+    _mesh, result = two_hand_large_box
     assert result.passed
     assert result.energy < result.start_energy
     assert "fc" not in result.terms  # two hands: no force closure, as the paper
@@ -98,3 +102,44 @@ def test_no_passing_candidate_returns_the_best_with_a_warning(body):
     assert not result.passed
     assert result.penetration_m > PENETRATION_TOL_M
     assert result.grasp.hands[0].penetration_m == result.penetration_m
+
+
+def test_a_thin_pole_is_grasped_by_the_wrapped_finger_pads_within_the_thresholds(body):
+    size = np.array(CATEGORIES["floor_lamp"].default_size)
+    mesh = catalog_mesh("floor_lamp", size)
+    request = GraspRequest(mesh, size, "floor_lamp", np.array([0.0, 1.0]), sdf=MeshSDF(mesh))
+    config = OptimizerConfig()
+    result = OptimizedGraspProvider(config).optimize(body, request)
+    assert result.passed and result.grasp.style == "one_hand"
+    oc = result.hands[0]
+    assert np.abs(oc.contact_distance_m).max() <= CONTACT_TOL_M
+    assert oc.penetration_m < PENETRATION_TOL_M
+    # The contacts lie on the pole (radius 15 mm about the z axis, below the shade), and the
+    # fingers (index .. pinky) are flexed around it.
+    radial = np.linalg.norm(oc.contacts[:, :2], axis=1)
+    assert np.abs(radial - POLE_RADIUS_M).max() <= CONTACT_TOL_M
+    angles = flexion_angles(hand_model(body, "right"), result.grasp.hand("right").pose).reshape(5, 3)
+    assert (angles[:4].sum(1) > np.radians(60.0)).all()
+    # It stopped at a check once the best candidate passed, or ran to the end.
+    run = len(result.history)
+    assert run == config.iterations or run % config.check_every == 0
+
+
+def test_an_early_stop_can_be_switched_off(body):
+    mesh = catalog_mesh("box", (0.4, 0.3, 0.3))
+    config = OptimizerConfig(iterations=30, candidates=4, stop_check_from=None)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", GraspWarning)
+        result = OptimizedGraspProvider(config).optimize(body, _request(mesh))
+    assert len(result.history) == 30
+
+
+def test_object_samples_near_a_hand_on_a_big_face_are_as_dense_as_the_spacing(body):
+    # One 2 m face (two triangles): the share of 20,000 samples within 15 cm of its middle is
+    # ~1 %, one per 12 mm; they are redrawn to one per MAX_SAMPLE_SPACING_M.
+    mesh = trimesh.creation.box(extents=(2.0, 2.0, 0.5))
+    centre, radius = np.array([0.0, 0.0, 0.25]), 0.15
+    near = _samples_in_ball(mesh, centre, radius, 20_000, seed=0)
+    assert np.linalg.norm(near - centre, axis=1).max() < radius
+    expected = np.pi * radius**2 / MAX_SAMPLE_SPACING_M**2  # the face's area inside the ball / spacing^2
+    assert len(near) == pytest.approx(expected, rel=0.1)
