@@ -1,17 +1,20 @@
 """The grasp optimizer of the paper (§5.2.2, supplement §B.2, after DexGraspNet): annealed
 gradient steps on the grasp energy of a batch of candidate hand poses, one or two hands at once,
-from a start wrist pose (the rule provider's, or a predicted one) and the rest finger pose.
+from a start wrist pose (the rule provider's, or a predicted one) with the flat hand and, for
+every other candidate, the fingers wrapped around what the palm faces (`grasp.wrap`).
 
 Each iteration takes an RMSProp-scaled gradient step on every candidate's wrist pose and finger
-angles, resamples its contact points (each with probability 0.5) among the palm-side points,
-and keeps the proposal by Metropolis acceptance at a temperature that decays. The object's
-signed distance at the contact points is the exact one (`scene.mesh.MeshSDF.nearest`, value and
-gradient), linearised for autograd: only 4 points per hand are asked per step, so no SDF grid
-(and its interpolation error at edges) is needed. Penetration counts 20,000 object surface
-samples (those within reach of the start wrists) inside the hand's capsules.
-A candidate passes when every contact lies within 5 mm of the surface and nothing penetrates by
-more than 2 mm (hand surface points inside the object by the exact SDF, object samples inside
-the hand's capsules); the lowest-energy passing candidate wins, else the best one with a warning.
+angles, resamples its contact points (each with probability 0.5) among the palm-side points
+within reach of the surface in a start pose (on a pole: the wrapped finger pads), and keeps the
+proposal by Metropolis acceptance at a temperature that decays. The object's signed distance at
+the contact points is the exact one (`scene.mesh.MeshSDF.nearest`, value and gradient),
+linearised for autograd: only 4 points per hand are asked per step, so no SDF grid (and its
+interpolation error at edges) is needed. Penetration counts object surface samples near each
+hand (20,000 over the triangles in reach, redrawn denser where they lie over 4 mm apart) inside
+the hand's capsules. A candidate passes when every contact lies within 5 mm of the surface and
+nothing penetrates by more than 2 mm (hand surface points inside the object by the exact SDF,
+object samples inside the hand's capsules); the run stops early once the lowest-energy candidate
+passes; the lowest-energy passing candidate wins, else the best one with a warning.
 """
 
 from __future__ import annotations
