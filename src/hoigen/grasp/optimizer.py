@@ -267,16 +267,27 @@ class SurfaceSamples:
             return out
         cap = torch.as_tensor(np.repeat(np.arange(B * C), counts), device=capsules.device)
         sample = torch.as_tensor(np.concatenate([h for h in hits if h]).astype(np.int64), device=capsules.device)
-        seg = capsules.reshape(B * C, 2, 3)[cap]  # (P, 2, 3)
-        x = self.points[sample]
-        ab, ax = seg[:, 1] - seg[:, 0], x - seg[:, 0]
-        w = ((ax * ab).sum(-1) / (ab * ab).sum(-1).clamp_min(1e-12)).clamp(0.0, 1.0)
-        depth = (radius.repeat(B)[cap] - (ax - w[:, None] * ab).norm(dim=-1)).clamp_min(0.0)
+        rad = radius.repeat(B)
+        with torch.no_grad():  # only the pairs with the sample inside add value or gradient
+            inside = torch.nonzero(self._pair_depth(capsules.reshape(B * C, 2, 3)[cap], self.points[sample],
+                                                    rad[cap]) > 0)[:, 0]
+        if not len(inside):
+            return out
+        cap, sample = cap[inside], sample[inside]
+        depth = self._pair_depth(capsules.reshape(B * C, 2, 3)[cap], self.points[sample], rad[cap])
         # A sample inside several capsules counts once, at its deepest (as capsule_depth).
         key = torch.div(cap, C, rounding_mode="floor") * len(self.points) + sample
-        deepest = torch.zeros(B * len(self.points), dtype=depth.dtype, device=depth.device)
-        deepest = deepest.scatter_reduce(0, key, depth, reduce="amax", include_self=True)
-        return deepest.reshape(B, -1).sum(-1)
+        unique, which = torch.unique(key, return_inverse=True)
+        deepest = torch.zeros(len(unique), dtype=depth.dtype, device=depth.device)
+        deepest = deepest.scatter_reduce(0, which, depth, reduce="amax", include_self=True)
+        return out.index_add(0, torch.div(unique, len(self.points), rounding_mode="floor"), deepest)
+
+    @staticmethod
+    def _pair_depth(seg: torch.Tensor, x: torch.Tensor, radius: torch.Tensor) -> torch.Tensor:
+        """Depth (P,) of points x (P, 3) inside capsules seg (P, 2, 3) of radii (P,), 0 outside."""
+        ab, ax = seg[:, 1] - seg[:, 0], x - seg[:, 0]
+        w = ((ax * ab).sum(-1) / (ab * ab).sum(-1).clamp_min(1e-12)).clamp(0.0, 1.0)
+        return (radius - (ax - w[:, None] * ab).norm(dim=-1)).clamp_min(0.0)
 
 
 def grasp_terms(hands: list[GraspHand], problem: _Problem, wrist_R0: torch.Tensor, wrist_t0: torch.Tensor,
