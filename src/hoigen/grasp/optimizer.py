@@ -53,7 +53,9 @@ REACH_MARGIN_M = 0.05  # object samples and triangles kept within the hand's rea
 # Object samples near a hand lie at most this far apart (a finger capsule is ~8 mm thick): the
 # paper's 20,000 over a whole table would be one per 12 mm, and fingers slip between them.
 MAX_SAMPLE_SPACING_M = 0.004
-WRAP_REACH_M = 0.2  # the wrap start looks at the surface this far around the hand's middle
+WRAP_REACH_M = 0.2
+START_CLEAR_TRIES = 3  # moves of a start wrist out of the object (`clear_start`)
+START_CLEARANCE_M = 0.002  # ... each by the deepest point's depth plus this  # the wrap start looks at the surface this far around the hand's middle
 MAX_SURFACE_DRAWS = 2_000_000  # surface points drawn at most to reach that spacing
 # Contacts are drawn among the palm-side points this close to the surface in a start pose: on a
 # thin pole most of the palm is out of reach (the wrist end of the palm lies ~7 cm from it), and
@@ -209,6 +211,29 @@ def _hand_ball(hand: GraspHand, wrist_R: np.ndarray, wrist_t: np.ndarray) -> tup
         pts = surface_points(hand, flat).cpu().double().numpy()
     centre = 0.5 * (pts.min(0) + pts.max(0))
     return wrist_t + wrist_R @ centre, float(np.linalg.norm(pts - centre, axis=1).max())
+
+
+def clear_start(hand: GraspHand, sdf: MeshSDF, wrist_R: np.ndarray, wrist_t: np.ndarray) -> np.ndarray:
+    """The start wrist position (3,) moved out of the object where the flat hand at wrist_R (3, 3),
+    wrist_t (3,) has points inside it deeper than PENETRATION_TOL_M: along the mean outward
+    normal of those points, by their depth (up to START_CLEAR_TRIES times). A fingertip sunk
+    whole into a thin part (a screen seen from the back) is out of the penetration energy's
+    sight: the object's surface samples around it pull it sideways, not back out."""
+    t = np.asarray(wrist_t, float)
+    R = torch.as_tensor(wrist_R, dtype=hand.points.dtype, device=hand.points.device)
+    for _ in range(START_CLEAR_TRIES):
+        with torch.no_grad():
+            pose = pose_hand(hand, R, torch.as_tensor(t, dtype=R.dtype, device=R.device), torch.zeros_like(hand.rest))
+            pts = surface_points(hand, pose).cpu().double().numpy()
+        d, normal = sdf.nearest(pts)
+        inside = d < -PENETRATION_TOL_M
+        if not inside.any():
+            break
+        out = normal[inside].mean(0)
+        if np.linalg.norm(out) < 1e-6:
+            break
+        t = t + out / np.linalg.norm(out) * (float(-d[inside].min()) + START_CLEARANCE_M)
+    return t
 
 
 def _reachable_candidates(hand: GraspHand, sdf: MeshSDF, wrist_R: torch.Tensor, wrist_t: torch.Tensor,
@@ -493,8 +518,10 @@ class OptimizedGraspProvider:
         # curled around it, which flat fingers rarely reach in 200 iterations).
         sdf = request.sdf if isinstance(request.sdf, MeshSDF) else MeshSDF(request.mesh)
         angles = {}
-        for side, (R, t) in starts.items():
+        for side, (R, t) in list(starts.items()):
             hand = grasp_hand(body, side)
+            t = clear_start(hand, sdf, R, t)
+            starts[side] = (R, t)
             angles[side] = wrap_angles(hand, sdf.restricted(_hand_ball(hand, R, t)[0], WRAP_REACH_M), R, t,
                                        hand_model(body, side).closed_rad)
         request = replace(request, sdf=sdf)
