@@ -8,19 +8,23 @@ import warnings
 
 import numpy as np
 import pytest
+import torch
 import trimesh
 
 from hoigen.body.hand import flexion_angles, hand_model
 from hoigen.body.skeleton import default_body
 from hoigen.grasp import GraspRequest, make_grasp_provider
+from hoigen.grasp.hand import grasp_hand, pose_hand, surface_points
 from hoigen.grasp.optimizer import (
     CONTACT_TOL_M,
     MAX_SAMPLE_SPACING_M,
     PENETRATION_TOL_M,
+    START_CLEARANCE_M,
     GraspWarning,
     OptimizedGraspProvider,
     OptimizerConfig,
     _samples_in_ball,
+    clear_start,
 )
 from hoigen.scene.catalog import CATEGORIES, catalog_mesh
 from hoigen.scene.mesh import MeshSDF
@@ -143,3 +147,18 @@ def test_object_samples_near_a_hand_on_a_big_face_are_as_dense_as_the_spacing(bo
     assert np.linalg.norm(near - centre, axis=1).max() < radius
     expected = np.pi * radius**2 / MAX_SAMPLE_SPACING_M**2  # the face's area inside the ball / spacing^2
     assert len(near) == pytest.approx(expected, rel=0.1)
+
+
+def test_a_start_sunk_into_a_face_is_moved_out_along_its_normal(body):
+    # The flat right hand (palm toward -y at rest) 10 mm deep in the +y face of a big box: it
+    # comes out straight along +y, its deepest point just outside the face.
+    mesh = trimesh.creation.box(extents=(1.0, 1.0, 1.0))
+    sdf = MeshSDF(mesh)
+    hand = grasp_hand(body, "right")
+    flat = surface_points(hand, pose_hand(hand, torch.eye(3), torch.zeros(3), torch.zeros(15))).numpy()
+    t0 = np.array([0.0, 0.5 - flat[:, 1].min() - 0.010, 0.0])
+    t = clear_start(hand, sdf, np.eye(3), t0)
+    assert t[[0, 2]] == pytest.approx(t0[[0, 2]], abs=1e-6)
+    moved = surface_points(hand, pose_hand(hand, torch.eye(3), torch.as_tensor(t, dtype=torch.float32),
+                                           torch.zeros(15))).numpy()
+    assert sdf(moved).min() == pytest.approx(START_CLEARANCE_M, abs=2e-4)

@@ -488,7 +488,8 @@ def _passes(outcome: list[HandOutcome]) -> bool:
 class OptimizedGraspProvider:
     """The paper's grasp optimization as a grasp provider ("optimized"): starts from
     `request.wrist_start` where given, else from the rule provider's wrists (which also supply
-    the stance), and optimizes wrist poses and finger angles of those hands together."""
+    the stance, and are first moved out of the object where the flat hand sinks into it:
+    `clear_start`), and optimizes wrist poses and finger angles of those hands together."""
 
     name = "optimized"
 
@@ -520,8 +521,9 @@ class OptimizedGraspProvider:
         angles = {}
         for side, (R, t) in list(starts.items()):
             hand = grasp_hand(body, side)
-            t = clear_start(hand, sdf, R, t)
-            starts[side] = (R, t)
+            if not request.wrist_start:  # a given start is the caller's to keep
+                t = clear_start(hand, sdf, R, t)
+                starts[side] = (R, t)
             angles[side] = wrap_angles(hand, sdf.restricted(_hand_ball(hand, R, t)[0], WRAP_REACH_M), R, t,
                                        hand_model(body, side).closed_rad)
         request = replace(request, sdf=sdf)
