@@ -1,29 +1,32 @@
 """The grasp optimizer of the paper (§5.2.2, supplement §B.2, after DexGraspNet): annealed
 gradient steps on the grasp energy of a batch of candidate hand poses, one or two hands at once,
-from a start wrist pose (the rule provider's, or a predicted one) and the rest finger pose.
+from a start wrist pose (the rule provider's, or a predicted one) with the flat hand and, for
+every other candidate, the fingers wrapped around what the palm faces (`grasp.wrap`).
 
 Each iteration takes an RMSProp-scaled gradient step on every candidate's wrist pose and finger
-angles, resamples its contact points (each with probability 0.5) among the palm-side points,
-and keeps the proposal by Metropolis acceptance at a temperature that decays. The object's
-signed distance at the contact points is the exact one (`scene.mesh.MeshSDF.nearest`, value and
-gradient), linearised for autograd: only 4 points per hand are asked per step, so no SDF grid
-(and its interpolation error at edges) is needed. Penetration counts 20,000 object surface
-samples (those within reach of the start wrists) inside the hand's capsules.
-A candidate passes when every contact lies within 5 mm of the surface and nothing penetrates by
-more than 2 mm (hand surface points inside the object by the exact SDF, object samples inside
-the hand's capsules); the lowest-energy passing candidate wins, else the best one with a warning.
+angles, resamples its contact points (each with probability 0.5) among the palm-side points
+within reach of the surface in a start pose (on a pole: the wrapped finger pads), and keeps the
+proposal by Metropolis acceptance at a temperature that decays. The object's signed distance at
+the contact points is the exact one (`scene.mesh.MeshSDF.nearest`, value and gradient),
+linearised for autograd: only 4 points per hand are asked per step, so no SDF grid (and its
+interpolation error at edges) is needed. Penetration counts object surface samples near each
+hand (20,000 over the triangles in reach, redrawn denser where they lie over 4 mm apart) inside
+the hand's capsules. A candidate passes when every contact lies within 5 mm of the surface and
+nothing penetrates by more than 2 mm (hand surface points inside the object by the exact SDF,
+object samples inside the hand's capsules); the run stops early once the lowest-energy candidate
+passes; the lowest-energy passing candidate wins, else the best one with a warning.
 """
 
 from __future__ import annotations
 
 import time
 import warnings
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import torch
 
-from hoigen.body.hand import flexion_angles, hand_model
+from hoigen.body.hand import hand_model
 from hoigen.body.skeleton import BodyModel
 from hoigen.conventions import SIDES
 from hoigen.errors import NoGraspError
@@ -41,11 +44,24 @@ from hoigen.grasp.energy import (
 from hoigen.grasp.hand import GraspHand, HandPose, grasp_hand, pose_hand, surface_points
 from hoigen.grasp.provider import GraspRequest
 from hoigen.grasp.types import Grasp, HandGrasp
+from hoigen.grasp.wrap import wrap_angles
 from hoigen.scene.mesh import MeshSDF, sample_surface
 
 CONTACT_TOL_M = 0.005  # success: every contact point this close to the surface
 PENETRATION_TOL_M = 0.002  # success: nothing deeper than this inside the other
 REACH_MARGIN_M = 0.05  # object samples and triangles kept within the hand's reach plus this
+# Object samples near a hand lie at most this far apart (a finger capsule is ~8 mm thick): the
+# paper's 20,000 over a whole table would be one per 12 mm, and fingers slip between them.
+MAX_SAMPLE_SPACING_M = 0.004
+WRAP_REACH_M = 0.2
+START_CLEAR_TRIES = 3  # moves of a start wrist out of the object (`clear_start`)
+START_CLEARANCE_M = 0.002  # ... each by the deepest point's depth plus this  # the wrap start looks at the surface this far around the hand's middle
+MAX_SURFACE_DRAWS = 2_000_000  # surface points drawn at most to reach that spacing
+# Contacts are drawn among the palm-side points this close to the surface in a start pose: on a
+# thin pole most of the palm is out of reach (the wrist end of the palm lies ~7 cm from it), and
+# contacts drawn there are either rejected or drag the hand off; the finger pads wrapped around
+# it are the ones the contact energy can pull onto the surface.
+CONTACT_REACH_M = 0.008
 
 
 class GraspWarning(UserWarning):
@@ -83,6 +99,11 @@ class OptimizerConfig:
     wrist_scale_m: float = 0.05  # E_wrist = 1 for a 5 cm move ...
     wrist_scale_rad: float = 0.35  # ... or a 20 deg turn
     weights: EnergyWeights = field(default_factory=EnergyWeights)
+    # Early stop: from this share of the run on, every `check_every` iterations the lowest-energy
+    # candidate is checked against the success thresholds (exactly), and the run ends once it
+    # passes. None runs every iteration.
+    stop_check_from: float | None = 0.4
+    check_every: int = 10
     # CPU threads while optimizing: the tensors are small, so one thread beats several (and on a
     # shared machine by far); None keeps torch's setting.
     threads: int | None = 1
@@ -126,7 +147,7 @@ class GraspResult:
     start_energy: float
     hands: list[HandOutcome]
     candidates_passed: int
-    history: np.ndarray
+    history: np.ndarray  # (iterations run,): an early stop ends it before config.iterations
     wall_s: float
 
     @property
@@ -148,8 +169,7 @@ class _Problem:
 
     The paper raises DexGraspNet's 2,000 samples to 20,000 to keep them dense on large objects;
     over a whole table that is still one per 12 mm, and a finger (8 mm radius) slips between
-    them. So the 20,000 are drawn from the triangles within each hand's reach (whole triangles:
-    for a hand on the large box, 26 of its triangles, 1.3 m^2 of its 1.5 m^2)."""
+    them. So the 20,000 are drawn within each hand's reach (`_samples_in_ball`)."""
 
     def __init__(self, mesh, sdf: MeshSDF, hands: list[tuple[np.ndarray, float]], samples: int, seed: int,
                  device, dtype):
@@ -163,9 +183,23 @@ class _Problem:
             faces = np.flatnonzero(np.linalg.norm(centroid - centre, axis=1) - extent <= radius)
             near = np.zeros((0, 3))
             if len(faces):
-                pts, _ = sample_surface(mesh.submesh([faces], append=True), samples, seed)
-                near = pts[np.linalg.norm(pts - centre, axis=1) < radius]
+                near = _samples_in_ball(mesh.submesh([faces], append=True), centre, radius, samples, seed)
             self.samples.append(SurfaceSamples(near, device, dtype))
+
+
+def _samples_in_ball(mesh, centre: np.ndarray, radius: float, samples: int, seed: int) -> np.ndarray:
+    """Area-uniform surface points (M, 3) of `mesh` inside the ball (centre (3,), radius m):
+    `samples` drawn over the mesh and kept inside, redrawn denser where the kept ones are further
+    apart than MAX_SAMPLE_SPACING_M (a hand on one big triangle, a table top, keeps few of them)."""
+    pts, _ = sample_surface(mesh, samples, seed)
+    near = pts[np.linalg.norm(pts - centre, axis=1) < radius]
+    area_m2 = mesh.area * len(near) / samples  # of the surface inside the ball
+    wanted = int(np.ceil(area_m2 / MAX_SAMPLE_SPACING_M**2))
+    if len(near) and wanted > len(near):
+        n = min(MAX_SURFACE_DRAWS, int(samples * wanted / len(near)))
+        pts, _ = sample_surface(mesh, n, seed)
+        near = pts[np.linalg.norm(pts - centre, axis=1) < radius]
+    return near
 
 
 def _hand_ball(hand: GraspHand, wrist_R: np.ndarray, wrist_t: np.ndarray) -> tuple[np.ndarray, float]:
@@ -177,6 +211,45 @@ def _hand_ball(hand: GraspHand, wrist_R: np.ndarray, wrist_t: np.ndarray) -> tup
         pts = surface_points(hand, flat).cpu().double().numpy()
     centre = 0.5 * (pts.min(0) + pts.max(0))
     return wrist_t + wrist_R @ centre, float(np.linalg.norm(pts - centre, axis=1).max())
+
+
+def clear_start(hand: GraspHand, sdf: MeshSDF, wrist_R: np.ndarray, wrist_t: np.ndarray) -> np.ndarray:
+    """The start wrist position (3,) moved out of the object where the flat hand at wrist_R (3, 3),
+    wrist_t (3,) has points inside it deeper than PENETRATION_TOL_M: along the mean outward
+    normal of those points, by their depth (up to START_CLEAR_TRIES times). A fingertip sunk
+    whole into a thin part (a screen seen from the back) is out of the penetration energy's
+    sight: the object's surface samples around it pull it sideways, not back out."""
+    t = np.asarray(wrist_t, float)
+    R = torch.as_tensor(wrist_R, dtype=hand.points.dtype, device=hand.points.device)
+    for _ in range(START_CLEAR_TRIES):
+        with torch.no_grad():
+            pose = pose_hand(hand, R, torch.as_tensor(t, dtype=R.dtype, device=R.device), torch.zeros_like(hand.rest))
+            pts = surface_points(hand, pose).cpu().double().numpy()
+        d, normal = sdf.nearest(pts)
+        inside = d < -PENETRATION_TOL_M
+        if not inside.any():
+            break
+        out = normal[inside].mean(0)
+        if np.linalg.norm(out) < 1e-6:
+            break
+        t = t + out / np.linalg.norm(out) * (float(-d[inside].min()) + START_CLEARANCE_M)
+    return t
+
+
+def _reachable_candidates(hand: GraspHand, sdf: MeshSDF, wrist_R: torch.Tensor, wrist_t: torch.Tensor,
+                          start_angles: torch.Tensor, contacts: int) -> torch.Tensor:
+    """Indices (k,) into hand.candidates of the palm-side points within CONTACT_REACH_M of the
+    surface in any of the start finger poses start_angles (B, 15) at the start wrist (3, 3), (3,);
+    all candidates where fewer than `contacts` are that close (a start away from the surface)."""
+    with torch.no_grad():
+        angles = torch.unique(start_angles, dim=0)
+        pose = pose_hand(hand, wrist_R, wrist_t, angles)
+        x = surface_points(hand, pose, hand.candidates.expand(len(angles), -1))  # (A, K, 3)
+    d = np.abs(sdf(x.cpu().double().numpy().reshape(-1, 3))).reshape(len(angles), -1).min(0)
+    near = np.flatnonzero(d <= CONTACT_REACH_M)
+    if len(near) < contacts:
+        return torch.arange(len(hand.candidates), device=hand.candidates.device)
+    return torch.as_tensor(near, dtype=torch.long, device=hand.candidates.device)
 
 
 def _signed_distance(sdf: MeshSDF, x: torch.Tensor) -> tuple[torch.Tensor, torch.Tensor]:
@@ -219,16 +292,27 @@ class SurfaceSamples:
             return out
         cap = torch.as_tensor(np.repeat(np.arange(B * C), counts), device=capsules.device)
         sample = torch.as_tensor(np.concatenate([h for h in hits if h]).astype(np.int64), device=capsules.device)
-        seg = capsules.reshape(B * C, 2, 3)[cap]  # (P, 2, 3)
-        x = self.points[sample]
-        ab, ax = seg[:, 1] - seg[:, 0], x - seg[:, 0]
-        w = ((ax * ab).sum(-1) / (ab * ab).sum(-1).clamp_min(1e-12)).clamp(0.0, 1.0)
-        depth = (radius.repeat(B)[cap] - (ax - w[:, None] * ab).norm(dim=-1)).clamp_min(0.0)
+        rad = radius.repeat(B)
+        with torch.no_grad():  # only the pairs with the sample inside add value or gradient
+            inside = torch.nonzero(self._pair_depth(capsules.reshape(B * C, 2, 3)[cap], self.points[sample],
+                                                    rad[cap]) > 0)[:, 0]
+        if not len(inside):
+            return out
+        cap, sample = cap[inside], sample[inside]
+        depth = self._pair_depth(capsules.reshape(B * C, 2, 3)[cap], self.points[sample], rad[cap])
         # A sample inside several capsules counts once, at its deepest (as capsule_depth).
         key = torch.div(cap, C, rounding_mode="floor") * len(self.points) + sample
-        deepest = torch.zeros(B * len(self.points), dtype=depth.dtype, device=depth.device)
-        deepest = deepest.scatter_reduce(0, key, depth, reduce="amax", include_self=True)
-        return deepest.reshape(B, -1).sum(-1)
+        unique, which = torch.unique(key, return_inverse=True)
+        deepest = torch.zeros(len(unique), dtype=depth.dtype, device=depth.device)
+        deepest = deepest.scatter_reduce(0, which, depth, reduce="amax", include_self=True)
+        return out.index_add(0, torch.div(unique, len(self.points), rounding_mode="floor"), deepest)
+
+    @staticmethod
+    def _pair_depth(seg: torch.Tensor, x: torch.Tensor, radius: torch.Tensor) -> torch.Tensor:
+        """Depth (P,) of points x (P, 3) inside capsules seg (P, 2, 3) of radii (P,), 0 outside."""
+        ab, ax = seg[:, 1] - seg[:, 0], x - seg[:, 0]
+        w = ((ax * ab).sum(-1) / (ab * ab).sum(-1).clamp_min(1e-12)).clamp(0.0, 1.0)
+        return (radius - (ax - w[:, None] * ab).norm(dim=-1)).clamp_min(0.0)
 
 
 def grasp_terms(hands: list[GraspHand], problem: _Problem, wrist_R0: torch.Tensor, wrist_t0: torch.Tensor,
@@ -308,8 +392,19 @@ def _optimize(body, request, starts, config, seed, device, start_angles) -> dict
     for h, side in enumerate(sides):  # every other candidate from the given fingers, if any
         if side in start_angles:
             params[1::2, h, 6:] = torch.as_tensor(start_angles[side], dtype=dtype, device=device)
-    n_cand = torch.tensor([len(h.candidates) for h in hands], device=device)
-    contact_idx = (rand(B, H, K) * n_cand[None, :, None]).long()
+    reach = [_reachable_candidates(hand, problem.sdf[h], R0[h], t0[h], params[:, h, 6:], K)
+             for h, hand in enumerate(hands)]
+    n_cand = torch.tensor([len(r) for r in reach], device=device)
+    table = torch.zeros(H, int(n_cand.max()), dtype=torch.long, device=device)
+    for h, r in enumerate(reach):
+        table[h, :len(r)] = r
+    hand_of = torch.arange(H, device=device)[None, :, None].expand(B, H, K)
+
+    def draw():
+        """Contact indices (B, H, K) into each hand's candidates, uniform over its reachable ones."""
+        return table[hand_of, (rand(B, H, K) * n_cand[None, :, None]).long()]
+
+    contact_idx = draw()
 
     def evaluate(p, idx):
         p = p.detach().requires_grad_(True)
@@ -331,7 +426,7 @@ def _optimize(body, request, starts, config, seed, device, start_angles) -> dict
         proposal = params - config.step_scale_at(it) * steps * grad / scale
         resample = config.switch_probability if it < config.switch_until * config.iterations else 0.0
         switch = rand(B, H, K) < resample
-        new_idx = torch.where(switch, (rand(B, H, K) * n_cand[None, :, None]).long(), contact_idx)
+        new_idx = torch.where(switch, draw(), contact_idx)
         new_energy, new_grad = evaluate(proposal, new_idx)
         accept = rand(B) < torch.exp((energy - new_energy) / config.temperature_at(it))
         params = torch.where(accept[:, None, None], proposal, params)
@@ -339,6 +434,11 @@ def _optimize(body, request, starts, config, seed, device, start_angles) -> dict
         grad = torch.where(accept[:, None, None], new_grad, grad)
         energy = torch.where(accept, new_energy, energy)
         history[it] = float(energy.min())
+        if config.stop_check_from is not None and it + 1 >= config.stop_check_from * config.iterations \
+                and (it + 1) % config.check_every == 0 and _lowest_passes(hands, problem, R0, t0, params,
+                                                                         contact_idx, energy, config):
+            history = history[:it + 1]
+            break
 
     with torch.no_grad():
         terms, posed, contacts = grasp_terms(hands, problem, R0, t0, params, contact_idx, config)
@@ -349,14 +449,14 @@ def _optimize(body, request, starts, config, seed, device, start_angles) -> dict
     p = params[best]
     wrist_R = (R0 @ axis_angle_to_matrix(p[:, 3:6])).cpu().double().numpy()
     wrist_t = (t0 + p[:, :3]).cpu().double().numpy()
-    return dict(
-        sides=sides, hands=hands, wrist_R=wrist_R, wrist_t=wrist_t, angles=p[:, 6:].cpu().double().numpy(),
-        palm=np.stack([pose.palm[best].cpu().double().numpy() for pose in posed]),
-        passed=bool(passing), energy=float(energy[best]),
-        terms={k: float(v[best]) if torch.is_tensor(v) else float(v) for k, v in terms.items()},
-        start_energy=start_energy, outcomes=outcomes[best], candidates_passed=len(passing),
-        history=history, wall_s=time.perf_counter() - t_start, sdf=sdf,
-    )
+    return {
+        "sides": sides, "hands": hands, "wrist_R": wrist_R, "wrist_t": wrist_t, "angles": p[:, 6:].cpu().double().numpy(),
+        "palm": np.stack([pose.palm[best].cpu().double().numpy() for pose in posed]),
+        "passed": bool(passing), "energy": float(energy[best]),
+        "terms": {k: float(v[best]) if torch.is_tensor(v) else float(v) for k, v in terms.items()},
+        "start_energy": start_energy, "outcomes": outcomes[best], "candidates_passed": len(passing),
+        "history": history, "wall_s": time.perf_counter() - t_start, "sdf": sdf,
+    }
 
 
 def _outcome(hands, problem: _Problem, posed: list[HandPose], contacts: torch.Tensor, b: int) -> list[HandOutcome]:
@@ -372,6 +472,14 @@ def _outcome(hands, problem: _Problem, posed: list[HandPose], contacts: torch.Te
     return out
 
 
+def _lowest_passes(hands, problem: _Problem, R0, t0, params, contact_idx, energy, config) -> bool:
+    """Whether the lowest-energy candidate meets the success thresholds now."""
+    b = int(torch.argmin(energy))
+    with torch.no_grad():
+        _, posed, contacts = grasp_terms(hands, problem, R0, t0, params[b:b + 1], contact_idx[b:b + 1], config)
+    return _passes(_outcome(hands, problem, posed, contacts, 0))
+
+
 def _passes(outcome: list[HandOutcome]) -> bool:
     return all(float(np.abs(h.contact_distance_m).max()) <= CONTACT_TOL_M and h.penetration_m < PENETRATION_TOL_M
                for h in outcome)
@@ -380,7 +488,8 @@ def _passes(outcome: list[HandOutcome]) -> bool:
 class OptimizedGraspProvider:
     """The paper's grasp optimization as a grasp provider ("optimized"): starts from
     `request.wrist_start` where given, else from the rule provider's wrists (which also supply
-    the stance), and optimizes wrist poses and finger angles of those hands together."""
+    the stance, and are first moved out of the object where the flat hand sinks into it:
+    `clear_start`), and optimizes wrist poses and finger angles of those hands together."""
 
     name = "optimized"
 
@@ -406,14 +515,22 @@ class OptimizedGraspProvider:
             rule = None
         starts = dict(request.wrist_start) if request.wrist_start else \
             {h.side: (h.wrist_R, h.wrist_t) for h in rule.hands}
-        # The rule's closed fingers are a second start (a pole needs them wrapped around it,
-        # which flat fingers rarely reach in 200 iterations); a given wrist start has none.
-        angles = {} if request.wrist_start else \
-            {h.side: flexion_angles(hand_model(body, h.side), h.pose) for h in rule.hands}
+        # Fingers wrapped around what the palm faces are a second start (a pole needs them
+        # curled around it, which flat fingers rarely reach in 200 iterations).
+        sdf = request.sdf if isinstance(request.sdf, MeshSDF) else MeshSDF(request.mesh)
+        angles = {}
+        for side, (R, t) in list(starts.items()):
+            hand = grasp_hand(body, side)
+            if not request.wrist_start:  # a given start is the caller's to keep
+                t = clear_start(hand, sdf, R, t)
+                starts[side] = (R, t)
+            angles[side] = wrap_angles(hand, sdf.restricted(_hand_ball(hand, R, t)[0], WRAP_REACH_M), R, t,
+                                       hand_model(body, side).closed_rad)
+        request = replace(request, sdf=sdf)
         out = optimize_grasp(body, request, starts, self.config, self.seed, self.device, angles)
         hands = []
         for h, side in enumerate(out["sides"]):
-            d, normal = out["sdf"].nearest(out["palm"][h])
+            _d, normal = out["sdf"].nearest(out["palm"][h])
             oc = out["outcomes"][h]
             pose = out["hands"][h].pose_axis_angle(torch.as_tensor(out["angles"][h])).numpy()
             hands.append(HandGrasp(side, out["wrist_R"][h], out["wrist_t"][h], pose.astype(float), normal,
