@@ -198,3 +198,17 @@ def test_an_end_facing_off_the_arrival_is_turned_into_over_the_last_steps(body):
     assert spot_turn_fraction(clip) < MAX_SPOT_FRACTION
     assert abs(wrap_angle(final_yaw(clip) - 1.5)) < np.radians(5.0)
     assert np.linalg.norm(clip.trans[-1, :2] - [0.0, 3.0]) < 0.1
+
+
+def test_a_walk_that_cannot_step_into_its_end_facing_turns_on_the_spot_instead():
+    """Corpus sequence 8 of seed 0 arrives ~160 deg off its end facing after an arc: stepping
+    that turn into the last footprints left a foot out of reach (the pelvis sank to 0.18 m and
+    the knees popped); the walk is redone with the end turn on the spot."""
+    from hoigen.data.synth import make_sequence
+    from hoigen.metrics.motion import angular_speed_violations, joint_speed_violations
+
+    files, _ = make_sequence(8, 0)
+    m = files[0][1]
+    assert m.trans[:, 2].min() > 0.6
+    assert joint_speed_violations(m.joints.astype(float)) == []
+    assert angular_speed_violations(m.pose_body.reshape(len(m.pose_body), -1, 3).astype(float)) == []

@@ -96,6 +96,10 @@ CUSP_TURN_RAD = np.radians(110.0)  # the path turns this much within CUSP_WINDOW
 CUSP_WINDOW_M = 0.6
 MAX_TURN_PER_PAIR_RAD = np.radians(60.0)  # turning in place: yaw change per pair of steps
 TURN_BEFORE_WALK_RAD = np.radians(40.0)  # a path starting further off the facing starts with a turn
+# A walk that had to sink the pelvis further than this below standing to reach its footprints is
+# redone with end facings stepped into only up to SAFE_END_YAW_IN_STEPS_RAD (a turn on the spot).
+MAX_WALK_SINK_OF_STATURE = 0.08
+SAFE_END_YAW_IN_STEPS_RAD = np.radians(40.0)
 END_YAW_IN_STEPS_RAD = np.radians(120.0)  # end_yaw closer than this to the path's end heading is stepped into ...
 END_TURN_BLEND_M = 1.0  # ... turning the footprints toward it over this last stretch of the path
 # Turning within the walk (body of REFERENCE_HEIGHT_M): a path starting more than
@@ -986,6 +990,22 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     during stance; object poses in `start` are held (carried ones follow the body).
     """
     rng = np.random.default_rng(rng) if isinstance(rng, (int, np.integer)) else rng
+    state = None if rng is None else rng.bit_generator.state
+    kw = dict(end_yaw_rad=end_yaw_rad, speed_mps=speed_mps, stride_m=stride_m, upper_body_hold=upper_body_hold,
+              carry=carry, carry_mass_kg=carry_mass_kg, rng=rng)
+    clip = _walk(body, start, path_xy, end_in_steps_rad=END_YAW_IN_STEPS_RAD, **kw)
+    sink = float(start.trans[-1, 2] - clip.trans[:, 2].min())
+    if end_yaw_rad is not None and sink > MAX_WALK_SINK_OF_STATURE * body.height_m:
+        # Turning into the end facing within the last steps left a foot out of the legs' reach
+        # (the pelvis had to sink to it): end with a turn on the spot instead.
+        if state is not None:
+            rng.bit_generator.state = state
+        clip = _walk(body, start, path_xy, end_in_steps_rad=SAFE_END_YAW_IN_STEPS_RAD, **kw)
+    return clip
+
+
+def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stride_m, upper_body_hold, carry,
+          carry_mass_kg, rng, end_in_steps_rad: float) -> Clip:
     st = _start_state(body, start)
     gait = gait_params(body, speed_mps, stride_m, rng)
     path = _smooth_path(st.pelvis[:2], path_xy, PATH_SMOOTH_SIGMA_M * gait.scale)
@@ -1058,7 +1078,7 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
         end_turn = None
         if last and end_yaw_rad is not None:
             d_end = float(wrap_angle(end_yaw_rad - head_end))
-            if abs(d_end) <= END_YAW_IN_STEPS_RAD:
+            if abs(d_end) <= end_in_steps_rad:
                 final_yaw = float(head_end + d_end)
             else:
                 end_turn = float(end_yaw_rad)
