@@ -85,6 +85,15 @@ def render_video(
     src = sample_frames(motion.num_frames, fps)
     scene_model = PreviewScene(motion, body, scene, (width, height))
     cameras = follow_camera(motion, scene_model.tracks)
+    with scene_model.renderer() as draw:
+        _write_mp4(path, force, fps, (draw(int(t), cameras[t]) for t in src), len(src), progress)
+    return path
+
+
+def _write_mp4(path: Path, force: bool, fps: int, frames, total: int,
+               progress: Callable[[int, int], None] | None) -> None:
+    """Write the (H, W, 3) uint8 `frames` (an iterable of `total`) as an H.264 MP4 at `path`,
+    atomically; progress(done, total) after each frame."""
     import imageio.v2 as imageio
 
     with atomic_path(path, force) as tmp:
@@ -93,14 +102,12 @@ def render_video(
             macro_block_size=2, ffmpeg_log_level="error", output_params=["-preset", "veryfast"],
         )
         try:
-            with scene_model.renderer() as draw:
-                for n, t in enumerate(src):
-                    writer.append_data(draw(int(t), cameras[t]))
-                    if progress is not None:
-                        progress(n + 1, len(src))
+            for n, frame in enumerate(frames):
+                writer.append_data(frame)
+                if progress is not None:
+                    progress(n + 1, total)
         finally:
             writer.close()
-    return path
 
 
 def render_side_by_side(
@@ -131,21 +138,9 @@ def render_side_by_side(
     left = PreviewScene(reference, body, scene, half)
     right = PreviewScene(tracked, body, scene, half)
     cameras = follow_camera(reference, left.tracks)
-    import imageio.v2 as imageio
-
-    with atomic_path(path, force) as tmp:
-        writer = imageio.get_writer(
-            str(tmp), format="FFMPEG", mode="I", fps=fps, codec="libx264", pixelformat="yuv420p",
-            macro_block_size=2, ffmpeg_log_level="error", output_params=["-preset", "veryfast"],
-        )
-        try:
-            with left.renderer() as draw_left, right.renderer() as draw_right:
-                for n, t in enumerate(src):
-                    writer.append_data(np.hstack([draw_left(int(t), cameras[t]), draw_right(int(t), cameras[t])]))
-                    if progress is not None:
-                        progress(n + 1, len(src))
-        finally:
-            writer.close()
+    with left.renderer() as draw_left, right.renderer() as draw_right:
+        _write_mp4(path, force, fps, (np.hstack([draw_left(int(t), cameras[t]), draw_right(int(t), cameras[t])])
+                                      for t in src), len(src), progress)
     return path
 
 
