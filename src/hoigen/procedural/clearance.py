@@ -38,10 +38,15 @@ class Obstacle:
     hi: np.ndarray
 
     @classmethod
+    def posed(cls, name: str, mesh, sdf: MeshSDF, position, yaw_rad: float) -> "Obstacle":
+        """`mesh` (object frame) with its SDF, upright at position (3,) and yaw."""
+        lo, hi = np.asarray(mesh.bounds, float)
+        return cls(name, sdf, rot_z(float(yaw_rad)), np.asarray(position, float)[:3], lo, hi)
+
+    @classmethod
     def of(cls, geometry, position, yaw_rad: float) -> "Obstacle":
         """From a scene.objects.ObjectGeometry at an upright pose (position (3,), yaw)."""
-        lo, hi = np.asarray(geometry.mesh.bounds, float)
-        return cls(geometry.name, geometry.sdf, rot_z(float(yaw_rad)), np.asarray(position, float)[:3], lo, hi)
+        return cls.posed(geometry.name, geometry.mesh, geometry.sdf, position, yaw_rad)
 
 
 @dataclass(frozen=True)
@@ -56,10 +61,8 @@ class Furniture:
     def plus(self, name: str, mesh, sdf: MeshSDF | None, position, yaw_rad: float) -> "Furniture":
         """These obstacles and one more: `mesh` (object frame; its SDF, built if None) upright at
         `position` (3,), `yaw_rad` (e.g. the object being picked up, for the legs and trunk)."""
-        lo, hi = np.asarray(mesh.bounds, float)
-        ob = Obstacle(name, sdf if sdf is not None else MeshSDF(mesh), rot_z(float(yaw_rad)),
-                      np.asarray(position, float)[:3], lo, hi)
-        return Furniture(self.obstacles + (ob,))
+        return Furniture(self.obstacles + (Obstacle.posed(name, mesh, sdf if sdf is not None else MeshSDF(mesh),
+                                                          position, yaw_rad),))
 
     def depth(self, points: np.ndarray, radius: np.ndarray | float = 0.0) -> np.ndarray:
         """How deep (metres, > 0 inside) spheres at `points` (..., 3) of `radius` (...) reach into
@@ -160,22 +163,20 @@ def swing_leg_points(body: BodyModel) -> tuple[np.ndarray, np.ndarray]:
 def _build_swing(body: BodyModel) -> tuple[np.ndarray, np.ndarray]:
     from hoigen.conventions import JOINT_INDEX
     from hoigen.geometry.rotations import matrix_to_axis_angle
-    from hoigen.procedural.posture import relaxed_pose_body, rx, standing_state
+    from hoigen.procedural.posture import rx, standing_state
 
     c = standing_state(body, np.zeros(2), 0.0)
-    pose = c.pose_body[0].reshape(-1, 3).copy()
     smp = body_samples(body)
     pts, rad = [], []
     for side in SIDES:
-        p = relaxed_pose_body().reshape(-1, 3)
-        p[:] = pose
+        p = c.pose_body[0].reshape(-1, 3).copy()
         hip, knee = JOINT_INDEX[f"{side}_hip"], JOINT_INDEX[f"{side}_knee"]
         p[hip - 1] = matrix_to_axis_angle(rx(-SWING_HIP_FLEXION_RAD))
         p[knee - 1] = matrix_to_axis_angle(rx(SWING_KNEE_FLEXION_RAD))
         joints, G = body.fk(c.trans, c.root_orient, p.reshape(1, -1), None)
         w = smp.world(np.asarray(joints, float), np.asarray(G, float))[0]
         legs = np.isin(smp.joint, [hip, knee])
-        pts.append(w[legs] - np.array([0.0, 0.0, 0.0]))
+        pts.append(w[legs])
         rad.append(smp.radius[legs])
     pts = np.concatenate(pts)
     pts[:, :2] -= c.trans[0, :2]

@@ -192,10 +192,6 @@ RETRACT_S = 0.4
 STAND_UP_S = (0.6, 0.5)
 
 
-def _yaw_of(R: np.ndarray) -> float:
-    return float(yaw_from_matrix(np.asarray(R, float)))
-
-
 def _unit(v: np.ndarray) -> np.ndarray:
     v = np.asarray(v, dtype=float)
     return v / max(float(np.linalg.norm(v)), 1e-12)
@@ -861,7 +857,7 @@ class Manipulation:
         # Reaching comes first; among the bends that reach, those that would put the trunk or legs
         # into the furniture are not taken (unless all do: then the least deep).
         reach_ok = reach <= MAX_REACH_OF_ARM * arm
-        around = self.furniture.plus(self.name, self.mesh, self.sdf, obj_pose[0], _yaw_of(obj_pose[1])) \
+        around = self.furniture.plus(self.name, self.mesh, self.sdf, obj_pose[0], float(yaw_from_matrix(obj_pose[1]))) \
             if self.furniture else None
         depth = body_depth(body, around, joints, G, skip_joints=_ARM_CHAIN) if around \
             else np.full(len(cands), -np.inf)

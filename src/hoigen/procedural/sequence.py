@@ -495,6 +495,8 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
     radius = BODY_RADIUS_OF_STATURE * body.height_m - 0.01
     best, best_score, last_err = None, -np.inf, None
     posture = None
+    # The furniture plus the object itself, at the pick-up and at the goal (the same for every side).
+    around0, around1 = _with(furniture, obj, start_t, start_yaw), _with(furniture, obj, goal_t, goal_yaw)
     for k in range(4):
         c, s_ = np.cos(k * np.pi / 2), np.sin(k * np.pi / 2)
         t = np.array([c * toward[0] - s_ * toward[1], s_ * toward[0] + c * toward[1]])
@@ -509,18 +511,16 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
             continue
         if posture is None:  # drawn once, so that the draw does not depend on the side tried
             posture = _posture_for(body, g, obj, float(start_t[2]), rng)
-        st0 = stand_for_grasp(g, body, start_t, start_yaw, start_keep_out, _with(furniture, obj, start_t, start_yaw),
-                              posture)
+        st0 = stand_for_grasp(g, body, start_t, start_yaw, start_keep_out, around0, posture)
         if start_keep_out is None and goal_keep_out is None and room is None and not furniture:
             return g, st0
-        st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, _with(furniture, obj, goal_t, goal_yaw),
-                              posture)
+        st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, around1, posture)
         # With the furniture known in 3D its stand depths decide; the flat keep-out only without it.
         k0, k1 = (None, None) if furniture is not None else (start_keep_out, goal_keep_out)
         score = min(_clearance(st0.xy, k0, room, radius), _clearance(st1.xy, k1, room, radius),
                     -max(st0.depth_m - CLEARANCE_MARGIN_M, st1.depth_m - CLEARANCE_MARGIN_M, 0.0) * 10.0)
         if score >= 0.0 and furniture is not None:
-            arms = arms_depth(body, g, st0, _with(furniture, obj, start_t, start_yaw), start_t, start_yaw)
+            arms = arms_depth(body, g, st0, around0, start_t, start_yaw)
             score = min(score, -max(arms - ARM_CLEARANCE_M, 0.0) * 10.0)
         if score >= 0.0:
             return g, st0
