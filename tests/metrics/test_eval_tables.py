@@ -32,7 +32,7 @@ def test_model_rows_say_why_they_are_missing_and_never_give_numbers(monkeypatch)
     row = ModelRows("C+R+FNet")
     assert row.unavailable() == "diffusion models not installed"
     with pytest.raises(Exception, match="not available"):
-        row.evaluate(None, {}, None, [0], 0)
+        row.evaluate(None, {}, None, [0], 0, {})
 
 
 def test_markdown_puts_the_paper_rows_above_ours_and_marks_missing_rows():

@@ -60,7 +60,8 @@ class Evaluated:
 
 class RowMaker:
     """One row of a table: `label`, `unavailable()` (None, or why the row cannot be made), and
-    `evaluate(gt_motion, entry, gt_sequence, starts, seed) -> Evaluated`."""
+    `evaluate(gt_motion, entry, gt_sequence, starts, seed, shared) -> Evaluated`; `shared` is a
+    dict the rows of one held-out sequence share (the procedural re-run is made once for two rows)."""
 
     label: str = ""
     ground_truth: bool = False  # the row of the held-out windows themselves (no reference columns)
@@ -68,7 +69,7 @@ class RowMaker:
     def unavailable(self) -> str | None:
         return None
 
-    def evaluate(self, motion, entry: dict, gt, starts: list[int], seed: int) -> Evaluated:
+    def evaluate(self, motion, entry: dict, gt, starts: list[int], seed: int, shared: dict) -> Evaluated:
         raise NotImplementedError
 
 
@@ -78,7 +79,7 @@ class GroundTruthRows(RowMaker):
     label = "ground truth (held-out windows)"
     ground_truth = True
 
-    def evaluate(self, motion, entry, gt, starts, seed):
+    def evaluate(self, motion, entry, gt, starts, seed, shared):
         return Evaluated([(gt, window_index(s, gt.num_frames)[0]) for s in starts])
 
 
@@ -89,9 +90,8 @@ class ProceduralRows(RowMaker):
     def __init__(self, aligned: bool):
         self.aligned = aligned
         self.label = "procedural, phase-aligned" if aligned else "procedural"
-        self._cache: dict[tuple[str, int], object] = {}
 
-    def evaluate(self, motion, entry, gt, starts, seed):
+    def evaluate(self, motion, entry, gt, starts, seed, shared):
         from hoigen.metrics.baseline import (
             phase_aligned_map,
             rerun_interaction,
@@ -99,20 +99,15 @@ class ProceduralRows(RowMaker):
             same_clock_map,
         )
 
-        key = (entry["id"], seed)
-        if key not in _RERUNS:
+        if "procedural_rerun" not in shared:
             rerun = rerun_interaction if entry["kind"] == "interaction" else rerun_locomotion
-            _RERUNS[key] = rerun(motion, entry, seed)
-        run = _RERUNS[key]
+            shared["procedural_rerun"] = rerun(motion, entry, seed)
+        run = shared["procedural_rerun"]
         if self.aligned:
             fmap = phase_aligned_map(gt.phases or [], gt.num_frames, run.phases or [], run.num_frames)
         else:
             fmap = same_clock_map(gt.num_frames, run.num_frames)
         return Evaluated([(run, fmap[window_index(s, gt.num_frames)[0]]) for s in starts])
-
-
-# One re-run per (sequence, seed), shared by the two procedural rows.
-_RERUNS: dict[tuple[str, int], object] = {}
 
 
 class ModelRows(RowMaker):
@@ -143,7 +138,7 @@ class ModelRows(RowMaker):
         s = self._sampler()
         return s if isinstance(s, str) else None
 
-    def evaluate(self, motion, entry, gt, starts, seed):
+    def evaluate(self, motion, entry, gt, starts, seed, shared):
         sampler = self._sampler()
         if isinstance(sampler, str):
             raise HoigenError(f"row {self.stage} is not available: {sampler}.")
@@ -264,10 +259,11 @@ def evaluate_table(corpus: str | Path, kind: str, splits: tuple[str, ...] = DEFA
             ref = sequence_tracks(gt, supports=supports)
             starts = window_starts(gt.num_frames)
             cache: dict[int, Tracks] = {id(gt): ref}
+            shared: dict = {}
             for m in makers.values():
                 if missing[m.label]:
                     continue
-                ev = m.evaluate(motion, entry, gt, starts, seed)
+                ev = m.evaluate(motion, entry, gt, starts, seed, shared)
                 for s, (seq, idx) in zip(starts, ev.windows):
                     if id(seq) not in cache:
                         cache[id(seq)] = sequence_tracks(seq, supports=supports)
