@@ -43,7 +43,10 @@ def _run_table(kind: str, data: Path, split: str, generator: str | None, limit: 
         if bad:
             raise HoigenError(f"--generator {bad[0]!r} is not a table row; choose from {', '.join(known)}.")
     if out is not None:  # refuse before the work, not after
-        for name in (f"{kind}.json", f"{kind}.md"):
+        from hoigen.metrics.windows import INTERACTION_COLUMNS, NAVIGATION_COLUMNS
+
+        columns = INTERACTION_COLUMNS if kind == "interaction" else NAVIGATION_COLUMNS
+        for name in (f"{kind}.json", f"{kind}.md", *(f"{kind}_{k}.png" for k, *_ in columns)):
             check_writable(out / name, force)
     with Progress(TextColumn("held-out sequences"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
                   console=console, transient=True) as bar:

@@ -303,6 +303,9 @@ def markdown(result: TableResult) -> str:
     out = []
     for split, rows in result.splits.items():
         n = len(result.sequences.get(split, []))
+        if n == 0:
+            out.append(f"**{result.kind}, split `{split}`**: no held-out sequences of this kind.\n")
+            continue
         out.append(f"**{result.kind}, split `{split}`** ({n} held-out sequences; paper rows on "
                    f"{'FullBodyManipulation' if result.kind == 'interaction' else 'HumanML3D'})\n")
         out.append(head)
