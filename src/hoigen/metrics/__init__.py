@@ -6,6 +6,10 @@ contact or not resting on their support, goal pose errors, and `motion_quality`,
 of a whole Motion that the corpus statistics and the tests share.
 `layout`: a written plan's layout against what its instruction is expected to do (PE_p, PE_o,
 missed relations), from the scene and plan.json alone.
+`hand`: contact coverage (CC) and intersection volume (IV) on exact point-mesh distances and mesh
+booleans; `interaction`: T_obj, O_obj, waypoint T_xy, unheld-object frames, floor / support depth;
+`windows`: per-frame tracks of a sequence and the table figures of one window; `baseline`: the
+procedural generator re-run on a held-out task; `tables`: `hoigen eval interaction / navigation`.
 """
 
 from hoigen.metrics.contact import (
