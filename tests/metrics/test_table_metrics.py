@@ -257,3 +257,47 @@ def test_phase_alignment_maps_each_shared_phase_start_onto_the_other():
 
 def test_body_joint_count_is_the_smplx_body():
     assert JOINT_NAMES[BODY_JOINTS - 1] == "right_wrist"
+
+
+# --- a whole sequence: a box under a standing person's right hand ------------------------------
+
+
+def _hand_over_box(gap_m: float):
+    """A 2-frame Sequence of the default body standing, a 20 cm box whose top lies `gap_m` below
+    the lowest point of the right hand (negative: the hand is that deep inside)."""
+    from hoigen.body.hand import hand_points, hand_points_world
+    from hoigen.body.skeleton import default_body
+    from hoigen.data.sequence import Sequence
+    from hoigen.procedural.posture import standing_state
+
+    body = default_body()
+    clip = standing_state(body, np.array([0.0, 0.0]), 0.0)
+    rep = lambda a: np.repeat(np.asarray(a, float), 2, axis=0)
+    trans, root, pb, ph = rep(clip.trans), rep(clip.root_orient), rep(clip.pose_body), rep(clip.pose_hand)
+    joints, G = body.fk(trans, root, pb, ph)
+    pts = hand_points_world(hand_points(body, "right"), np.asarray(joints), np.asarray(G))[0]
+    low = pts[np.argmin(pts[:, 2])]
+    box = trimesh.creation.box((0.2, 0.2, 0.2))
+    box.apply_translation((0, 0, 0.1))  # object frame: bottom centre at the origin
+    obj_t = np.repeat(np.array([[low[0], low[1], low[2] - gap_m - 0.2]]), 2, 0)
+    seq = Sequence(name="hand_over_box", trans=trans, root_orient=root, pose_body=pb, pose_hand=ph,
+                   joints=np.asarray(joints), contacts=np.zeros((2, 4)), object_name="box", object_mesh=box,
+                   object_trans=obj_t, object_rot=np.repeat(np.eye(3)[None], 2, 0), body=body.proportions)
+    return seq, body
+
+
+@pytest.mark.parametrize("gap_m, touching, inside", [(0.03, False, False), (0.005, True, False),
+                                                     (-0.01, True, True)])
+def test_sequence_tracks_of_a_hand_near_and_into_a_box(gap_m, touching, inside):
+    from hoigen.metrics.windows import sequence_tracks
+
+    seq, body = _hand_over_box(gap_m)
+    tr = sequence_tracks(seq, body)
+    assert tr.labels[:, 1].all() == touching and not tr.labels[:, 0].any()  # the right hand only
+    if touching:
+        assert np.all(tr.iv_cm3[:, 1] > 0) == inside
+        if not inside:
+            np.testing.assert_array_equal(tr.iv_cm3[:, 1], 0.0)
+    else:
+        assert np.isnan(tr.cc).all() and np.isnan(tr.iv_cm3).all()
+    np.testing.assert_allclose(tr.floor_cm, 0.0)
