@@ -252,7 +252,7 @@ def evaluate_table(corpus: str | Path, kind: str, splits: tuple[str, ...] = DEFA
         per_row: dict[str, list[dict]] = {m.label: [] for m in makers.values()}
         missing = {m.label: m.unavailable() for m in makers.values()}
         result.sequences[split] = [e["id"] for e in entries]
-        for entry in entries:
+        for entry in entries if any(not r for r in missing.values()) else []:
             motion = load_motion(Path(corpus) / entry["file"])
             gt = sequence_from_motion(motion, entry, split, source="corpus")
             supports = _supports(motion, entry) if kind == "interaction" else ()
