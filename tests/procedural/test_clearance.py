@@ -119,3 +119,27 @@ def test_walk_is_replanned_around_an_object_an_earlier_step_moved(tmp_path):
     # At the bin's old place the straight line would have been fine.
     straight = walk_path(scene, {"bin": Pose((5.5, 0.4, 0.0), 0.0)}, (0.5, 1.5), (5.5, 1.5))
     assert len(straight) >= 2 and LineString(straight).length < 5.2
+
+
+def test_a_turn_within_the_walk_that_would_swing_into_a_box_keeps_closer_to_its_path(body):
+    """Standing facing +y with a box ahead on the left, a walk to a point 2 m to the left (-x):
+    the walk's usual arc (radius 0.45 m) swings the body into the box; with the box given as
+    furniture it turns tighter and stays out (depth measured by trimesh)."""
+    from hoigen.procedural.sequence import Approach, navigate
+
+    box = trimesh.creation.box((0.4, 0.4, 0.5))
+    box.apply_translation((0.0, 0.0, 0.25))
+    where = np.array([-0.35, 0.7, 0.0])
+    from hoigen.scene.mesh import MeshSDF
+
+    furniture = Furniture((Obstacle.posed("box", box, MeshSDF(box), where, 0.0),))
+    world = box.copy()
+    world.apply_translation(where)
+    start = standing_state(body, np.zeros(2), 0.0)
+    approach = Approach(grasp=None, stand_xy=np.array([-2.0, 0.0]), stand_yaw=np.pi / 2)
+    path = np.array([[0.0, 0.0], [-1.0, 0.0], [-2.0, 0.0]])
+    naive = navigate(body, start, approach, path, rng=np.random.default_rng(0))
+    kept = navigate(body, start, approach, path, rng=np.random.default_rng(0), furniture=furniture)
+    assert _capsule_depth(body, naive, world) > 0.03  # the naive way fails
+    assert _capsule_depth(body, kept, world) <= 0.02
+    assert np.allclose(kept.trans[-1, :2], [-2.0, 0.0], atol=0.03)

@@ -54,12 +54,15 @@ class ProceduralGenerator:
         (objects already moved included) from where the person really is; the planned approach
         path when no such walk is found."""
         path = self._walk_path(state.trans[-1, :2], approach.stand_xy, task)
+        obj = ObjectInfo.from_geometry(task.geometry)
+        furniture = furniture_of(task).plus(obj.name, obj.mesh, obj.sdf, task.start_t, task.start_yaw)
         return navigate(self.body, state, approach, task.approach_path if path is None else path, rng=self.rng,
-                        keep_out=task.keep_out, room=task.room)
+                        keep_out=task.keep_out, room=task.room, furniture=furniture)
 
-    def _walk_path(self, from_xy, to_xy, task, carrying: bool = False):
+    def _walk_path(self, from_xy, to_xy, task, carrying: bool = False, clearance: float | None = None):
         """A walk around the scene as it is at this step (A*, planner.paths.walk_path); carrying:
-        without the carried object, with room for it in front."""
+        without the carried object, with room for it in front (or `clearance` metres from every
+        obstacle: the carried object's reach from the pelvis); None where there is no such walk."""
         from hoigen.planner.paths import CARRY_MARGIN_M, HUMAN_RADIUS_M, walk_path
         from hoigen.planner.solver import Pose
 
@@ -72,14 +75,16 @@ class ProceduralGenerator:
             poses[g.name] = pose(t, yaw)
         poses[task.object] = pose(task.start_t, task.start_yaw)
         if carrying:
-            return walk_path(self.scene, poses, from_xy, to_xy, HUMAN_RADIUS_M + CARRY_MARGIN_M, exclude=(task.object,))
+            radius = max(HUMAN_RADIUS_M + CARRY_MARGIN_M, clearance or 0.0)
+            return walk_path(self.scene, poses, from_xy, to_xy, radius, exclude=(task.object,))
         return walk_path(self.scene, poses, from_xy, to_xy)
 
     def interact(self, state: Clip, task, approach: Approach) -> Interaction:
         return interact(self.body, state, ObjectInfo.from_geometry(task.geometry), approach, task.start_t,
                         task.start_yaw, task.goal_t, task.goal_yaw, carry_path=task.carry_path, rng=self.rng,
                         goal_keep_out=task.keep_out, furniture=furniture_of(task),
-                        route=lambda a, b: self._walk_path(a, b, task, carrying=True))
+                        route=lambda a, b, clearance=None: self._walk_path(a, b, task, carrying=True,
+                                                                           clearance=clearance))
 
     def meta(self) -> dict:
         return {"grasp_provider": self.provider.name}

@@ -140,6 +140,7 @@ KEY_IN_DOUBLE_SUPPORT = 0.3
 # Path smoothing.
 PATH_SAMPLE_M = 0.02
 PATH_SMOOTH_SIGMA_M = 0.22  # Gaussian low-pass of the spline, bounds the path curvature
+MIN_SMOOTH_SCALE = 0.25  # the least smoothing (of PATH_SMOOTH_SIGMA_M), walking close past furniture
 PATH_JOIN_M = 0.35  # a path whose first point is this close to the pelvis starts at the pelvis
 
 AMP_WALK, AMP_FIRST, AMP_SECOND, AMP_LAST, AMP_CLOSE, AMP_TURN, AMP_SHUFFLE = 1.0, 0.55, 0.85, 0.6, 0.3, 0.3, 0.35
@@ -393,22 +394,26 @@ def _split_at_cusps(path: _Path, scale: float) -> list[_Path]:
     return [_sub_path(path, a, b) for a, b in itertools.pairwise(bounds)]
 
 
-def _curved_start(path: _Path, yaw: float, scale: float) -> tuple[np.ndarray, str] | None:
+def _curved_start(path: _Path, yaw: float, scale: float, radius_scale: float = 1.0) -> tuple[np.ndarray, str] | None:
     """Waypoints (K, 2) that leave the start of `path` along the facing `yaw`, turn the short way
     round on a circular arc (radius TURN_RADIUS_M, less where the path is close: the arc takes at
     most ARC_FIT of the way) until they head for the path point TURN_TARGET_M along it, go
     straight there and follow the path on; and the foot on the turn's side (it steps out first).
     None when the path starts within TURN_IN_WALK_MIN_RAD of the facing or no arc of at least
-    TURN_RADIUS_MIN_M fits (the walk then turns on the spot first)."""
+    TURN_RADIUS_MIN_M fits (the walk then turns on the spot first); radius_scale scales
+    TURN_RADIUS_M (not below TURN_RADIUS_MIN_M) and TURN_TARGET_M (not below MIN_SMOOTH_SCALE of
+    it): a tighter turn, back on the path sooner, where furniture is close; 0: on the spot."""
+    if radius_scale <= 0.0:
+        return None
     start = path.points[0]
-    target = min(path.length, TURN_TARGET_M * scale)
+    target = min(path.length, TURN_TARGET_M * max(radius_scale, MIN_SMOOTH_SCALE) * scale)
     q, _ = path.at(target)
     d = float(np.linalg.norm(q - start))
     _, head0 = path.at(min(0.3 * scale, path.length / 2))
     theta = float(wrap_angle(yaw_of_vector(q - start) - yaw)) if d > 1e-6 else 0.0
     if abs(float(wrap_angle(head0 - yaw))) < TURN_IN_WALK_MIN_RAD or abs(theta) < TURN_IN_WALK_MIN_RAD:
         return None
-    radius = min(TURN_RADIUS_M * scale, ARC_FIT * d / (2.0 * max(np.sin(abs(theta)), 1e-6)))
+    radius = min(max(TURN_RADIUS_M * radius_scale, TURN_RADIUS_MIN_M) * scale, ARC_FIT * d / (2.0 * max(np.sin(abs(theta)), 1e-6)))
     if radius < TURN_RADIUS_MIN_M * scale:
         return None
     sgn = 1.0 if theta > 0 else -1.0
@@ -964,7 +969,8 @@ def _avoid_stance_foot(body: BodyModel, tracks: dict, steps: list[Footstep]) -> 
 
 def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = None, speed_mps: float = 1.1,
          stride_m: float | None = None, upper_body_hold: bool = False, carry: Sequence[str] = (),
-         carry_mass_kg: float = 0.0, rng: np.random.Generator | int | None = None) -> Clip:
+         carry_mass_kg: float = 0.0, rng: np.random.Generator | int | None = None,
+         room_scale: float = 1.0) -> Clip:
     """Walk from `start`'s last frame (standing) along `path_xy` and stop standing at its end.
 
     path_xy: (N, 2) waypoints (world metres, e.g. the planner's A* path, <= 1 m apart); the
@@ -976,7 +982,9 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     relative to the wrists (and to spine3); hand contact labels are kept. carry: names of
     objects in `start.objects` that move rigidly with the upper body (use with upper_body_hold).
     carry_mass_kg: mass in the hands (kg); with upper_body_hold the trunk leans back with it.
-    rng: varies speed, stride, step width, arm swing, bob, sway, lean.
+    rng: varies speed, stride, step width, arm swing, bob, sway, lean. room_scale: how much room
+    the walk's curves take, scaling the radius of the turns within the walk and the smoothing of
+    the path's corners (< 1 where furniture is close; 0: turn on the spot, least smoothing).
 
     Plans: a path starting more than 10 deg off the facing is entered on an arc tangent to the
     facing (radius 0.45 m, the short way round), turning within the first steps; one starting
@@ -992,7 +1000,7 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     rng = np.random.default_rng(rng) if isinstance(rng, (int, np.integer)) else rng
     state = None if rng is None else rng.bit_generator.state
     kw = dict(end_yaw_rad=end_yaw_rad, speed_mps=speed_mps, stride_m=stride_m, upper_body_hold=upper_body_hold,
-              carry=carry, carry_mass_kg=carry_mass_kg, rng=rng)
+              carry=carry, carry_mass_kg=carry_mass_kg, rng=rng, room_scale=room_scale)
     clip = _walk(body, start, path_xy, end_in_steps_rad=END_YAW_IN_STEPS_RAD, **kw)
     sink = float(start.trans[-1, 2] - clip.trans[:, 2].min())
     if end_yaw_rad is not None and sink > MAX_WALK_SINK_OF_STATURE * body.height_m:
@@ -1005,10 +1013,11 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
 
 
 def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stride_m, upper_body_hold, carry,
-          carry_mass_kg, rng, end_in_steps_rad: float) -> Clip:
+          carry_mass_kg, rng, end_in_steps_rad: float, room_scale: float = 1.0) -> Clip:
     st = _start_state(body, start)
     gait = gait_params(body, speed_mps, stride_m, rng)
-    path = _smooth_path(st.pelvis[:2], path_xy, PATH_SMOOTH_SIGMA_M * gait.scale)
+    sigma = PATH_SMOOTH_SIGMA_M * max(room_scale, MIN_SMOOTH_SCALE) * gait.scale
+    path = _smooth_path(st.pelvis[:2], path_xy, sigma)
     feet = dict(st.feet)
     end_xy = path.points[-1]
     direct = end_xy - st.pelvis[:2]
@@ -1042,8 +1051,8 @@ def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stri
         start_xy, yaw_now = back_xy, yaw_now + back_turn
     # A path starting off the facing: walk off along the facing and turn within the first steps.
     if steps:
-        path = _smooth_path(start_xy, path_xy, PATH_SMOOTH_SIGMA_M * gait.scale)
-    curved = _curved_start(path, yaw_now, gait.scale)
+        path = _smooth_path(start_xy, path_xy, sigma)
+    curved = _curved_start(path, yaw_now, gait.scale, room_scale)
     if curved is not None:
         path = _smooth_path(start_xy, curved[0], ARC_BLEND_SIGMA_M * gait.scale)
         arc_side = curved[1]
@@ -1054,12 +1063,13 @@ def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stri
         _, head0 = piece.at(min(0.3 * gait.scale, piece.length / 2))
         turn0 = float(wrap_angle(head0 - yaw_now))
         if i > 0 and abs(turn0) > TURN_IN_WALK_MIN_RAD:  # after a cusp: turn within the next walk too
-            curved = _curved_start(piece, yaw_now, gait.scale)
+            curved = _curved_start(piece, yaw_now, gait.scale, room_scale)
             if curved is not None:
                 piece = _smooth_path(piece.points[0], curved[0], ARC_BLEND_SIGMA_M * gait.scale)
                 _, head0 = piece.at(min(0.3 * gait.scale, piece.length / 2))
                 turn0 = float(wrap_angle(head0 - yaw_now))
-        if abs(turn0) > TURN_BEFORE_WALK_RAD:
+        if abs(turn0) > TURN_BEFORE_WALK_RAD and not (i == 0 and arc_side is not None and room_scale < 1.0):
+            # (a tight arc, where furniture is close, leaves along the facing by construction)
             steps = _join(steps, _turn_steps(body, gait, feet, yaw_now, float(head0))[0])
             yaw_now = float(head0)
             first = _other(steps[-1].side)

@@ -12,7 +12,7 @@ import trimesh
 
 from hoigen.body.skeleton import BodyModel
 from hoigen.clip import Clip, concat
-from hoigen.conventions import REFERENCE_HEIGHT_M, facing_vector
+from hoigen.conventions import FPS, REFERENCE_HEIGHT_M, facing_vector
 from hoigen.errors import NoGraspError
 from hoigen.geometry.rotations import (
     heading_yaw_from_root,
@@ -57,6 +57,10 @@ RETREAT_NEAR_M = 0.08
 RETREAT_M = 0.3
 CARRY_CLEARANCE_M = 0.02  # a carrying walk whose body or object goes deeper into furniture is re-made
 CARRY_CHECK_EVERY = 2  # frames
+# A walk that goes into furniture is re-made keeping closer to its path (locomotion.walk's
+# room_scale: tighter turns and corners; 0: turning on the spot before walking straight off).
+ROOM_SCALE_TRIES = (1.0, 0.5, 0.25, 0.0)
+DETOUR_COST_M_PER_S = 0.02  # a walk into furniture: each second longer counts as this much deeper
 
 @dataclass
 class ObjectInfo:
@@ -271,15 +275,69 @@ def _posture_for(body: BodyModel, grasp: Grasp, obj: ObjectInfo, obj_z: float,
 
 
 def navigate(body: BodyModel, start: Clip, approach: Approach, approach_path=None, *, speed_mps: float = 1.1,
-             rng: np.random.Generator | None = None, keep_out=None, room=None) -> Clip:
+             rng: np.random.Generator | None = None, keep_out=None, room=None,
+             furniture: Furniture | None = None) -> Clip:
     """The walk from `start`'s last frame through the approach path's waypoints (its last point
     is where the planner meant to stand; the approach's standing point replaces it) to the
     standing pose, the last stretch straight at the object so the person arrives facing it
-    instead of turning on the spot next to it."""
+    instead of turning on the spot next to it. furniture (with the object to pick up): a walk
+    whose turns swing the body into it is re-made with tighter turns."""
     s0 = start.frame(-1)
     waypoints = [] if approach_path is None else list(np.asarray(approach_path, float)[:-1])
     waypoints = with_lead_in(body, s0.trans[0, :2], waypoints, approach.stand_xy, approach.stand_yaw, keep_out, room)
-    return walk_to(body, s0, waypoints, approach.stand_xy, approach.stand_yaw, speed_mps, rng)
+    return clear_walk(lambda scale: walk_to(body, s0, waypoints, approach.stand_xy, approach.stand_yaw, speed_mps,
+                                            rng, room_scale=scale),
+                      lambda clip: walk_depths(body, furniture, clip), rng, enabled=bool(furniture))[0]
+
+
+def clear_walk(make, depths_of, rng: np.random.Generator | None, enabled: bool = True,
+               first_frames: int | None = None, before_frames: int = 0) -> tuple[Clip, float, int]:
+    """A walk kept out of furniture: make(room_scale) -> Clip for each of ROOM_SCALE_TRIES (same
+    random draws each time) until the walk goes no deeper (depths_of(clip) -> (T,) metres) than
+    CARRY_CLEARANCE_M or than it stands at its start or end (hemmed in there, no walk does
+    better); else the one of least cost: how much deeper than allowed it goes plus
+    DETOUR_COST_M_PER_S for each second it takes longer than the first try (`first_frames`, if
+    given: the first try of an earlier call), counting `before_frames` spent before it (back
+    steps) — turning on the spot and detours are not free. Returns the walk, its cost (<= 0:
+    clear) and the first try's frame count."""
+    state = None if rng is None else rng.bit_generator.state
+    best = None
+    for i, scale in enumerate(ROOM_SCALE_TRIES if enabled else ROOM_SCALE_TRIES[:1]):
+        if i and state is not None:
+            rng.bit_generator.state = state
+        clip = make(scale)
+        frames = before_frames + len(clip.trans)
+        if first_frames is None:
+            first_frames = frames
+        if not enabled:
+            return clip, -np.inf, first_frames
+        d = depths_of(clip)
+        excess = float(d.max()) - max(CARRY_CLEARANCE_M, float(d[0]), float(d[-1]))
+        if excess <= 0.0:
+            return clip, excess, first_frames
+        cost = excess + DETOUR_COST_M_PER_S * max(0, frames - first_frames) / FPS
+        if best is None or cost < best[0]:
+            best = (cost, clip)
+    return best[1], best[0], first_frames
+
+
+def walk_depths(body: BodyModel, furniture: Furniture | None, clip: Clip, skip_hands=()) -> np.ndarray:
+    """How deep (metres, (T',)) the body (less the hands in `skip_hands`) reaches into the
+    furniture during a walk, every CARRY_CHECK_EVERY frames and at the last."""
+    sub = _every(clip)
+    if not furniture:
+        return np.full(len(sub.trans), -np.inf)
+    from hoigen.procedural.clearance import body_depth
+    from hoigen.procedural.posture import clip_fk
+
+    joints, G = clip_fk(body, sub)
+    return body_depth(body, furniture, joints, G, skip_hands=skip_hands)
+
+
+def _every(clip: Clip) -> Clip:
+    """Every CARRY_CHECK_EVERY-th frame of `clip` and its last."""
+    f = np.unique(np.append(np.arange(0, len(clip.trans), CARRY_CHECK_EVERY), len(clip.trans) - 1))
+    return Clip(clip.trans[f], clip.root_orient[f], clip.pose_body[f], clip.pose_hand[f], clip.contacts[f])
 
 
 def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndarray, stand_yaw: float,
@@ -337,16 +395,23 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     # brushes the furniture (body or the carried object), back off further and walk again.
     lifted = lift
     best = None
+    first = None
     for extra in (0.0, 1.0, 2.0):
         back = _retreat(body, lifted, furniture, speed_mps * CARRY_SPEED_OF_WALK, rng, obj.mass_kg,
                         force_m=extra * RETREAT_M)
         start_clip = concat([lifted, m.carry(back)]) if back is not None else lifted
-        walk_clip = _carry_walk(body, m, start_clip, carry_path, route, end_xy, end_yaw, goal_keep_out,
-                                speed_mps * CARRY_SPEED_OF_WALK, rng, obj.mass_kg)
-        depth = _carry_depth(body, m, furniture, walk_clip)
-        if best is None or depth < best[0] - 1e-4:
-            best = (depth, start_clip, walk_clip)
-        if depth <= CARRY_CLEARANCE_M or not furniture:
+        for wide in (False, True):
+            walk_clip, cost, first = clear_walk(
+                lambda scale, c=start_clip, w=wide: _carry_walk(
+                    body, m, c, carry_path, route, end_xy, end_yaw, goal_keep_out, speed_mps * CARRY_SPEED_OF_WALK,
+                    rng, obj.mass_kg, wide=w, room_scale=scale),
+                lambda clip: _carry_depths(body, m, furniture, clip), rng, enabled=bool(furniture),
+                first_frames=first, before_frames=len(start_clip.trans) - len(lifted.trans))
+            if best is None or cost < best[0]:
+                best = (cost, start_clip, walk_clip)
+            if cost <= 0.0 or route is None:
+                break
+        if best[0] <= 0.0:
             break
     _, lift, carry_walk = best
     carry = m.carry(carry_walk)
@@ -365,40 +430,42 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
 
 
 def _carry_walk(body: BodyModel, m: Manipulation, start: Clip, carry_path, route, end_xy, end_yaw, keep_out,
-                speed_mps: float, rng, mass_kg: float) -> Clip:
+                speed_mps: float, rng, mass_kg: float, wide: bool = False, room_scale: float = 1.0) -> Clip:
     """The carrying walk from `start`'s last frame to the put-down stand (end_xy, end_yaw): along
-    the route (if given) or the carry path's interior points, with a lead-in."""
+    the route (if given) or the carry path's interior points, with a lead-in. route(from, to,
+    clearance) -> waypoints or None; wide: the route keeps the pelvis as far from obstacles as
+    the carried object reaches from it (its offset plus its radius), where such a route exists."""
     pelvis_xy = start.trans[-1, :2]
     fwd = facing_vector(float(heading_yaw_from_root(_root_R(start))))
     left = np.array([-fwd[1], fwd[0]])
-    rel = m.attached_object(start.frame(-1))[0][0, :2] - pelvis_xy
+    obj_t = m.attached_object(start.frame(-1))[0][0]
+    rel = obj_t[:2] - pelvis_xy
     hold_offset = np.array([float(rel @ left), float(rel @ fwd)])
     planned = carry_waypoints(carry_path, hold_offset)
     if route is not None:
-        pts = route(pelvis_xy, end_xy)
+        reach = None
+        if wide:
+            radius = float(np.linalg.norm(np.asarray(m.mesh.vertices, float)[:, :2], axis=1).max())
+            reach = float(np.linalg.norm(rel)) + radius + CLEARANCE_MARGIN_M
+        pts = route(pelvis_xy, end_xy, reach)
         if pts is not None:
             planned = pts[1:-1] if len(pts) > 2 else None
     carry_pts = with_lead_in(body, pelvis_xy, planned, end_xy, end_yaw, keep_out)
     return walk_to(body, start, carry_pts, end_xy, end_yaw, speed_mps, rng, upper_body_hold=True,
-                   carry_mass_kg=mass_kg)
+                   carry_mass_kg=mass_kg, room_scale=room_scale)
 
 
-def _carry_depth(body: BodyModel, m: Manipulation, furniture: Furniture | None, walk: Clip) -> float:
-    """How deep (metres) the body (less the holding hands) or the carried object (its mesh's
-    vertices) reaches into the furniture during a carrying walk."""
+def _carry_depths(body: BodyModel, m: Manipulation, furniture: Furniture | None, walk: Clip) -> np.ndarray:
+    """How deep (metres, (T',)) the body (less the holding hands) or the carried object (its
+    mesh's vertices) reaches into the furniture during a carrying walk (frames as walk_depths)."""
+    from hoigen.procedural.clearance import object_depth
+
+    d_body = walk_depths(body, furniture, walk, skip_hands=m.grasp.sides)
     if not furniture:
-        return -np.inf
-    from hoigen.procedural.clearance import body_depth, object_depth
-    from hoigen.procedural.posture import clip_fk
-
-    frames = slice(None, None, CARRY_CHECK_EVERY)
-    sub = Clip(walk.trans[frames], walk.root_orient[frames], walk.pose_body[frames], walk.pose_hand[frames],
-               walk.contacts[frames])
-    joints, G = clip_fk(body, sub)
-    d_body = body_depth(body, furniture, joints, G, skip_hands=m.grasp.sides)
-    obj_t, obj_R = m.attached_object(sub)
+        return d_body
+    obj_t, obj_R = m.attached_object(_every(walk))
     d_obj = object_depth(furniture, np.asarray(m.mesh.vertices, float), obj_t, obj_R)
-    return float(max(d_body.max(), d_obj.max()))
+    return np.maximum(d_body, d_obj)
 
 
 def _retreat(body: BodyModel, start: Clip, furniture: Furniture | None, speed_mps: float, rng,
