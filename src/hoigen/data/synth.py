@@ -56,6 +56,8 @@ CARRY_BEND_RANGE_M = 0.7  # sideways offset of the carry path's middle waypoint
 BOX_HEIGHT_FRAC_RANGE = (0.55, 0.85)
 FINGER_PITCH_RANGE_DEG = (10.0, 50.0)
 LOCOMOTION_WAYPOINTS = (2, 5)
+LOCOMOTION_END_TURN_RAD = math.radians(60.0)  # end facing off the path's last heading, at most
+LOCOMOTION_START_TURN_RAD = math.radians(150.0)  # first heading off the start facing, at most
 LOCOMOTION_RADIUS_M = 4.0
 
 
@@ -163,6 +165,8 @@ def _interaction(index: int, seed: int, rng: np.random.Generator):
                   "objects": objects}
     scene = parse_scene(scene_dict, check_geometry=False)
     info = ObjectInfo.from_geometry(object_geometry(scene, "object"))
+    from hoigen.planner.paths import CARRY_MARGIN_M, HUMAN_RADIUS_M, walk_path
+    from hoigen.planner.solver import Pose
     from hoigen.procedural.clearance import Furniture, Obstacle
 
     keep, obstacles = {}, []
@@ -183,11 +187,21 @@ def _interaction(index: int, seed: int, rng: np.random.Generator):
         finger_pitch_deg=float(rng.uniform(*FINGER_PITCH_RANGE_DEG)),
     )
     start = standing_state(body, human_xy, human_yaw)
+    poses = {o.name: Pose(tuple(float(v) for v in o.position), o.yaw_rad) for o in scene.objects}
+
+    def route(a, b, clearance=None, carrying=True):
+        # Walks around the supports (and, walking to it, the object) as the planner's A* does;
+        # with no support in the way the carry keeps the sequence's own (bent) carry path.
+        if carrying and not supports:
+            return None
+        radius = max(HUMAN_RADIUS_M + (CARRY_MARGIN_M if carrying else 0.0), clearance or 0.0)
+        return walk_path(scene, poses, a, b, radius, exclude=("object",) if carrying else ())
+
     res = interaction_sequence(
         body, start, info, start_t, start_yaw, goal_t, goal_yaw, carry_path=np.array(carry_path),
         speed_mps=float(rng.uniform(*WALK_SPEED_RANGE_MPS)), motion_speed=float(rng.uniform(*MOTION_SPEED_RANGE)),
         variation=variation, rng=rng, start_keep_out=keep.get("start"), goal_keep_out=keep.get("goal"),
-        furniture=Furniture(tuple(obstacles)))
+        furniture=Furniture(tuple(obstacles)), route=route)
     clip = res.clip
     names = [o["name"] for o in objects]
     T = clip.num_frames
@@ -241,7 +255,8 @@ def _locomotion(index: int, seed: int, rng: np.random.Generator):
     from hoigen.clip import concat
     from hoigen.io.motion import motion_from_params
     from hoigen.planner.paths import resample
-    from hoigen.procedural.locomotion import turn_in_place, walk
+    from hoigen.conventions import yaw_of_vector
+    from hoigen.procedural.locomotion import walk
     from hoigen.procedural.posture import standing_state
 
     body = random_body(rng)
@@ -249,20 +264,28 @@ def _locomotion(index: int, seed: int, rng: np.random.Generator):
     xy = centre + rng.uniform(-1.0, 1.0, 2)
     yaw = float(rng.uniform(-math.pi, math.pi))
     start = standing_state(body, xy, yaw)
+    # A path in any direction from the facing (one behind starts with back steps and turns within
+    # the walk); an end facing stepped into over the last steps (turns on the spot are left to
+    # where a person makes them: next to an object, not in open space).
     parts = [start]
     text = []
-    if rng.random() < 0.3:
-        parts.append(turn_in_place(body, start, yaw + float(rng.uniform(-2.5, 2.5)), rng=rng))
-        text.append("turn around")
     n = int(rng.integers(*LOCOMOTION_WAYPOINTS))
     pts = [parts[-1].trans[-1, :2]]
-    heading = float(rng.uniform(-math.pi, math.pi))
-    for _ in range(n):
-        heading += float(rng.uniform(-1.2, 1.2))
+    # A path that winds about but never further round than half a turn from the start facing,
+    # first heading within LOCOMOTION_START_TURN_RAD of it (a walk that turns a full circle is a
+    # detour people do not make). _unit takes a math angle: the facing's is yaw + 90 deg.
+    facing = yaw + math.pi / 2
+    rel = float(rng.uniform(-LOCOMOTION_START_TURN_RAD, LOCOMOTION_START_TURN_RAD))
+    for i in range(n):
+        if i:
+            rel = float(np.clip(rel + rng.uniform(-1.2, 1.2), -math.pi, math.pi))
+        heading = facing + rel
         nxt = pts[-1] + _unit(heading) * rng.uniform(0.8, 2.5)
         pts.append(np.clip(nxt, centre - LOCOMOTION_RADIUS_M, centre + LOCOMOTION_RADIUS_M))
     path = resample(np.array(pts))
-    end_yaw = float(rng.uniform(-math.pi, math.pi)) if rng.random() < 0.5 else None
+    end_heading = float(yaw_of_vector(path[-1] - path[-2])) if len(path) > 1 else yaw
+    end_yaw = end_heading + float(rng.uniform(-LOCOMOTION_END_TURN_RAD, LOCOMOTION_END_TURN_RAD)) \
+        if rng.random() < 0.5 else None
     parts.append(walk(body, parts[-1], path[1:], end_yaw_rad=end_yaw,
                       speed_mps=float(rng.uniform(*WALK_SPEED_RANGE_MPS)), rng=rng))
     text.append("walk along the path" + (" and turn" if end_yaw is not None else ""))

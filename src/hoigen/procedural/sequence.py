@@ -497,7 +497,7 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
                          variation: GraspVariation | None = None, rng: np.random.Generator | None = None,
                          toward_xy: np.ndarray | None = None, start_keep_out=None, goal_keep_out=None,
                          room=None, provider: GraspProvider | None = None,
-                         furniture: Furniture | None = None) -> InteractionResult:
+                         furniture: Furniture | None = None, route=None) -> InteractionResult:
     """The whole interaction with one object, from `start`'s last frame (standing): the grasp
     choice, the navigation and the interaction of one step in one clip (the corpus' unit).
 
@@ -510,8 +510,10 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
     start_keep_out, goal_keep_out: shapely geometries (world) the body must not stand in at the
     pick-up and at the put-down (other furniture, the table the object goes on); room: the floor
     polygon; furniture: the other objects (clearance.Furniture) the body stays out of while
-    reaching and putting down. The side to grasp from is the one facing the approach whose
-    standing points are free, else the freest. The object lands exactly at the goal pose.
+    walking, reaching and putting down; route(from_xy, to_xy, clearance=None, carrying=True) ->
+    (N, 2) waypoints or None, if given, plans the walk to the object (carrying=False) and the
+    carry around the scene (see interact). The side to grasp from is the one facing the approach
+    whose standing points are free, else the freest. The object lands exactly at the goal pose.
     """
     s0 = start.frame(-1)
     if toward_xy is None:
@@ -520,11 +522,14 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
     approach = choose_approach(body, obj, start_t, start_yaw, goal_t, goal_yaw, toward_xy, variation,
                                start_keep_out=start_keep_out, goal_keep_out=goal_keep_out, room=room,
                                provider=provider, furniture=furniture, rng=rng)
+    if route is not None:
+        planned = route(s0.trans[0, :2], approach.stand_xy, carrying=False)
+        approach_path = planned if planned is not None else approach_path
     nav = navigate(body, s0, approach, approach_path, speed_mps=speed_mps, rng=rng, keep_out=start_keep_out,
-                   room=room)
+                   room=room, furniture=_with(furniture, obj, start_t, start_yaw))
     inter = interact(body, nav, obj, approach, start_t, start_yaw, goal_t, goal_yaw, carry_path=carry_path,
                      speed_mps=speed_mps, motion_speed=motion_speed, step_away=step_away, rng=rng,
-                     goal_keep_out=goal_keep_out, furniture=furniture)
+                     goal_keep_out=goal_keep_out, furniture=furniture, route=route)
     clip = concat([nav, inter.clip])
     nav_end = nav.num_frames
     shift = nav_end - 1  # interaction frame i is clip frame shift + i
