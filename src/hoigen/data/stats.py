@@ -217,7 +217,9 @@ def corpus_stats(corpus_dir: str | os.PathLike, quality: bool = True, limit: int
         foot_frames += int(c[:, 2:].any(axis=1).sum())
         if quality:
             f = quality_figures(*sequence_quality(motion))
-            bad = [name for name, v in f.items() if not meets_bound(name, v)]
+            # (a figure not measured — NaN: no object in a locomotion sequence — meets no bound
+            # and breaks none)
+            bad = [name for name, v in f.items() if math.isfinite(float(v)) and not meets_bound(name, v)]
             if bad:
                 failing.append({"id": e["id"], "bounds": bad})
             for name, v in f.items():
