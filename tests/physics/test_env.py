@@ -76,3 +76,46 @@ def test_a_fall_or_a_drift_ends_the_episode(tracking_setup):
     assert dones.tolist() == [False, True, True]
     assert extras["time_outs"].tolist() == [False, False, False]
     assert env.episode_length_buf.tolist() == [1, 0, 0]  # the failed ones were reset at once
+
+
+def test_pd_targets_lead_the_reference_by_its_velocity(tracking_setup):
+    """With a zero residual the PD target of a hinge is the next reference angle plus kv/kp times
+    its velocity (kp (q* - q) + kv (dq* - dq) as a position actuator), plus the grip offset."""
+    from hoigen.physics.constants import PART_GAINS, VELOCITY_FEEDFORWARD
+
+    ref = tracking_setup.reference
+    env = TrackingEnv(tracking_setup.humanoid, ref, 2, threads=1)
+    env.reset(torch.arange(2), torch.tensor([3, 7]))
+    got = env.targets(torch.zeros(2, env.num_actions)).double().numpy()
+    knee = tracking_setup.humanoid.model.actuator("left_knee_x").id
+    lead = VELOCITY_FEEDFORWARD * PART_GAINS["leg"].damping_nms_rad / PART_GAINS["leg"].stiffness_nm_rad
+    for row, frame in enumerate((4, 8)):
+        want = ref.hinges[frame, knee] + lead * ref.hinge_vel[frame, knee] + ref.grip[frame, knee]
+        assert np.isclose(got[row, knee], want, atol=1e-6)
+    residual = env.targets(torch.ones(2, env.num_actions)) - env.targets(torch.zeros(2, env.num_actions))
+    from hoigen.physics.constants import ACTION_SCALE_RAD
+
+    assert torch.allclose(residual, torch.full_like(residual, ACTION_SCALE_RAD))
+
+
+def test_grip_curls_the_fingers_of_a_hand_in_contact_only():
+    from types import SimpleNamespace
+
+    from hoigen.conventions import LEFT_HAND_JOINTS, RIGHT_HAND_JOINTS
+    from hoigen.physics.humanoid import ACTUATED_JOINTS, NUM_HINGES
+    from hoigen.physics.reference import grip_offsets
+
+    T, ramp, curl = 40, 4, 0.5
+    contacts = np.zeros((T, 4))
+    contacts[10:30, 0] = 1.0  # the left hand touches the object in frames 10-29; the right never
+    hinges = np.random.default_rng(0).normal(0, 0.5, (T, NUM_HINGES))
+    g = grip_offsets(SimpleNamespace(contacts=contacts), hinges, curl=curl, ramp_frames=ramp)
+    left = [3 * i + a for i, j in enumerate(ACTUATED_JOINTS) if j in LEFT_HAND_JOINTS for a in range(3)]
+    right = [3 * i + a for i, j in enumerate(ACTUATED_JOINTS) if j in RIGHT_HAND_JOINTS for a in range(3)]
+    others = sorted(set(range(NUM_HINGES)) - set(left))
+    assert np.allclose(g[20, left], curl * hinges[20, left])  # held: the grasp's curl, continued
+    assert np.allclose(g[:, others], 0.0) and np.allclose(g[:, right], 0.0)
+    assert np.allclose(g[:10], 0.0) and np.allclose(g[30:], 0.0)  # no squeeze out of contact
+    w = g[10:30, left[0]] / (curl * hinges[10:30, left[0]])
+    assert 0 < w[0] < 1 and 0 < w[-1] < 1 and np.allclose(w[ramp:-ramp], 1.0)  # ramped in and out
+    assert np.allclose(grip_offsets(SimpleNamespace(contacts=contacts), hinges, curl=0.0), 0.0)

@@ -61,6 +61,26 @@ def test_gains_limits_and_mass(body):
     assert np.isclose(h.body_mass_kg, HUMAN_DENSITY_KG_M3 * volume.sum(), rtol=1e-6)
 
 
+def test_soles_collide_as_foot_wide_boxes_on_the_capsules_floor_line(body):
+    """Soles and toes are boxes FOOT_HALF_WIDTH_M to each side (a capsule foot rests on a line and
+    rolls over sideways), with the capsule's underside and length, so the body stands as high."""
+    from hoigen.physics.constants import FOOT_HALF_WIDTH_M
+
+    h = build_humanoid(body)
+    m = h.model
+    names = list(body.capsules.names)
+    for name in ("left_sole", "right_sole", "left_toes", "right_toes"):
+        g = m.geom(name).id
+        c = names.index(name)
+        a, e = body.capsules.start[c].double().numpy(), body.capsules.end[c].double().numpy()
+        r = float(body.capsules.radius[c])
+        assert m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+        assert np.isclose(m.geom_size[g, 0], FOOT_HALF_WIDTH_M)
+        assert np.isclose(m.geom_pos[g, 1] - m.geom_size[g, 1], min(a[1], e[1]) - r)  # the same underside
+        assert np.isclose(2 * m.geom_size[g, 2], abs(e[2] - a[2]) + 2 * r)  # the capsule's length
+    assert m.geom_type[m.geom("left_shank").id] == mujoco.mjtGeom.mjGEOM_CAPSULE
+
+
 def test_hinge_angles_reproduce_forward_kinematics(body):
     rng = np.random.default_rng(0)
     pose_body = rng.normal(0, 0.4, 63)

@@ -45,6 +45,7 @@ def register(app: typer.Typer) -> None:
         actor_lr: float = typer.Option(5e-6, "--actor-lr", help="Policy learning rate (the paper's 5e-6)."),
         critic_lr: float = typer.Option(1e-4, "--critic-lr", help="Critic learning rate (the paper's 1e-4)."),
         force: bool = typer.Option(False, "--force", help="Start over: replace the checkpoint and outputs."),
+        minutes: float | None = typer.Option(None, "--minutes", help="Stop training after this many minutes."),
     ) -> None:
         """Make the motion physically plausible: train a PPO tracker in MuJoCo, write tracked.npz."""
         from dataclasses import replace
@@ -71,7 +72,8 @@ def register(app: typer.Typer) -> None:
                 bar.update(task, completed=done, reward=stats["mean_reward"], length=stats["mean_episode_length"])
 
             rep = track(run_dir, iterations=iterations, envs=envs, device=device, resume=resume, policy=policy,
-                        frames=frames, seed=seed, threads=threads, force=force, cfg=cfg, progress=on_iteration)
+                        frames=frames, seed=seed, threads=threads, force=force, cfg=cfg, progress=on_iteration,
+                        time_limit_s=None if minutes is None else 60.0 * minutes)
         console.print(_table([rep], f"tracking of {run_dir} (frames {rep['frames'][0]}-{rep['frames'][1]})"))
         console.print(f"wrote {Path(run_dir) / 'tracked.npz'} and {Path(run_dir) / 'tracking.json'}", highlight=False)
 

@@ -18,6 +18,7 @@ CONTROL_DT_S = 1.0 / CONTROL_HZ
 HUMAN_DENSITY_KG_M3 = 1000.0  # whole-body density of a person is ~985-1010 kg/m^3
 FLOOR_FRICTION = (1.0, 0.005, 0.0001)  # sliding, torsional, rolling
 HAND_FRICTION = (1.2, 0.01, 0.0001)  # skin on cardboard/wood grips a little better than soles
+FOOT_HALF_WIDTH_M = 0.045  # soles and toes collide as boxes 9 cm wide (0: the body's capsules)
 
 
 @dataclass(frozen=True)
@@ -112,6 +113,24 @@ DRIFT_LIMIT_M = 0.5  # an episode ends when the mean body-joint error passes thi
 FALL_HEIGHT_M = 0.3  # ... or when the pelvis is this far below the reference pelvis (a fall)
 MAX_EPISODE_S = 10.0  # longest episode (the reference may end it sooner)
 ACTION_SCALE_RAD = 0.5  # policy output 1 moves a PD target this far from the reference angle
+# PD targets lead the reference by kv/kp times its joint velocity, so the PD pair drives the joint
+# towards the reference angle AND velocity (kp (q* - q) + kv (dq* - dq)) instead of braking every
+# joint to rest; 0 turns it off.
+VELOCITY_FEEDFORWARD = 1.0
+# While the reference hand touches an object, its finger targets curl on by this fraction of the
+# grasp's own curl (the grasp's finger angles from the flat rest hand): a kinematic grasp only
+# touches the surface, and PD fingers aimed at the surface press with no force, so the object
+# slides out. Ramped in and out over GRIP_RAMP_FRAMES. 0 turns it off.
+GRIP_CURL = 1.0
+GRIP_RAMP_FRAMES = 6
+# PD targets also lead by tau / kp, tau the hinge torques that hold the reference pose still
+# against gravity (reference.holding_torques): a PD joint otherwise sags until its error pays
+# for the load (a crouching knee ~0.1 rad, a reaching arm lets a held box slide down). This
+# scales it; 0 turns it off. Torques are clipped to the effort limits.
+HOLD_FEEDFORWARD = 1.0
+# The feet's moments count as forces this far from the ankle in the least-norm split of the
+# body's weight (so the split prefers forces, as a foot's sole spreads them).
+FOOT_MOMENT_ARM_M = 0.1
 # An object "reached its goal" when its final position is this close to the reference's.
 GOAL_TOLERANCE_M = 0.10
 

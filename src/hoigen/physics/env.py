@@ -22,8 +22,10 @@ from hoigen.physics.constants import (
     DRIFT_LIMIT_M,
     ENERGY_LINKS,
     FALL_HEIGHT_M,
+    HOLD_FEEDFORWARD,
     MAX_EPISODE_S,
     SUBSTEPS,
+    VELOCITY_FEEDFORWARD,
 )
 from hoigen.physics.humanoid import Humanoid
 from hoigen.physics.reference import FINGER_JOINTS, TRACKED_JOINTS, TrackingReference
@@ -72,6 +74,11 @@ class TrackingEnv(VecEnv):
         self.T = ref.num_frames
         self.ref_hinges = t(ref.hinges)
         self.ref_hinge_vel = t(ref.hinge_vel)
+        m = humanoid.model
+        lead = VELOCITY_FEEDFORWARD * -m.actuator_biasprm[:, 2] / m.actuator_gainprm[:, 0]  # kv / kp per hinge
+        effort = m.actuator_forcerange[:, 1]
+        hold = HOLD_FEEDFORWARD * np.clip(ref.hold_torque, -effort, effort) / m.actuator_gainprm[:, 0]
+        self.ref_targets = t(ref.hinges + lead[None] * ref.hinge_vel + ref.grip + hold)  # the PD-only targets
         self.ref_pos = t(ref.link_pos[:, tracked])
         self.ref_rot = t(ref.link_rot[:, tracked])
         self.ref_vel = t(ref.link_vel[:, tracked])
@@ -216,9 +223,10 @@ class TrackingEnv(VecEnv):
 
     # --- step -------------------------------------------------------------------------------
     def targets(self, actions: torch.Tensor) -> torch.Tensor:
-        """PD targets (N, H) for actions (N, H): the next reference angles plus the residual."""
+        """PD targets (N, H) for actions (N, H): the next frame's PD-only targets (reference angles
+        led by their velocity, fingers squeezing a held object) plus the policy's residual."""
         nxt = (self.frame + 1).clamp(max=self.T - 1)
-        return self.ref_hinges[nxt] + ACTION_SCALE_RAD * actions.to(self.device).clamp(-ACTION_CLIP, ACTION_CLIP)
+        return self.ref_targets[nxt] + ACTION_SCALE_RAD * actions.to(self.device).clamp(-ACTION_CLIP, ACTION_CLIP)
 
     @torch.inference_mode()
     def step(self, actions: torch.Tensor):

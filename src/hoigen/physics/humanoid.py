@@ -17,6 +17,7 @@ from scipy.spatial.transform import Rotation
 
 from hoigen.conventions import (
     FACE_JOINTS,
+    FOOT_JOINTS,
     GRAVITY,
     JOINT_NAMES,
     NUM_JOINTS,
@@ -27,6 +28,7 @@ from hoigen.errors import HoigenError
 from hoigen.physics.constants import (
     COLLIDES_WITH,
     FLOOR_FRICTION,
+    FOOT_HALF_WIDTH_M,
     GROUP_BODY,
     GROUP_FLOOR,
     GROUP_FURNITURE,
@@ -187,9 +189,21 @@ def build_humanoid(body, scene=None, object_names=(), object_poses=None) -> Huma
                             armature=gains.armature_kgm2)
         hand = _is_hand_joint(j)
         for c in np.flatnonzero(cap_joint == j):
-            geom = b.add_geom(name=caps.names[c], type=mujoco.mjtGeom.mjGEOM_CAPSULE,
-                              fromto=np.concatenate([cap_start[c], cap_end[c]]).tolist(),
-                              size=[float(cap_radius[c]), 0.0, 0.0], density=HUMAN_DENSITY_KG_M3)
+            a, e, r = cap_start[c], cap_end[c], float(cap_radius[c])
+            if j in FOOT_JOINTS and FOOT_HALF_WIDTH_M > 0 and abs(e - a)[1] < 1e-9:
+                # A sole or toe capsule (lying along the foot) collides as a flat box as wide as a
+                # foot: a capsule rests on a line and rolls sideways under one-legged stance. The
+                # box carries the capsule's mass, so the humanoid weighs what its capsules weigh.
+                lo, hi = np.minimum(a, e) - r, np.maximum(a, e) + r
+                half = (hi - lo) / 2
+                half[0] = FOOT_HALF_WIDTH_M
+                volume = np.pi * r**2 * float(np.linalg.norm(e - a)) + 4.0 / 3.0 * np.pi * r**3
+                geom = b.add_geom(name=caps.names[c], type=mujoco.mjtGeom.mjGEOM_BOX, pos=((lo + hi) / 2).tolist(),
+                                  size=half.tolist(), mass=HUMAN_DENSITY_KG_M3 * volume)
+            else:
+                geom = b.add_geom(name=caps.names[c], type=mujoco.mjtGeom.mjGEOM_CAPSULE,
+                                  fromto=np.concatenate([a, e]).tolist(), size=[r, 0.0, 0.0],
+                                  density=HUMAN_DENSITY_KG_M3)
             _collision(geom, GROUP_HAND if hand else GROUP_BODY)
             if hand:
                 geom.friction = HAND_FRICTION

@@ -144,12 +144,14 @@ def load_checkpoint(folder: Path, alg: DualLrPPO, optimizer: bool = True) -> dic
 
 def train(env, cfg: PPOConfig, iterations: int, folder: Path, resume: bool = False, save_every: int = 10,
           progress: Callable[[int, int, dict], None] | None = None,
-          state_extra: dict | None = None, alg: DualLrPPO | None = None) -> tuple[DualLrPPO, dict]:
+          state_extra: dict | None = None, alg: DualLrPPO | None = None,
+          time_limit_s: float | None = None) -> tuple[DualLrPPO, dict]:
     """Train a policy on `env` for `iterations` PPO iterations, checkpointing into `folder` every
     `save_every` iterations and at the end. resume: continue from the checkpoint in `folder`.
     progress(done, total, stats) gets mean reward per step and mean episode length (steps);
     state_extra: more JSON kept in the checkpoint's state (the clip's frames); alg: an algorithm
-    from make_algorithm to train instead of a new one.
+    from make_algorithm to train instead of a new one; time_limit_s: stop (and checkpoint) after
+    the iteration that passes this much training time in this call.
     Returns the algorithm and the final state (iteration, history)."""
     alg = alg or make_algorithm(env, cfg)
     state = {"iteration": 0, "history": [], "config": asdict(cfg), "num_envs": env.num_envs,
@@ -161,6 +163,7 @@ def train(env, cfg: PPOConfig, iterations: int, folder: Path, resume: bool = Fal
     obs = env.get_observations()
     ep_len = torch.zeros(env.num_envs)
     alg.train_mode()
+    began = time.perf_counter()
     for it in range(start, start + iterations):
         t0 = time.perf_counter()
         rewards, lengths = [], []
@@ -181,10 +184,13 @@ def train(env, cfg: PPOConfig, iterations: int, folder: Path, resume: bool = Fal
                  "value_loss": losses["value"], "seconds": time.perf_counter() - t0}
         state["history"].append(stats)
         state["iteration"] = it + 1
-        if (it + 1 - start) % save_every == 0 or it + 1 == start + iterations:
+        out_of_time = time_limit_s is not None and time.perf_counter() - began >= time_limit_s
+        if (it + 1 - start) % save_every == 0 or it + 1 == start + iterations or out_of_time:
             save_checkpoint(folder, alg, state)
         if progress is not None:
             progress(it + 1 - start, iterations, stats)
+        if out_of_time:
+            break
     return alg, state
 
 

@@ -9,10 +9,28 @@ from dataclasses import dataclass
 import numpy as np
 from scipy.spatial.transform import Rotation
 
-from hoigen.conventions import FACE_JOINTS, HAND_JOINTS, NUM_JOINTS, SIDES, WRIST
+from hoigen.conventions import (
+    ANKLE,
+    CONTACT_NAMES,
+    GRAVITY,
+    FACE_JOINTS,
+    HAND_JOINTS,
+    LEFT_HAND_JOINTS,
+    NUM_JOINTS,
+    RIGHT_HAND_JOINTS,
+    SIDES,
+    WRIST,
+)
 from hoigen.io.motion import Motion
-from hoigen.physics.constants import CONTROL_DT_S, HAND_FAR_M, HAND_NEAR_M
-from hoigen.physics.humanoid import Humanoid, hinge_angles
+from hoigen.physics.constants import (
+    CONTROL_DT_S,
+    FOOT_MOMENT_ARM_M,
+    GRIP_CURL,     GRIP_RAMP_FRAMES,
+    HAND_FAR_M,
+    HAND_NEAR_M,
+    HOLD_FEEDFORWARD,
+)
+from hoigen.physics.humanoid import ACTUATED_JOINTS, Humanoid, hinge_angles
 
 # The links whose state is observed and rewarded: every joint but the face's.
 TRACKED_JOINTS: tuple[int, ...] = tuple(j for j in range(NUM_JOINTS) if j not in FACE_JOINTS)
@@ -50,6 +68,8 @@ class TrackingReference:
     link_pos (T, 55, 3) metres; link_rot (T, 55, 3, 3); link_vel, link_angvel (T, 55, 3);
     obj_pos (K, T, 3); obj_rot (K, T, 3, 3); obj_vel, obj_angvel (K, T, 3);
     target (T,) index of the target object or -1; alpha (T, 2) hand blend (left, right);
+    grip (T, H) the PD-target offsets that squeeze a held object (zero but for finger hinges);
+    hold_torque (T, H) N m: the hinge torques that hold each pose still (holding_torques);
     pregrasp: per object, the frames before its first grasp (arrays of frame indices).
     """
 
@@ -67,6 +87,8 @@ class TrackingReference:
     obj_angvel: np.ndarray
     target: np.ndarray
     alpha: np.ndarray
+    grip: np.ndarray
+    hold_torque: np.ndarray
     pregrasp: list[np.ndarray]
     object_names: list[str]
 
@@ -87,6 +109,65 @@ def pregrasp_frames(motion: Motion, name: str) -> np.ndarray:
         first = min(contacts) if contacts else end
         frames.extend(range(start, max(start + 1, min(first, end))))
     return np.array(sorted(f for f in set(frames) if 0 <= f < motion.num_frames), dtype=np.int64)
+
+
+def grip_offsets(motion: Motion, hinges: np.ndarray, curl: float = GRIP_CURL,
+                 ramp_frames: int = GRIP_RAMP_FRAMES) -> np.ndarray:
+    """PD-target offsets (T, H) that make a grasp hold: while a hand's contact label is on, its
+    finger hinges aim `curl` times their reference angle further (the grasp's curl from the flat
+    rest hand, continued), ramped over `ramp_frames` at each end of the contact."""
+    T, H = hinges.shape
+    out = np.zeros((T, H))
+    if curl == 0 or T == 0:
+        return out
+    kernel = np.ones(max(1, int(ramp_frames))) / max(1, int(ramp_frames))
+    for side, joints in (("left", LEFT_HAND_JOINTS), ("right", RIGHT_HAND_JOINTS)):
+        on = np.asarray(motion.contacts[:, CONTACT_NAMES.index(f"{side}_hand")], float) > 0.5
+        weight = np.minimum(np.convolve(on, kernel, mode="same"), on)  # 0 outside contact, ramps in and out
+        cols = [3 * i + a for i, j in enumerate(ACTUATED_JOINTS) if j in joints for a in range(3)]
+        out[:, cols] = curl * weight[:, None] * hinges[:, cols]
+    return out
+
+
+def holding_torques(humanoid: Humanoid, root_pos: np.ndarray, root_quat: np.ndarray, hinges: np.ndarray,
+                    contacts: np.ndarray, hand_loads: np.ndarray) -> np.ndarray:
+    """Hinge torques (T, H) that hold each reference pose still against gravity (the static part of
+    the inverse dynamics): the feet in contact (CONTACT_NAMES columns of `contacts`; both feet when
+    the labels show none) carry the body weight and `hand_loads` (T, 2) kg, the mass each hand
+    holds, with the least-norm wrenches that balance the unactuated root; each hinge then needs
+    the gravity torque of its joint minus what those wrenches give it."""
+    import mujoco
+
+    m = humanoid.model
+    d = mujoco.MjData(m)
+    T, H = hinges.shape
+    out = np.zeros((T, H))
+    dofs = humanoid.hinge_dof
+    ankle = [int(humanoid.joint_body[ANKLE[side]]) for side in SIDES]
+    wrist = [int(humanoid.joint_body[WRIST[side]]) for side in SIDES]
+    jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
+    for t in range(T):
+        d.qpos[:] = m.qpos0
+        d.qpos[0:3], d.qpos[3:7] = root_pos[t], root_quat[t]
+        d.qpos[humanoid.hinge_qpos] = hinges[t]
+        d.qvel[:] = 0.0
+        mujoco.mj_forward(m, d)
+        bias = d.qfrc_bias.copy()  # gravity (at rest)
+        for s_, b in enumerate(wrist):  # a held object's weight pulls the hand down
+            if hand_loads[t, s_] > 0:
+                mujoco.mj_jac(m, d, jacp, None, d.xipos[b], b)
+                bias -= jacp.T @ (hand_loads[t, s_] * GRAVITY)
+        feet = [s_ for s_ in range(2) if contacts[t, CONTACT_NAMES.index(f"{SIDES[s_]}_foot")] > 0.5] or [0, 1]
+        cols = []
+        for s_ in feet:  # a force and a moment per foot, at the floor under its ankle
+            b = ankle[s_]
+            point = np.array([*d.xpos[b][:2], 0.0])
+            mujoco.mj_jac(m, d, jacp, jacr, point, b)
+            cols += [jacp.T.copy(), FOOT_MOMENT_ARM_M * jacr.T]
+        J = np.concatenate(cols, 1)  # (nv, 6 per foot)
+        wrench, *_ = np.linalg.lstsq(J[:6], bias[:6], rcond=None)  # the root is held by the feet alone
+        out[t] = (bias - J @ wrench)[dofs]
+    return out
 
 
 def build_reference(motion: Motion, body, humanoid: Humanoid) -> TrackingReference:
@@ -126,10 +207,20 @@ def build_reference(motion: Motion, body, humanoid: Humanoid) -> TrackingReferen
             local_pts = np.einsum("tji,tj->ti", obj_rot[k, on], wrist - obj_pos[k, on])
             d = _box_distance(local_pts, humanoid.objects[k].size)
             alpha[on, s] = np.clip((HAND_FAR_M - d) / (HAND_FAR_M - HAND_NEAR_M), 0.0, 1.0)
+    loads = np.zeros((T, 2))
+    for s_, side in enumerate(SIDES):
+        held = (np.asarray(motion.contacts[:, CONTACT_NAMES.index(f"{side}_hand")]) > 0.5) & (target >= 0)
+        masses = np.array([o.mass_kg for o in humanoid.objects] or [0.0])
+        loads[held, s_] = masses[target[held]]
+    both = (loads > 0).sum(1, keepdims=True)
+    loads = np.where(loads > 0, loads / np.maximum(both, 1), 0.0)  # two hands share the weight
+    hold = (holding_torques(humanoid, np.asarray(motion.trans, float), root_quat, hinges,
+                            np.asarray(motion.contacts, float), loads)
+            if HOLD_FEEDFORWARD else np.zeros_like(hinges))
     return TrackingReference(
         root_pos=np.asarray(motion.trans, float), root_quat=root_quat, hinges=hinges,
         hinge_vel=_velocity(hinges, dt), link_pos=joints, link_rot=global_R,
         link_vel=_velocity(joints, dt), link_angvel=_angular_velocity(global_R, dt),
         obj_pos=obj_pos, obj_rot=obj_rot, obj_vel=obj_vel, obj_angvel=obj_angvel,
-        target=target, alpha=alpha, pregrasp=[pregrasp_frames(motion, n) for n in names],
+        target=target, alpha=alpha, grip=grip_offsets(motion, hinges), hold_torque=hold, pregrasp=[pregrasp_frames(motion, n) for n in names],
         object_names=names)

@@ -31,12 +31,12 @@ def _env(setup, num_envs: int, device: str, seed: int, threads: int | None):
 def track(run_dir: str | os.PathLike, iterations: int = 1000, envs: int | None = None, device: str = "cpu",
           resume: bool = False, policy: str = "ppo", frames: str | None = None, seed: int = 0,
           threads: int | None = None, force: bool = False, cfg: PPOConfig | None = None,
-          progress: Callable[[int, int, dict], None] | None = None) -> dict:
+          progress: Callable[[int, int, dict], None] | None = None, time_limit_s: float | None = None) -> dict:
     """Track the motion of `run_dir` and write RUN_DIR/tracked.npz and RUN_DIR/tracking.json.
 
     policy 'ppo' trains for `iterations` (checkpoints in RUN_DIR/tracker; `resume` continues
     them) and rolls the policy out; 'none' rolls out the PD-only baseline. frames 'A:B' tracks a
-    clip. With `resume`, the outputs of the earlier tracking of this run are replaced.
+    clip; time_limit_s stops the training after that many seconds. With `resume`, the outputs of the earlier tracking of this run are replaced.
     Returns the report.
     """
     from hoigen.io.rundir import load_run
@@ -82,7 +82,7 @@ def track(run_dir: str | os.PathLike, iterations: int = 1000, envs: int | None =
                 progress(done, total, stats)
 
         alg, state = ppo.train(env, cfg, iterations, folder, resume=resume, progress=on_iteration,
-                               state_extra={"frames": list(setup.frames)})
+                               state_extra={"frames": list(setup.frames)}, time_limit_s=time_limit_s)
         alg.eval_mode()
         actor = alg.get_policy()
 
