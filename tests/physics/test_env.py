@@ -80,17 +80,21 @@ def test_a_fall_or_a_drift_ends_the_episode(tracking_setup):
 
 def test_pd_targets_lead_the_reference_by_its_velocity(tracking_setup):
     """With a zero residual the PD target of a hinge is the next reference angle plus kv/kp times
-    its velocity (kp (q* - q) + kv (dq* - dq) as a position actuator), plus the grip offset."""
-    from hoigen.physics.constants import PART_GAINS, VELOCITY_FEEDFORWARD
+    its velocity (kp (q* - q) + kv (dq* - dq) as a position actuator), plus the grip offset and
+    the holding torque over kp."""
+    from hoigen.physics.constants import HOLD_FEEDFORWARD, PART_GAINS, VELOCITY_FEEDFORWARD
 
     ref = tracking_setup.reference
     env = TrackingEnv(tracking_setup.humanoid, ref, 2, threads=1)
     env.reset(torch.arange(2), torch.tensor([3, 7]))
     got = env.targets(torch.zeros(2, env.num_actions)).double().numpy()
     knee = tracking_setup.humanoid.model.actuator("left_knee_x").id
-    lead = VELOCITY_FEEDFORWARD * PART_GAINS["leg"].damping_nms_rad / PART_GAINS["leg"].stiffness_nm_rad
+    leg = PART_GAINS["leg"]
+    lead = VELOCITY_FEEDFORWARD * leg.damping_nms_rad / leg.stiffness_nm_rad
     for row, frame in enumerate((4, 8)):
-        want = ref.hinges[frame, knee] + lead * ref.hinge_vel[frame, knee] + ref.grip[frame, knee]
+        hold = HOLD_FEEDFORWARD * np.clip(ref.hold_torque[frame, knee], -leg.effort_nm, leg.effort_nm)
+        want = (ref.hinges[frame, knee] + lead * ref.hinge_vel[frame, knee] + ref.grip[frame, knee]
+                + hold / leg.stiffness_nm_rad)
         assert np.isclose(got[row, knee], want, atol=1e-6)
     residual = env.targets(torch.ones(2, env.num_actions)) - env.targets(torch.zeros(2, env.num_actions))
     from hoigen.physics.constants import ACTION_SCALE_RAD
@@ -119,3 +123,35 @@ def test_grip_curls_the_fingers_of_a_hand_in_contact_only():
     w = g[10:30, left[0]] / (curl * hinges[10:30, left[0]])
     assert 0 < w[0] < 1 and 0 < w[-1] < 1 and np.allclose(w[ramp:-ramp], 1.0)  # ramped in and out
     assert np.allclose(grip_offsets(SimpleNamespace(contacts=contacts), hinges, curl=0.0), 0.0)
+
+
+def test_holding_torques_mirror_on_a_symmetric_pose_and_stop_the_pd_sag(tracking_setup):
+    """The standing rest pose is left-right symmetric, so its holding torques mirror (flexion
+    equal, roll opposite); fed forward as kp offsets, they hold the pose ~10x closer than PD alone
+    (which sags until its error pays for gravity)."""
+    import mujoco
+
+    from hoigen.conventions import JOINT_INDEX, NUM_BODY_JOINTS
+    from hoigen.physics.humanoid import ACTUATED_JOINTS
+
+    h, ref = tracking_setup.humanoid, tracking_setup.reference
+
+    def hinges_of(name):
+        i = 3 * ACTUATED_JOINTS.index(JOINT_INDEX[name])
+        return ref.hold_torque[0, i:i + 3]
+
+    for joint in ("knee", "hip", "shoulder"):
+        left, right = hinges_of(f"left_{joint}"), hinges_of(f"right_{joint}")
+        assert np.allclose(left * [1, -1, -1], right, atol=1e-3)  # x flexion equal; y, z mirrored
+    assert hinges_of("left_knee")[0] < -1.0 and abs(hinges_of("left_shoulder")[2]) > 5.0  # real loads
+    body = [3 * i + a for i, j in enumerate(ACTUATED_JOINTS) if j <= NUM_BODY_JOINTS for a in range(3)]
+    errors = []
+    for ctrl in (ref.hinges[0], None):
+        env = TrackingEnv(h, ref, 1, terminate=False, threads=1)
+        env.reset(torch.zeros(1, dtype=torch.long), torch.zeros(1, dtype=torch.long))
+        d = env.backend.datas[0]
+        d.ctrl[:] = env.ref_targets[0].double().numpy() if ctrl is None else ctrl
+        mujoco.mj_step(h.model, d, nstep=120)
+        errors.append(np.abs(d.qpos[h.hinge_qpos] - ref.hinges[0])[body].max())
+    pd_only, held = errors
+    assert pd_only > 0.02 and held < pd_only / 10
