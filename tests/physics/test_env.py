@@ -82,7 +82,11 @@ def test_pd_targets_lead_the_reference_by_its_velocity(tracking_setup):
     """With a zero residual the PD target of a hinge is the next reference angle plus kv/kp times
     its velocity (kp (q* - q) + kv (dq* - dq) as a position actuator), plus the grip offset and
     the holding torque over kp."""
-    from hoigen.physics.constants import HOLD_FEEDFORWARD, PART_GAINS, VELOCITY_FEEDFORWARD
+    from hoigen.physics.constants import (
+        HOLD_FEEDFORWARD,
+        PART_GAINS,
+        VELOCITY_FEEDFORWARD,
+    )
 
     ref = tracking_setup.reference
     env = TrackingEnv(tracking_setup.humanoid, ref, 2, threads=1)

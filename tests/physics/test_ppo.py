@@ -87,3 +87,30 @@ def test_training_checkpoints_and_resumes(tracking_setup, tmp_path):
         assert torch.allclose(act(obs), alg.get_policy()(obs))
     _, resumed = train(env, SMOKE, 1, tmp_path, resume=True)
     assert resumed["iteration"] == ITERATIONS + 1 and len(resumed["history"]) == ITERATIONS + 1
+
+
+def test_training_keeps_the_best_evaluated_policy(tracking_setup, tmp_path):
+    """With an evaluation, the policy of the best score (here the one after the first iteration)
+    is kept in best/ and returned; the last one stays in the folder for --resume."""
+    from hoigen.physics.ppo import BEST_DIR
+
+    torch.manual_seed(0)
+    env = TrackingEnv(tracking_setup.humanoid, tracking_setup.reference, 2, threads=1, seed=0)
+    scores = iter([0.1, 0.5, 0.3])
+    snapshots = []
+    obs = env.get_observations().clone()  # one input to compare the policies on
+
+    def evaluate(alg):
+        with torch.inference_mode():
+            snapshots.append(alg.get_policy()(obs).clone())
+        return next(scores)
+
+    alg, state = train(env, SMOKE, 2, tmp_path, evaluate=evaluate, eval_every=1)
+    assert [e["iteration"] for e in state["evaluations"]] == [0, 1, 2]
+    assert state["best"] == {"iteration": 1, "score": 0.5}
+    assert load_checkpoint(tmp_path / BEST_DIR, make_algorithm(env, SMOKE))["iteration"] == 1
+    assert load_checkpoint(tmp_path, make_algorithm(env, SMOKE))["iteration"] == 2
+    with torch.inference_mode():
+        assert torch.allclose(alg.get_policy()(obs), snapshots[1])  # the best one is returned
+        assert not torch.allclose(snapshots[2], snapshots[1])
+        assert torch.allclose(policy_from_checkpoint(tmp_path, env)(obs), snapshots[1])

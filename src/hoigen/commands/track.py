@@ -46,6 +46,8 @@ def register(app: typer.Typer) -> None:
         critic_lr: float = typer.Option(1e-4, "--critic-lr", help="Critic learning rate (the paper's 1e-4)."),
         force: bool = typer.Option(False, "--force", help="Start over: replace the checkpoint and outputs."),
         minutes: float | None = typer.Option(None, "--minutes", help="Stop training after this many minutes."),
+        init_std: float = typer.Option(0.2, "--init-std", help="Initial action noise (units of 0.5 rad)."),
+        hidden: str = typer.Option("1024,512", "--hidden", help="Actor and critic hidden layers (the paper's)."),
     ) -> None:
         """Make the motion physically plausible: train a PPO tracker in MuJoCo, write tracked.npz."""
         from dataclasses import replace
@@ -58,11 +60,18 @@ def register(app: typer.Typer) -> None:
             TimeRemainingColumn,
         )
 
+        from hoigen.errors import HoigenError
         from hoigen.physics.constants import PPOConfig
         from hoigen.physics.run import track
 
         _check_physics_extra()
-        cfg = replace(PPOConfig(), actor_lr=actor_lr, critic_lr=critic_lr)
+        try:
+            dims = tuple(int(v) for v in hidden.split(","))
+        except ValueError:
+            raise HoigenError(f"--hidden {hidden!r} must be layer sizes separated by commas, e.g. 1024,512.") from None
+        if not dims or min(dims) < 1 or init_std <= 0:
+            raise HoigenError("--hidden needs positive layer sizes and --init-std a positive number.")
+        cfg = replace(PPOConfig(), actor_lr=actor_lr, critic_lr=critic_lr, init_std=init_std, hidden_dims=dims)
         with Progress(TextColumn("training"), BarColumn(), MofNCompleteColumn(),
                       TextColumn("reward {task.fields[reward]:.3f}  episode {task.fields[length]:.0f} steps"),
                       TimeRemainingColumn(), console=console, transient=True) as bar:

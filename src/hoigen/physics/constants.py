@@ -128,6 +128,7 @@ GRIP_RAMP_FRAMES = 6
 # for the load (a crouching knee ~0.1 rad, a reaching arm lets a held box slide down). This
 # scales it; 0 turns it off. Torques are clipped to the effort limits.
 HOLD_FEEDFORWARD = 1.0
+HOLD_DYNAMICS = False  # True: the full inverse dynamics of the reference (accelerations too)
 # The feet's moments count as forces this far from the ankle in the least-norm split of the
 # body's weight (so the split prefers forces, as a foot's sole spreads them).
 FOOT_MOMENT_ARM_M = 0.1

@@ -22,6 +22,7 @@ from hoigen.physics.constants import PPOConfig
 CHECKPOINT_WEIGHTS = "policy.safetensors"
 CHECKPOINT_STATE = "policy.json"
 CHECKPOINT_VERSION = 1
+BEST_DIR = "best"  # inside the checkpoint folder: the policy with the best evaluation so far
 
 
 class DualLrPPO(PPO):
@@ -145,13 +146,17 @@ def load_checkpoint(folder: Path, alg: DualLrPPO, optimizer: bool = True) -> dic
 def train(env, cfg: PPOConfig, iterations: int, folder: Path, resume: bool = False, save_every: int = 10,
           progress: Callable[[int, int, dict], None] | None = None,
           state_extra: dict | None = None, alg: DualLrPPO | None = None,
-          time_limit_s: float | None = None) -> tuple[DualLrPPO, dict]:
+          time_limit_s: float | None = None, evaluate: Callable[[DualLrPPO], float] | None = None,
+          eval_every: int = 20) -> tuple[DualLrPPO, dict]:
     """Train a policy on `env` for `iterations` PPO iterations, checkpointing into `folder` every
     `save_every` iterations and at the end. resume: continue from the checkpoint in `folder`.
     progress(done, total, stats) gets mean reward per step and mean episode length (steps);
     state_extra: more JSON kept in the checkpoint's state (the clip's frames); alg: an algorithm
     from make_algorithm to train instead of a new one; time_limit_s: stop (and checkpoint) after
-    the iteration that passes this much training time in this call.
+    the iteration that passes this much training time in this call; evaluate(alg) -> score (higher
+    is better, e.g. the mean reward of a deterministic rollout) runs before training and every
+    `eval_every` iterations: the best-scoring policy is kept in folder/best (BEST_DIR) and is the
+    one `alg` holds on return (the last one stays in `folder`, for --resume).
     Returns the algorithm and the final state (iteration, history)."""
     alg = alg or make_algorithm(env, cfg)
     state = {"iteration": 0, "history": [], "config": asdict(cfg), "num_envs": env.num_envs,
@@ -162,8 +167,22 @@ def train(env, cfg: PPOConfig, iterations: int, folder: Path, resume: bool = Fal
     start = int(state["iteration"])
     obs = env.get_observations()
     ep_len = torch.zeros(env.num_envs)
+    best = state.get("best", {"iteration": None, "score": -float("inf")})
+
+    def check(it: int) -> None:
+        if evaluate is None:
+            return
+        score = float(evaluate(alg))
+        state.setdefault("evaluations", []).append({"iteration": it, "score": score})
+        if score > best["score"]:
+            best.update(iteration=it, score=score)
+            state["best"] = dict(best)
+            save_checkpoint(folder / BEST_DIR, alg, state)
+
     alg.train_mode()
     began = time.perf_counter()
+    if evaluate is not None and not state.get("evaluations"):
+        check(start)
     for it in range(start, start + iterations):
         t0 = time.perf_counter()
         rewards, lengths = [], []
@@ -185,17 +204,25 @@ def train(env, cfg: PPOConfig, iterations: int, folder: Path, resume: bool = Fal
         state["history"].append(stats)
         state["iteration"] = it + 1
         out_of_time = time_limit_s is not None and time.perf_counter() - began >= time_limit_s
-        if (it + 1 - start) % save_every == 0 or it + 1 == start + iterations or out_of_time:
+        last = it + 1 == start + iterations or out_of_time
+        if (it + 1 - start) % eval_every == 0 or last:
+            check(it + 1)
+        if (it + 1 - start) % save_every == 0 or last:
             save_checkpoint(folder, alg, state)
         if progress is not None:
             progress(it + 1 - start, iterations, stats)
         if out_of_time:
             break
+    if evaluate is not None and checkpoint_exists(folder / BEST_DIR):
+        load_checkpoint(folder / BEST_DIR, alg, optimizer=False)
     return alg, state
 
 
 def policy_from_checkpoint(folder: Path, env, cfg: PPOConfig | None = None) -> Callable[[torch.Tensor], torch.Tensor]:
-    """The deterministic policy (obs TensorDict -> actions) of the checkpoint in `folder`."""
+    """The deterministic policy (obs TensorDict -> actions) of the checkpoint in `folder` (its
+    best-evaluated one, folder/best, when training kept one)."""
+    if checkpoint_exists(Path(folder) / BEST_DIR):
+        folder = Path(folder) / BEST_DIR
     state = read_state(folder)
     saved = state.get("config", {})
     cfg = cfg or PPOConfig(**{k: (tuple(v) if k == "hidden_dims" else v) for k, v in saved.items()})

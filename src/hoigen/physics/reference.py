@@ -12,8 +12,8 @@ from scipy.spatial.transform import Rotation
 from hoigen.conventions import (
     ANKLE,
     CONTACT_NAMES,
-    GRAVITY,
     FACE_JOINTS,
+    GRAVITY,
     HAND_JOINTS,
     LEFT_HAND_JOINTS,
     NUM_JOINTS,
@@ -25,9 +25,11 @@ from hoigen.io.motion import Motion
 from hoigen.physics.constants import (
     CONTROL_DT_S,
     FOOT_MOMENT_ARM_M,
-    GRIP_CURL,     GRIP_RAMP_FRAMES,
+    GRIP_CURL,
+    GRIP_RAMP_FRAMES,
     HAND_FAR_M,
     HAND_NEAR_M,
+    HOLD_DYNAMICS,
     HOLD_FEEDFORWARD,
 )
 from hoigen.physics.humanoid import ACTUATED_JOINTS, Humanoid, hinge_angles
@@ -130,29 +132,46 @@ def grip_offsets(motion: Motion, hinges: np.ndarray, curl: float = GRIP_CURL,
 
 
 def holding_torques(humanoid: Humanoid, root_pos: np.ndarray, root_quat: np.ndarray, hinges: np.ndarray,
-                    contacts: np.ndarray, hand_loads: np.ndarray) -> np.ndarray:
+                    contacts: np.ndarray, hand_loads: np.ndarray, dynamics: bool = False) -> np.ndarray:
     """Hinge torques (T, H) that hold each reference pose still against gravity (the static part of
     the inverse dynamics): the feet in contact (CONTACT_NAMES columns of `contacts`; both feet when
     the labels show none) carry the body weight and `hand_loads` (T, 2) kg, the mass each hand
     holds, with the least-norm wrenches that balance the unactuated root; each hinge then needs
-    the gravity torque of its joint minus what those wrenches give it."""
+    the gravity torque of its joint minus what those wrenches give it. dynamics: also the torques
+    that accelerate the body along the reference (inverse dynamics of its finite-difference
+    velocities and accelerations, contacts off), not just those that hold it still."""
     import mujoco
 
     m = humanoid.model
     d = mujoco.MjData(m)
     T, H = hinges.shape
     out = np.zeros((T, H))
+    qpos = np.repeat(m.qpos0[None], T, 0)
+    qpos[:, 0:3], qpos[:, 3:7] = root_pos, root_quat
+    qpos[:, humanoid.hinge_qpos] = hinges
+    qvel = np.zeros((T, m.nv))
+    qacc = np.zeros((T, m.nv))
+    if dynamics and T > 2:
+        for t in range(T):
+            a, b = max(t - 1, 0), min(t + 1, T - 1)
+            mujoco.mj_differentiatePos(m, qvel[t], (b - a) * CONTROL_DT_S, qpos[a], qpos[b])
+        qacc = np.gradient(qvel, CONTROL_DT_S, axis=0)
+    off = mujoco.mjtDisableBit.mjDSBL_CONTACT | mujoco.mjtDisableBit.mjDSBL_CONSTRAINT
     dofs = humanoid.hinge_dof
     ankle = [int(humanoid.joint_body[ANKLE[side]]) for side in SIDES]
     wrist = [int(humanoid.joint_body[WRIST[side]]) for side in SIDES]
     jacp, jacr = np.zeros((3, m.nv)), np.zeros((3, m.nv))
     for t in range(T):
-        d.qpos[:] = m.qpos0
-        d.qpos[0:3], d.qpos[3:7] = root_pos[t], root_quat[t]
-        d.qpos[humanoid.hinge_qpos] = hinges[t]
-        d.qvel[:] = 0.0
+        d.qpos[:], d.qvel[:], d.qacc[:] = qpos[t], qvel[t], qacc[t]
         mujoco.mj_forward(m, d)
-        bias = d.qfrc_bias.copy()  # gravity (at rest)
+        if dynamics:
+            flags = m.opt.disableflags
+            m.opt.disableflags = flags | off
+            mujoco.mj_inverse(m, d)
+            m.opt.disableflags = flags
+            bias = d.qfrc_inverse.copy()  # M qacc + Coriolis + gravity
+        else:
+            bias = d.qfrc_bias.copy()  # gravity (at rest)
         for s_, b in enumerate(wrist):  # a held object's weight pulls the hand down
             if hand_loads[t, s_] > 0:
                 mujoco.mj_jac(m, d, jacp, None, d.xipos[b], b)
@@ -215,7 +234,7 @@ def build_reference(motion: Motion, body, humanoid: Humanoid) -> TrackingReferen
     both = (loads > 0).sum(1, keepdims=True)
     loads = np.where(loads > 0, loads / np.maximum(both, 1), 0.0)  # two hands share the weight
     hold = (holding_torques(humanoid, np.asarray(motion.trans, float), root_quat, hinges,
-                            np.asarray(motion.contacts, float), loads)
+                            np.asarray(motion.contacts, float), loads, dynamics=HOLD_DYNAMICS)
             if HOLD_FEEDFORWARD else np.zeros_like(hinges))
     return TrackingReference(
         root_pos=np.asarray(motion.trans, float), root_quat=root_quat, hinges=hinges,

@@ -28,15 +28,28 @@ def _env(setup, num_envs: int, device: str, seed: int, threads: int | None):
     return TrackingEnv(setup.humanoid, setup.reference, num_envs, device=device, seed=seed, threads=threads)
 
 
+def _actor_of(alg):
+    """The deterministic policy (obs -> actions, on the algorithm's device) of a PPO algorithm."""
+    actor = alg.get_policy()
+
+    def act(obs):
+        with torch.inference_mode():
+            return actor(obs.to(alg.device))
+
+    return act
+
+
 def track(run_dir: str | os.PathLike, iterations: int = 1000, envs: int | None = None, device: str = "cpu",
           resume: bool = False, policy: str = "ppo", frames: str | None = None, seed: int = 0,
           threads: int | None = None, force: bool = False, cfg: PPOConfig | None = None,
-          progress: Callable[[int, int, dict], None] | None = None, time_limit_s: float | None = None) -> dict:
+          progress: Callable[[int, int, dict], None] | None = None, time_limit_s: float | None = None,
+          select_best: bool = True) -> dict:
     """Track the motion of `run_dir` and write RUN_DIR/tracked.npz and RUN_DIR/tracking.json.
 
     policy 'ppo' trains for `iterations` (checkpoints in RUN_DIR/tracker; `resume` continues
     them) and rolls the policy out; 'none' rolls out the PD-only baseline. frames 'A:B' tracks a
-    clip; time_limit_s stops the training after that many seconds. With `resume`, the outputs of the earlier tracking of this run are replaced.
+    clip; time_limit_s stops the training after that many seconds; select_best: roll the policy out
+    deterministically before training and every 20 iterations and keep the best (by mean reward). With `resume`, the outputs of the earlier tracking of this run are replaced.
     Returns the report.
     """
     from hoigen.io.rundir import load_run
@@ -64,6 +77,8 @@ def track(run_dir: str | os.PathLike, iterations: int = 1000, envs: int | None =
         if frames is None and saved is not None:
             frames = f"{saved[0]}:{saved[1]}"
     cfg = cfg or PPOConfig()
+    if resume and state.get("config", {}).get("hidden_dims"):  # the networks the checkpoint holds
+        cfg = replace(cfg, hidden_dims=tuple(state["config"]["hidden_dims"]))
     if envs is not None:
         cfg = replace(cfg, num_envs=int(envs))
     if str(device) == "cpu":
@@ -81,17 +96,20 @@ def track(run_dir: str | os.PathLike, iterations: int = 1000, envs: int | None =
             if progress is not None:
                 progress(done, total, stats)
 
-        alg, state = ppo.train(env, cfg, iterations, folder, resume=resume, progress=on_iteration,
-                               state_extra={"frames": list(setup.frames)}, time_limit_s=time_limit_s)
-        alg.eval_mode()
-        actor = alg.get_policy()
+        score = None
+        if select_best:
+            def score(alg):  # the mean reward of the deterministic rollout the report is made of
+                return tracker.rollout(setup, _actor_of(alg)).mean_reward
 
-        def act(obs):
-            with torch.inference_mode():
-                return actor(obs.to(env.device))
+        alg, state = ppo.train(env, cfg, iterations, folder, resume=resume, progress=on_iteration,
+                               state_extra={"frames": list(setup.frames)}, time_limit_s=time_limit_s,
+                               evaluate=score)
+        alg.eval_mode()
+        act = _actor_of(alg)
 
         hist = state["history"]
         extra.update({"iterations": state["iteration"], "num_envs": cfg.num_envs,
+                      "policy_iteration": state.get("best", {}).get("iteration", state["iteration"]),
                       "final_mean_reward": hist[-1]["mean_reward"] if hist else None,
                       "training_s": sum(h["seconds"] for h in hist)})
     result = tracker.rollout(setup, act)

@@ -117,6 +117,7 @@ class Rollout:
     object_error_m: np.ndarray
     fell: np.ndarray
     unstable_frame: int | None = None
+    mean_reward: float = 0.0  # the paper's reward per control step along the rollout
 
 
 def _contact_labels(humanoid: Humanoid, pairs: list[tuple[int, int]]) -> np.ndarray:
@@ -160,14 +161,16 @@ def rollout(s: TrackingSetup, policy: Callable | None = None) -> Rollout:
     qpos[0] = env.backend.read()["qpos"][0].double().cpu().numpy()
     contacts[0] = _contact_labels(h, env.backend.contacts(0))
     unstable_frame = None
+    rewards: list[float] = []
     for t in range(1, T):
         actions = torch.zeros(1, env.num_actions) if policy is None else policy(obs).cpu()
-        obs, _, _, _ = env.step(actions)
+        obs, rew, _, _ = env.step(actions)
         if bool(env.last_terms["unstable"][0]):  # diverged: hold the last good state, count it fallen
             unstable_frame = t
             qpos[t:] = qpos[t - 1]
             fell[t:] = True
             break
+        rewards.append(float(rew[0]))
         qpos[t] = env.backend.read()["qpos"][0].double().cpu().numpy()
         contacts[t] = _contact_labels(h, env.backend.contacts(0))
         fell[t] = bool(env.last_terms["fell"][0])
@@ -177,7 +180,8 @@ def rollout(s: TrackingSetup, policy: Callable | None = None) -> Rollout:
     idx = [s.motion.object_index(o.name) for o in h.objects]
     obj_err = (np.linalg.norm(tracked.object_trans[idx] - s.motion.object_trans[idx], axis=-1).T
                if idx else np.zeros((T, 0)))
-    return Rollout(tracked, joint_err, obj_err, fell, unstable_frame)
+    return Rollout(tracked, joint_err, obj_err, fell, unstable_frame,
+                   float(np.sum(rewards) / max(T - 1, 1)))  # a diverged rollout earns nothing after
 
 
 def motion_from_qpos(s: TrackingSetup, qpos: np.ndarray, contacts: np.ndarray) -> Motion:
