@@ -114,3 +114,9 @@ def test_training_keeps_the_best_evaluated_policy(tracking_setup, tmp_path):
         assert torch.allclose(alg.get_policy()(obs), snapshots[1])  # the best one is returned
         assert not torch.allclose(snapshots[2], snapshots[1])
         assert torch.allclose(policy_from_checkpoint(tmp_path, env)(obs), snapshots[1])
+
+
+def test_a_time_limit_stops_training_after_the_iteration_that_passes_it(tracking_setup, tmp_path):
+    env = TrackingEnv(tracking_setup.humanoid, tracking_setup.reference, 2, threads=1, seed=0)
+    _, state = train(env, SMOKE, 50, tmp_path, time_limit_s=0.0)
+    assert state["iteration"] == 1 and load_checkpoint(tmp_path, make_algorithm(env, SMOKE))["iteration"] == 1

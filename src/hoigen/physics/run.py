@@ -138,6 +138,9 @@ def evaluate(run_dir: str | os.PathLike, frames: str | None = None) -> list[dict
     rows = [tracker.report(setup, tracker.rollout(setup, None), "none")]
     if has_policy:
         act = ppo.policy_from_checkpoint(folder, _env(setup, 1, "cpu", 0, 1))
+        state = ppo.read_state(folder)
+        best = state.get("best", {}).get("iteration")
         rows.append(tracker.report(setup, tracker.rollout(setup, act), "ppo",
-                                   {"iterations": ppo.read_state(folder)["iteration"]}))
+                                   {"iterations": state["iteration"],
+                                    "policy_iteration": state["iteration"] if best is None else best}))
     return rows
