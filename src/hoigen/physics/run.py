@@ -90,6 +90,7 @@ def track(run_dir: str | os.PathLike, iterations: int = 1000, envs: int | None =
     extra = {"device": str(device)}
     act = None
     if policy == "ppo":
+        torch.manual_seed(seed)  # the networks' initial weights and the action noise
         env = _env(setup, cfg.num_envs, device, seed, threads)
 
         def on_iteration(done, total, stats):
