@@ -106,6 +106,8 @@ def test_bad_input_is_one_sentence_and_exit_2(run_dir, hoigen):
     assert not (run_dir / "tracked.npz").exists()  # nothing half-written
     res = hoigen("track", str(run_dir), "--resume", "--iterations", "1")
     assert res.returncode == 2 and "no tracker checkpoint" in res.stderr
+    res = hoigen("track", str(run_dir), "--hidden", "64,x", "--iterations", "1")
+    assert res.returncode == 2 and "--hidden" in res.stderr and "Traceback" not in res.stderr
 
 
 def test_train_then_eval_prints_both_rows(run_dir, hoigen):
@@ -116,5 +118,6 @@ def test_train_then_eval_prints_both_rows(run_dir, hoigen):
     assert res.returncode == 0, res.stderr
     rows = json.loads(res.stdout)
     assert [r["policy"] for r in rows] == ["none", "ppo"] and rows[1]["iterations"] == 2
+    assert rows[1]["policy_iteration"] in (0, 1, 2)  # the best-evaluated policy is the one rolled out
     res = hoigen("track", str(run_dir), "--envs", "2", "--iterations", "1")
     assert res.returncode == 2 and "--resume" in res.stderr
