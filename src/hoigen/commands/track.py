@@ -45,6 +45,9 @@ def register(app: typer.Typer) -> None:
         actor_lr: float = typer.Option(5e-6, "--actor-lr", help="Policy learning rate (the paper's 5e-6)."),
         critic_lr: float = typer.Option(1e-4, "--critic-lr", help="Critic learning rate (the paper's 1e-4)."),
         force: bool = typer.Option(False, "--force", help="Start over: replace the checkpoint and outputs."),
+        minutes: float | None = typer.Option(None, "--minutes", help="Stop training after this many minutes."),
+        init_std: float = typer.Option(0.2, "--init-std", help="Initial action noise (units of 0.5 rad)."),
+        hidden: str = typer.Option("1024,512", "--hidden", help="Actor and critic hidden layers (the paper's)."),
     ) -> None:
         """Make the motion physically plausible: train a PPO tracker in MuJoCo, write tracked.npz."""
         from dataclasses import replace
@@ -57,11 +60,18 @@ def register(app: typer.Typer) -> None:
             TimeRemainingColumn,
         )
 
+        from hoigen.errors import HoigenError
         from hoigen.physics.constants import PPOConfig
         from hoigen.physics.run import track
 
         _check_physics_extra()
-        cfg = replace(PPOConfig(), actor_lr=actor_lr, critic_lr=critic_lr)
+        try:
+            dims = tuple(int(v) for v in hidden.split(","))
+        except ValueError:
+            raise HoigenError(f"--hidden {hidden!r} must be layer sizes separated by commas, e.g. 1024,512.") from None
+        if not dims or min(dims) < 1 or init_std <= 0:
+            raise HoigenError("--hidden needs positive layer sizes and --init-std a positive number.")
+        cfg = replace(PPOConfig(), actor_lr=actor_lr, critic_lr=critic_lr, init_std=init_std, hidden_dims=dims)
         with Progress(TextColumn("training"), BarColumn(), MofNCompleteColumn(),
                       TextColumn("reward {task.fields[reward]:.3f}  episode {task.fields[length]:.0f} steps"),
                       TimeRemainingColumn(), console=console, transient=True) as bar:
@@ -71,7 +81,8 @@ def register(app: typer.Typer) -> None:
                 bar.update(task, completed=done, reward=stats["mean_reward"], length=stats["mean_episode_length"])
 
             rep = track(run_dir, iterations=iterations, envs=envs, device=device, resume=resume, policy=policy,
-                        frames=frames, seed=seed, threads=threads, force=force, cfg=cfg, progress=on_iteration)
+                        frames=frames, seed=seed, threads=threads, force=force, cfg=cfg, progress=on_iteration,
+                        time_limit_s=None if minutes is None else 60.0 * minutes)
         console.print(_table([rep], f"tracking of {run_dir} (frames {rep['frames'][0]}-{rep['frames'][1]})"))
         console.print(f"wrote {Path(run_dir) / 'tracked.npz'} and {Path(run_dir) / 'tracking.json'}", highlight=False)
 
