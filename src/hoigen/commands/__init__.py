@@ -15,6 +15,7 @@ _COMMAND_MODULES = (
     "hoigen.commands.run",
     "hoigen.commands.grasp",
     "hoigen.commands.track",
+    "hoigen.commands.train",
 )
 
 

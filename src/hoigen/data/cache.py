@@ -3,7 +3,8 @@ tensors (object BPS, FingerNet's hand-object condition, waypoints), text embeddi
 training-split normalization statistics into one cache folder.
 
 Folder: `interaction.npz` (CoarseNet's features (N, L, 214) and RefineNet's extra columns
-`refine_extra` (N, L, 22), object BPS), `finger.npz`, `navigation.npz` (features (N, L, D)
+`refine_extra` (N, L, 22), object BPS, `object_points` (N, 100, 3): object-frame surface samples
+for RefineNet's wrist-object loss), `finger.npz`, `navigation.npz` (features (N, L, D)
 float32, mask (N, L), split, sequence, start, text index and conditions), `texts.json` + `text_embeddings.npy`, `{model}_stats.npz/json`,
 `bps/` (the per-(mesh, rotation) BPS cache) and `manifest.json` (corpus, splits, counts, sizes).
 """
@@ -32,6 +33,8 @@ MANIFEST = "manifest.json"
 CACHE_VERSION = 1
 FINGER_WINDOW_FRAMES = FPS + 1  # the corpus's finger clips: 1 s and the grasp (or release) frame
 MIN_WALK_FRAMES = 30  # an interaction's walk shorter than this gives no navigation window
+OBJECT_POINTS = 100  # object-frame surface samples per interaction window: RefineNet's wrist-object loss
+OBJECT_POINTS_SEED = 0
 _WALK_PHASE = "walk"
 
 
@@ -59,11 +62,14 @@ def sequence_records(seq: Sequence, bps_dir: Path, bodies: dict) -> dict[str, li
     out: dict[str, list[dict]] = {m: [] for m in FILES}
     base = {"split": seq.split, "sequence": seq.name, "text": seq.text}
     if seq.kind == "interaction" and seq.has_object:
+        from hoigen.scene.mesh import sample_surface
+
         cache = BPSCache(bps_dir)
+        points = sample_surface(seq.object_mesh, OBJECT_POINTS, seed=OBJECT_POINTS_SEED)[0].astype(np.float32)
         for w in windows(seq):
             bps = cache.get(seq.object_mesh, w.seq.object_rot[0])
             rec = {**base, "start": w.start, "mask": w.mask, "bps": bps,
-                   "object_position0": w.seq.object_trans[0].astype(np.float32)}
+                   "object_position0": w.seq.object_trans[0].astype(np.float32), "object_points": points}
             x = F.refine_features(w.seq)  # the interaction features, then the refine extras
             out["interaction"].append({**rec, "features": x[:, :INTERACTION_D], "refine_extra": x[:, INTERACTION_D:]})
     if seq.kind in ("finger_approach", "finger_release") and seq.has_object:

@@ -14,7 +14,7 @@ from hoigen.data.features import load_stats
 from hoigen.data.sequence import SPLITS, DataError
 
 _FILE = {"interaction": "interaction", "refine": "interaction", "finger": "finger", "navigation": "navigation"}
-_CONDITIONS = {"interaction": ("bps", "object_position0"), "refine": ("bps", "object_position0"),
+_CONDITIONS = {"interaction": ("bps", "object_position0"), "refine": ("bps", "object_position0", "object_points"),
                "finger": ("hand_distances", "hand_bps"), "navigation": ("waypoints",)}
 
 
@@ -30,7 +30,8 @@ class FeatureDataset(_torch_dataset_base()):
     Each item: "x" (L, D) features normalized by the training split's statistics, "mask" (L,)
     1 for real frames, "text" (E,) the instruction's embedding (zeros where there is none),
     and the model's conditions: interaction / refine "bps" (1024, 3) and "object_position0"
-    (3,); finger "hand_distances" (L, 100) and "hand_bps" (L, 256, 3); navigation "waypoints"
+    (3,), refine also "object_points" (100, 3) (object-frame surface samples for the wrist-object
+    loss); finger "hand_distances" (L, 100) and "hand_bps" (L, 256, 3); navigation "waypoints"
     (4, 4) (x, y, cos, sin of the facing at frames 29, 59, 89, 119).
     """
 
@@ -46,6 +47,10 @@ class FeatureDataset(_torch_dataset_base()):
         path = folder / f"{_FILE[model]}.npz"
         try:
             with np.load(path, allow_pickle=False) as d:
+                missing = [k for k in _CONDITIONS[model] if k not in d.files]
+                if missing:
+                    raise DataError(f"{path} has no {', '.join(missing)} (made by an older `hoigen data features`); "
+                                    f"rerun `hoigen data features` into {folder}.")
                 keep = d["split"] == split
                 x = d["features"][keep]
                 if model == "refine":
