@@ -130,15 +130,20 @@ def register(app: typer.Typer) -> None:
         if not docs:
             console.print("no motion models shipped; train one with `hoigen train`.")
             return
-        t = Table("model", "what", "training data", "steps", "val loss", "size", "command", show_lines=True)
+        t = Table("model", "what", "training data", "steps", "val loss", "size", "trained")
         for name, d in docs.items():
             data = d.get("data", {})
             seqs = data.get("corpus_sequences") or {}
             win = data.get("windows") or {}
-            source = (f"{sum(seqs.values())} sequences (seed {data.get('corpus_seed')}), "
+            source = (f"{sum(seqs.values())} sequences (corpus seed {data.get('corpus_seed')}), "
                       f"{win.get('train', '?')} train / {win.get('val', '?')} val windows")
             val = d.get("val_loss")
+            took = d.get("train_seconds")
             t.add_row(for_console(name), for_console(d.get("spec", {}).get("title", d["model"])), for_console(source),
                       str(d.get("steps")), "-" if val is None else f"{val:.4f}",
-                      f"{d.get('size_bytes', 0) / 2**20:.1f} MB", for_console(d.get("command") or "-"))
+                      f"{d.get('size_bytes', 0) / 2**20:.1f} MB",
+                      "-" if took is None else f"{took / 60:.0f} min, {d.get('processes', 1)} proc. {d.get('device', '')}")
         console.print(t)
+        for name, d in docs.items():
+            console.print(f"[bold]{for_console(name)}[/]: {for_console(d.get('command') or '-', None)}", highlight=False,
+                          soft_wrap=True)
