@@ -202,6 +202,7 @@ def main() -> None:
     parser.add_argument("--split", default="test")
     parser.add_argument("--render", type=Path, default=None, help="folder for the sample MP4s and stills")
     parser.add_argument("--corpus", type=Path, default=None, help="the corpus of --data (for --render)")
+    parser.add_argument("--no-timing", action="store_true", help="skip the sampling times")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
@@ -221,7 +222,7 @@ def main() -> None:
         ds = FeatureDataset(args.data, model.spec.features, args.split)
         r = {"folder": str(model.loaded.folder), "steps": model.loaded.config.get("steps"),
              "val_loss": model.loaded.config.get("val_loss")}
-        r["timing"] = time_sampling(model, ds)
+        r["timing"] = {} if args.no_timing else time_sampling(model, ds)
         r.update(evaluate(name, model, ds, args.windows, body_fn(None)))
         if args.render and name in ("coarse", "nav"):
             r["rendered"] = [str(p) for p in render(name, model, ds, args.corpus, args.render, body_fn)]
@@ -230,8 +231,9 @@ def main() -> None:
             print(f"== {name} ({r['folder']}, {r['steps']} steps, val loss {r['val_loss']:.4f}) on {r['windows']} "
                   f"{args.split} windows")
             t = r["timing"]
-            print(f"   sampling one window: DDIM 10 {t['ddim10_s']:.3f} s, DDIM 50 {t['ddim50_s']:.3f} s, "
-                  f"DDPM 1000 {t['ddpm1000_s']:.2f} s ({args.threads} threads)")
+            if t:
+                print(f"   sampling one window: DDIM 10 {t['ddim10_s']:.3f} s, DDIM 50 {t['ddim50_s']:.3f} s, "
+                      f"DDPM 1000 {t['ddpm1000_s']:.2f} s ({args.threads} threads)")
             for mode in ("masked", "conditioned"):
                 print(f"   {mode:12s} " + ", ".join(f"{k} {v:.3f}" for k, v in r[mode].items()))
     if args.json:

@@ -132,3 +132,16 @@ def test_step_counts_are_checked():
         sample(_tiny_net(), _cond(), "ddim", 30)
     with pytest.raises(HoigenError, match="1000 steps"):
         sample(_tiny_net(), _cond(), "ddpm", 50)
+
+
+def test_known_entries_are_interpolated_over_time_for_the_network():
+    from hoigen.diffusion.denoiser import interpolate_known
+
+    known, mask = torch.zeros(1, 10, 3), torch.zeros(1, 10, 3)
+    known[0, 2, 0], known[0, 6, 0] = 1.0, 5.0
+    mask[0, [2, 6], 0] = 1.0
+    known[0, 4, 1], mask[0, 4, 1] = 7.0, 1.0
+    known[0, :, 2] = 9.0  # never known: not given
+    out = interpolate_known(known, mask)[0]
+    assert out[:, 0].tolist() == [1, 1, 1, 2, 3, 4, 5, 5, 5, 5]
+    assert out[:, 1].tolist() == [7.0] * 10 and out[:, 2].tolist() == [0.0] * 10

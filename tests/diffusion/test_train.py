@@ -92,7 +92,10 @@ def test_two_gloo_processes_make_the_single_process_update(tiny_cache, tmp_path)
     doc = json.loads((tmp_path / "ddp" / ck.CONFIG_FILE).read_text())
     assert doc["processes"] == 2 and doc["steps"] == 3
     a, b = _weights(tmp_path / "ddp"), _weights(tmp_path / "one")
-    assert all(torch.allclose(a[k], b[k], atol=1e-5) for k in a)
+    # 1e-4: Adam turns the float noise of gradients that are zero in exact arithmetic (attention key
+    # biases) into ~1e-5 steps; a DDP that did not average would be off by the 1e-3 step size
+    bad = {k: float((a[k] - b[k]).abs().max()) for k in a if not torch.allclose(a[k], b[k], atol=1e-4)}
+    assert not bad, bad
     curve = lambda d: [v for _, v in json.loads((d / ck.STATE_DIR / ck.STATE_FILE).read_text())["history"]]
     np.testing.assert_allclose(curve(tmp_path / "ddp"), curve(tmp_path / "one"), rtol=1e-5)
 

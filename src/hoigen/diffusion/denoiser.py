@@ -29,6 +29,7 @@ class DenoiserConfig:
     ff_mult: int = 2
     geometry_hidden: int = 256
     dropout: float = 0.0  # dropout's random masks cost ~15 % of a CPU step; the noise regularizes
+    known_interpolation: bool = False  # feed known entries interpolated over time (see interpolate_known)
 
     def to_json(self) -> dict:
         return dataclasses.asdict(self)
@@ -48,13 +49,35 @@ def timestep_embedding(t: torch.Tensor, dim: int, max_period: float = 10000.0) -
     return torch.nn.functional.pad(emb, (0, dim % 2))
 
 
+def interpolate_known(known: torch.Tensor, known_mask: torch.Tensor) -> torch.Tensor:
+    """(B, L, D): each column's known values linearly interpolated over time between its known
+    frames, held before the first and after the last, 0 in a column with none. A waypoint every
+    30 frames becomes a path through them and a first and last object pose a straight move:
+    a dense form of the same condition that a small, briefly trained network follows at once."""
+    B, L, D = known.shape
+    m = known_mask > 0.5
+    t = torch.arange(L, device=known.device).view(1, L, 1).expand(B, L, D)
+    prev = torch.cummax(torch.where(m, t, torch.full_like(t, -1)), 1).values
+    nxt = torch.flip(torch.cummin(torch.flip(torch.where(m, t, torch.full_like(t, L)), [1]), 1).values, [1])
+    has_prev, has_next = prev >= 0, nxt < L
+    v_prev = torch.gather(known, 1, prev.clamp(min=0))
+    v_next = torch.gather(known, 1, nxt.clamp(max=L - 1))
+    span = (nxt - prev).clamp(min=1).to(known.dtype)
+    w = ((t - prev).to(known.dtype) / span).where(has_prev & has_next, torch.zeros_like(known))
+    both = v_prev + w * (v_next - v_prev)
+    out = torch.where(has_prev & has_next, both, torch.where(has_prev, v_prev, torch.where(has_next, v_next,
+                                                                                              torch.zeros_like(known))))
+    return out
+
+
 class Denoiser(nn.Module):
     """x0-predicting transformer encoder.
 
     forward(x_t (B, L, D), t (B,) int, known (B, L, D), known_mask (B, L, D) in {0, 1},
     frame_cond (B, L, F) | None, geometry (B, G) | None, text (B, E) | None) -> x0 (B, L, D).
 
-    Each frame token is a projection of [x_t, known · mask, mask, frame_cond] plus a learned
+    Each frame token is a projection of [x_t, known · mask (or interpolate_known(known, mask) with
+    config.known_interpolation), mask, frame_cond] plus a learned
     position embedding; the window's condition (timestep embedding + text projection + object
     geometry MLP, as in CHOIS the text is added to the timestep embedding) is one prefix token
     and is also added to every frame token.
@@ -90,7 +113,8 @@ class Denoiser(nn.Module):
         if L > self.config.frames or D != self.config.x_dim:
             raise ValueError(f"the denoiser takes up to {self.config.frames} frames of {self.config.x_dim} columns, "
                              f"got {L} x {D}")
-        parts = [x_t, known * known_mask, known_mask]
+        given = interpolate_known(known, known_mask) if self.config.known_interpolation else known * known_mask
+        parts = [x_t, given, known_mask]
         if self.config.frame_cond_dim:
             parts.append(frame_cond)
         h = self.inp(torch.cat(parts, -1))
