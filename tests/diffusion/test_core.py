@@ -145,3 +145,15 @@ def test_known_entries_are_interpolated_over_time_for_the_network():
     out = interpolate_known(known, mask)[0]
     assert out[:, 0].tolist() == [1, 1, 1, 2, 3, 4, 5, 5, 5, 5]
     assert out[:, 1].tolist() == [7.0] * 10 and out[:, 2].tolist() == [0.0] * 10
+
+
+def test_a_residual_denoiser_starts_from_the_interpolated_conditions():
+    from hoigen.diffusion.denoiser import interpolate_known
+
+    net = Denoiser(DenoiserConfig(x_dim=6, frames=16, d_model=16, layers=1, heads=2, known_interpolation=True,
+                                  residual_on_known=True))
+    torch.nn.init.zeros_(net.out[1].weight)
+    torch.nn.init.zeros_(net.out[1].bias)
+    cond = _cond()
+    x0 = net(torch.randn(2, 16, 6), torch.tensor([999, 10]), cond.known, cond.known_mask)
+    assert torch.equal(x0, interpolate_known(cond.known, cond.known_mask))

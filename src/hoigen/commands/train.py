@@ -58,8 +58,8 @@ def register(app: typer.Typer) -> None:
         velocity_weight: float = typer.Option(1.0, "--velocity-weight", min=0.0,
                                               help="Weight of the L1 loss on frame-to-frame differences of x0."),
         interpolate_known: bool = typer.Option(True, "--interpolate-known/--sparse-known",
-                                               help="Give the network the known entries interpolated over time, "
-                                                    "or only on their frames."),
+                                               help="Give the network the known entries interpolated over time (and "
+                                                    "predict x0 as that plus its output), or only on their frames."),
         save_dtype: str = typer.Option("float32", "--save-dtype", help="Weights of model.safetensors: float32 or float16."),
         device: str = typer.Option("auto", "--device", help="auto, cpu or cuda (torchrun: one GPU per process)."),
         threads: int | None = typer.Option(None, "--threads", min=1, help="torch CPU threads per process."),
@@ -85,7 +85,7 @@ def register(app: typer.Typer) -> None:
         cfg = TrainConfig(model=model, steps=steps, batch_size=batch_size, lr=lr, warmup_steps=warmup,
                           val_every=val_every, checkpoint_every=checkpoint_every, seed=seed, d_model=d_model,
                           layers=layers, heads=heads, save_dtype=save_dtype, velocity_weight=velocity_weight,
-                          known_interpolation=interpolate_known)
+                          known_interpolation=interpolate_known, residual_on_known=interpolate_known)
         import os
 
         main = int(os.environ.get("RANK", "0")) == 0

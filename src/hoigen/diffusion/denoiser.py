@@ -30,6 +30,7 @@ class DenoiserConfig:
     geometry_hidden: int = 256
     dropout: float = 0.0  # dropout's random masks cost ~15 % of a CPU step; the noise regularizes
     known_interpolation: bool = False  # feed known entries interpolated over time (see interpolate_known)
+    residual_on_known: bool = False  # predict x0 as interpolate_known(known) + the network's output
 
     def to_json(self) -> dict:
         return dataclasses.asdict(self)
@@ -121,4 +122,7 @@ class Denoiser(nn.Module):
         c = self.condition(t, geometry, text)
         h = torch.cat([c[:, None], h + c[:, None]], 1) + self.pos[:, :L + 1]
         h = self.encoder(h)
-        return self.out(h[:, 1:])
+        out = self.out(h[:, 1:])
+        if self.config.residual_on_known:  # the conditions' interpolation is the prior; the net adds the rest
+            out = out + interpolate_known(known, known_mask)
+        return out

@@ -74,7 +74,7 @@ class ModelSpec:
         return 1024 * 3 + 3 if self.geometry else 0
 
     def denoiser_config(self, **sizes) -> DenoiserConfig:
-        sizes = {"known_interpolation": True, **sizes}
+        sizes = {"known_interpolation": True, "residual_on_known": True, **sizes}
         return DenoiserConfig(x_dim=self.x_dim, frames=self.frames, frame_cond_dim=self.frame_cond_dim,
                               geometry_dim=self.geometry_dim, text_dim=TEXT_DIM if self.text else 0, **sizes)
 

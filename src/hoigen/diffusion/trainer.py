@@ -53,11 +53,13 @@ class TrainConfig:
     ff_mult: int = 2
     dropout: float = 0.0  # dropout's random masks cost ~15 % of a CPU step; the noise regularizes
     known_interpolation: bool = True  # the network reads known entries interpolated over time
+    residual_on_known: bool = True  # and predicts x0 as that interpolation plus its output
     save_dtype: str = "float32"
 
     def sizes(self) -> dict:
         return {"d_model": self.d_model, "layers": self.layers, "heads": self.heads, "ff_mult": self.ff_mult,
-                "dropout": self.dropout, "known_interpolation": self.known_interpolation}
+                "dropout": self.dropout, "known_interpolation": self.known_interpolation,
+                "residual_on_known": self.residual_on_known}
 
     def to_json(self) -> dict:
         return dataclasses.asdict(self)
