@@ -16,6 +16,7 @@ _COMMAND_MODULES = (
     "hoigen.commands.grasp",
     "hoigen.commands.track",
     "hoigen.commands.evaluate",
+    "hoigen.commands.train",
 )
 
 
