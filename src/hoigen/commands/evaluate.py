@@ -12,7 +12,7 @@ from hoigen.usertext import for_console
 
 
 def _run_table(kind: str, data: Path, split: str, generator: str | None, limit: int | None,
-               seed: int, out: Path | None, force: bool) -> None:
+               seed: int, out: Path | None, force: bool, model: Path | None = None) -> None:
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -42,6 +42,16 @@ def _run_table(kind: str, data: Path, split: str, generator: str | None, limit: 
         bad = [g for g in rows if g not in known]
         if bad:
             raise HoigenError(f"--generator {bad[0]!r} is not a table row; choose from {', '.join(known)}.")
+    if model is not None:
+        from hoigen.diffusion.checkpoint import read_config
+        from hoigen.interaction.evaluation import use_models
+
+        name = "coarse" if kind == "interaction" else "nav"
+        got = read_config(model).get("model")
+        if got != name:
+            raise HoigenError(f"--model {for_console(model)} holds a {got} model; the {kind} table samples a {name} "
+                              "model.")
+        use_models(**{name: model})
     if out is not None:  # refuse before the work, not after
         from hoigen.metrics.windows import INTERACTION_COLUMNS, NAVIGATION_COLUMNS
 
@@ -79,10 +89,12 @@ def register(app: typer.Typer) -> None:
         seed: int = seed_option("Seed of the re-runs' free choices."),
         out: Path | None = typer.Option(None, "--out", help="Folder for interaction.json/.md and the plots."),
         force: bool = typer.Option(False, "--force", help="Overwrite the files in --out."),
+        model: Path | None = typer.Option(None, "--model", help="CoarseNet checkpoint folder for the CNet row "
+                                                                "(default: the shipped one)."),
     ) -> None:
         """The paper's interaction table (T_xy ... O_obj, plus unheld-object frames and floor /
         support depth) on the corpus's held-out interaction windows."""
-        _run_table("interaction", data, split, generator, limit, seed, out, force)
+        _run_table("interaction", data, split, generator, limit, seed, out, force, model)
 
     @eval_app.command("navigation")
     def eval_navigation(
@@ -95,6 +107,8 @@ def register(app: typer.Typer) -> None:
         seed: int = seed_option("Seed of the re-runs' free choices."),
         out: Path | None = typer.Option(None, "--out", help="Folder for navigation.json/.md and the plots."),
         force: bool = typer.Option(False, "--force", help="Overwrite the files in --out."),
+        model: Path | None = typer.Option(None, "--model", help="Navigation checkpoint folder (default: the "
+                                                                "shipped one)."),
     ) -> None:
         """The paper's navigation table (T_xy, H_feet, FS, MPJPE) on the corpus's held-out walks."""
-        _run_table("navigation", data, split, generator, limit, seed, out, force)
+        _run_table("navigation", data, split, generator, limit, seed, out, force, model)
