@@ -16,7 +16,8 @@ inpainting off (the conditions only as network inputs: what the model learned):
 - nav: pelvis xy and facing error at the waypoints, foot figures as for coarse.
 - finger: finger-joint rotation error against the corpus (degrees, frames between the given
   first and last poses).
---render writes a CoarseNet and a navigation sample (test window 0) as MP4 and a strip of stills.
+--render writes a CoarseNet and a navigation sample as MP4 and a strip of stills (CoarseNet: the
+first test window whose object moves, --render-window K for another; navigation: window 0).
 """
 
 from __future__ import annotations
@@ -144,8 +145,19 @@ def evaluate(name, model, ds, n, body) -> dict:
     return res
 
 
-def render(model_name, model, ds, corpus: Path, out: Path, body_fn) -> list[Path]:
-    """MP4 and stills of test window 0 sampled with DDIM 50, in a one-object scene."""
+def moving_window(ds) -> int:
+    """The first test window in which the object moves by 20 cm or more (a lift, carry or put
+    down), or 0 (navigation windows, or none moves)."""
+    if ds.model not in ("interaction", "refine"):
+        return 0
+    raw = ds.stats.denormalize(np.asarray(ds.x, np.float64))
+    moved = np.linalg.norm(raw[:, -1, :3] - raw[:, 0, :3], axis=-1)
+    hits = np.flatnonzero(moved >= 0.2)
+    return int(hits[0]) if len(hits) else 0
+
+
+def render(model_name, model, ds, corpus: Path, out: Path, body_fn, window: int = 0) -> list[Path]:
+    """MP4 and stills of test window `window` sampled with DDIM 50, in a one-object scene."""
     from PIL import Image, ImageDraw
 
     from hoigen.data.sequence import load_corpus_sequence, read_index
@@ -153,10 +165,10 @@ def render(model_name, model, ds, corpus: Path, out: Path, body_fn) -> list[Path
     from hoigen.io.video import PreviewScene, follow_camera, render_video
     from hoigen.scene.schema import Scene
 
-    raw, text, geo, fc, _ = _conditions_of(model, ds, [0])
+    raw, text, geo, fc, _ = _conditions_of(model, ds, [window])
     x = model.sample(raw, text=text, geometry=geo, frame_cond=fc, steps=50, seed=0)[0]
     index = read_index(corpus)
-    entry = next(e for e in index["sequences"] if e["id"] == str(ds.sequence[0]))
+    entry = next(e for e in index["sequences"] if e["id"] == str(ds.sequence[window]))
     src = load_corpus_sequence(corpus, entry, "test")
     body = body_fn(src.body)
     shift = np.array([4.0, 4.0, 0.0])
@@ -185,7 +197,7 @@ def render(model_name, model, ds, corpus: Path, out: Path, body_fn) -> list[Path
     with ps.renderer() as draw:
         for t in (0, 20, 40, 60, 80, 100, 119):
             img = Image.fromarray(np.asarray(draw(t, cams[t]))[..., :3])
-            ImageDraw.Draw(img).text((6, 6), f"{model_name} #{t}", fill=(0, 0, 0))
+            ImageDraw.Draw(img).text((6, 6), f"{model_name} w{window} #{t}", fill=(0, 0, 0))
             tiles.append(np.asarray(img))
     png = out / f"{model_name}_stills.png"
     Image.fromarray(np.concatenate(tiles, 1)).save(png)
@@ -202,6 +214,8 @@ def main() -> None:
     parser.add_argument("--split", default="test")
     parser.add_argument("--render", type=Path, default=None, help="folder for the sample MP4s and stills")
     parser.add_argument("--corpus", type=Path, default=None, help="the corpus of --data (for --render)")
+    parser.add_argument("--render-window", type=int, default=None,
+                        help="test window to render (default: the first whose object moves 20 cm; nav: 0)")
     parser.add_argument("--no-timing", action="store_true", help="skip the sampling times")
     parser.add_argument("--json", action="store_true")
     args = parser.parse_args()
@@ -225,7 +239,8 @@ def main() -> None:
         r["timing"] = {} if args.no_timing else time_sampling(model, ds)
         r.update(evaluate(name, model, ds, args.windows, body_fn(None)))
         if args.render and name in ("coarse", "nav"):
-            r["rendered"] = [str(p) for p in render(name, model, ds, args.corpus, args.render, body_fn)]
+            w = args.render_window if args.render_window is not None else moving_window(ds)
+            r["rendered"] = [str(p) for p in render(name, model, ds, args.corpus, args.render, body_fn, w)]
         report["models"][name] = r
         if not args.json:
             print(f"== {name} ({r['folder']}, {r['steps']} steps, val loss {r['val_loss']:.4f}) on {r['windows']} "
