@@ -153,3 +153,26 @@ def test_a_checkpoint_with_a_mismatched_tensor_is_one_clear_sentence(trained, tm
         load(bad)
     with pytest.raises(ck.CheckpointError, match="neither a shipped motion model"):
         load(tmp_path / "nowhere")
+
+
+def test_the_four_shipped_models_load_and_meet_their_known_entries():
+    """Every shipped checkpoint (coarse, refine, finger, nav) is at most 8 MB, records the
+    command that made it, loads without unpickling and samples under its conditions."""
+    from hoigen.diffusion.api import shipped_models
+
+    ships = shipped_models()
+    assert set(ships) == {"coarse", "refine", "finger", "nav"}
+    rng = np.random.default_rng(0)
+    for name, folder in ships.items():
+        doc = json.loads((folder / ck.CONFIG_FILE).read_text())
+        assert (folder / ck.WEIGHTS_FILE).stat().st_size <= 8 * 2**20
+        assert doc["command"].startswith(f"hoigen train {name}") and doc["steps"] > 0
+        model = load(name)
+        L, D = model.spec.frames, model.denoiser.config.x_dim
+        known = model.stats.denormalize(torch.as_tensor(rng.normal(size=(1, L, D)) * 0.1, dtype=torch.float32)).numpy()
+        geo = np.zeros(model.denoiser.config.geometry_dim, np.float32) if model.spec.geometry else None
+        fc = np.zeros((L, model.denoiser.config.frame_cond_dim), np.float32) if model.spec.frame_cond_dim else None
+        x = model.sample(known, geometry=geo, frame_cond=fc, steps=10, seed=0)
+        m = model.known_mask(known).numpy() > 0.5
+        assert x.shape == (1, L, D) and np.isfinite(x).all()
+        np.testing.assert_array_equal(x[m], np.broadcast_to(known, x.shape)[m])
