@@ -43,15 +43,9 @@ def _run_table(kind: str, data: Path, split: str, generator: str | None, limit: 
         if bad:
             raise HoigenError(f"--generator {bad[0]!r} is not a table row; choose from {', '.join(known)}.")
     if model is not None:
-        from hoigen.diffusion.checkpoint import read_config
-        from hoigen.interaction.evaluation import use_models
+        from hoigen.interaction.evaluation import TABLE_MODELS, use_models
 
-        name = "coarse" if kind == "interaction" else "nav"
-        got = read_config(model).get("model")
-        if got != name:
-            raise HoigenError(f"--model {for_console(model)} holds a {got} model; the {kind} table samples a {name} "
-                              "model.")
-        use_models(**{name: model})
+        use_models(**{TABLE_MODELS[kind]: model})
     if out is not None:  # refuse before the work, not after
         from hoigen.metrics.windows import INTERACTION_COLUMNS, NAVIGATION_COLUMNS
 

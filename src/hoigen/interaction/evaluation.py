@@ -26,6 +26,7 @@ from hoigen.data.sequence import Sequence
 
 SAMPLER = ("ddim", 50)
 STAGE_MODELS = {"CNet": "coarse", "navigation": "nav"}
+TABLE_MODELS = {"interaction": "coarse", "navigation": "nav"}  # the model each table's model row samples
 PIPELINE_STAGES = ("C+RNet", "C+R+FNet")
 
 _folders: dict[str, str] = {}
@@ -33,12 +34,18 @@ _loaded: dict[str, object] = {}
 
 
 def use_models(**folders: str | os.PathLike | None) -> None:
-    """Sample with these checkpoint folders (keys: coarse, nav) instead of the shipped models."""
+    """Sample with these checkpoint folders (keys: coarse, nav) instead of the shipped models; a
+    folder that holds another model is refused in one sentence (CheckpointError)."""
+    from hoigen.diffusion.checkpoint import CheckpointError, read_config
+
     for name, folder in folders.items():
         if folder is None:
             continue
         if name not in STAGE_MODELS.values():
             raise ValueError(f"no evaluation stage uses a {name!r} model")
+        got = read_config(folder).get("model")
+        if got != name:
+            raise CheckpointError(f"{folder} holds a {got} model; the evaluation samples a {name} model there.")
         _folders[name] = str(folder)
         _loaded.pop(name, None)
 
@@ -99,8 +106,8 @@ def _coarse(gt: Sequence, starts, seed: int) -> list[Sequence]:
     ws = _windows(gt, starts)
     known = np.stack([F.interaction_features(w.seq) for w in ws])
     index, basis = SurfaceIndex(gt.object_mesh), basis_points()
-    geometry = np.stack([np.concatenate([bps_deltas(index, w.seq.object_rot[0], basis).ravel(),
-                                         w.seq.object_trans[0]]) for w in ws]).astype(np.float32)
+    geometry = (np.stack([bps_deltas(index, w.seq.object_rot[0], basis) for w in ws]).astype(np.float32),
+                np.stack([w.seq.object_trans[0] for w in ws]).astype(np.float32))  # as the feature cache's
     text = np.repeat(_text(gt.text, model.denoiser.config.text_dim)[None], len(ws), 0)
     x = model.sample(known, text=text, geometry=geometry, scheduler=SAMPLER[0], steps=SAMPLER[1], seed=seed)
     return [_in_world(F.decode_interaction(x[k]), w, gt) for k, w in enumerate(ws)]

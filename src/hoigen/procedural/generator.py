@@ -16,6 +16,7 @@ from hoigen.procedural.sequence import (
     Interaction,
     ObjectInfo,
     choose_approach,
+    furniture_with,
     interact,
     navigate,
 )
@@ -54,8 +55,8 @@ class ProceduralGenerator:
         (objects already moved included) from where the person really is; the planned approach
         path when no such walk is found."""
         path = self._walk_path(state.trans[-1, :2], approach.stand_xy, task)
-        obj = ObjectInfo.from_geometry(task.geometry)
-        furniture = furniture_of(task).plus(obj.name, obj.mesh, obj.sdf, task.start_t, task.start_yaw)
+        furniture = furniture_with(furniture_of(task), ObjectInfo.from_geometry(task.geometry), task.start_t,
+                                   task.start_yaw)
         return navigate(self.body, state, approach, task.approach_path if path is None else path, rng=self.rng,
                         keep_out=task.keep_out, room=task.room, furniture=furniture)
 

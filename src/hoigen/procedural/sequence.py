@@ -256,7 +256,7 @@ def choose_approach(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float,
     return Approach(grasp, stand.xy, stand.yaw, stand.posture)
 
 
-def _with(furniture: Furniture | None, obj: ObjectInfo, t, yaw: float) -> Furniture | None:
+def furniture_with(furniture: Furniture | None, obj: ObjectInfo, t, yaw: float) -> Furniture | None:
     """The furniture plus the object itself at (t, yaw): the legs and trunk stay out of what the
     hands reach for too (the knees of a squat in front of a box)."""
     if furniture is None:
@@ -300,17 +300,18 @@ def clear_walk(make, depths_of, rng: np.random.Generator | None, enabled: bool =
     given: the first try of an earlier call), counting `before_frames` spent before it (back
     steps) — turning on the spot and detours are not free. Returns the walk, its cost (<= 0:
     clear) and the first try's frame count."""
+    if not enabled:
+        clip = make(ROOM_SCALE_TRIES[0])
+        return clip, -np.inf, before_frames + len(clip.trans) if first_frames is None else first_frames
     state = None if rng is None else rng.bit_generator.state
     best = None
-    for i, scale in enumerate(ROOM_SCALE_TRIES if enabled else ROOM_SCALE_TRIES[:1]):
+    for i, scale in enumerate(ROOM_SCALE_TRIES):
         if i and state is not None:
             rng.bit_generator.state = state
         clip = make(scale)
         frames = before_frames + len(clip.trans)
         if first_frames is None:
             first_frames = frames
-        if not enabled:
-            return clip, -np.inf, first_frames
         d = depths_of(clip)
         excess = float(d.max()) - max(CARRY_CLEARANCE_M, float(d[0]), float(d[-1]))
         if excess <= 0.0:
@@ -387,7 +388,8 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
                      posture=approach.posture, furniture=furniture, sdf=obj.sdf)
     reach = m.reach(start)
     lift = m.lift(reach)
-    end = stand_for_grasp(grasp, body, goal_t, goal_yaw, goal_keep_out, _with(furniture, obj, goal_t, goal_yaw),
+    end = stand_for_grasp(grasp, body, goal_t, goal_yaw, goal_keep_out,
+                          furniture_with(furniture, obj, goal_t, goal_yaw),
                           _posture_for(body, grasp, obj, float(goal_t[2]), rng))
     end_xy, end_yaw = end.xy, end.yaw
     # Standing close in front of furniture (the table the object came off), step back with the
@@ -526,7 +528,7 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
         planned = route(s0.trans[0, :2], approach.stand_xy, carrying=False)
         approach_path = planned if planned is not None else approach_path
     nav = navigate(body, s0, approach, approach_path, speed_mps=speed_mps, rng=rng, keep_out=start_keep_out,
-                   room=room, furniture=_with(furniture, obj, start_t, start_yaw))
+                   room=room, furniture=furniture_with(furniture, obj, start_t, start_yaw))
     inter = interact(body, nav, obj, approach, start_t, start_yaw, goal_t, goal_yaw, carry_path=carry_path,
                      speed_mps=speed_mps, motion_speed=motion_speed, step_away=step_away, rng=rng,
                      goal_keep_out=goal_keep_out, furniture=furniture, route=route)
@@ -568,7 +570,8 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
     best, best_score, last_err = None, -np.inf, None
     posture = None
     # The furniture plus the object itself, at the pick-up and at the goal (the same for every side).
-    around0, around1 = _with(furniture, obj, start_t, start_yaw), _with(furniture, obj, goal_t, goal_yaw)
+    around0 = furniture_with(furniture, obj, start_t, start_yaw)
+    around1 = furniture_with(furniture, obj, goal_t, goal_yaw)
     for k in range(4):
         c, s_ = np.cos(k * np.pi / 2), np.sin(k * np.pi / 2)
         t = np.array([c * toward[0] - s_ * toward[1], s_ * toward[0] + c * toward[1]])
