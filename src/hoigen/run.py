@@ -85,8 +85,11 @@ def run_pipeline(
     force: bool = False,
     on_stage: Callable[[str, str], None] | None = None,
     llm_timeout_s: float = DEFAULT_DEADLINE_S,
+    options: dict | None = None,
 ) -> RunResult:
     """Run every stage into `out_dir`; `on_stage(name, status)` reports 'start'/'done'/'skipped'.
+    options: the generator's own keyword options (synthesis.make_generator), part of the
+    synthesize stage's inputs.
 
     Every option is checked before the first stage runs. A folder holding a run of another
     scene or instruction is only replaced with `force`.
@@ -101,12 +104,12 @@ def run_pipeline(
     from hoigen.planner.llm import make_backend
     from hoigen.planner.pipeline import check_llm_timeout, plan_input_hash
     from hoigen.scene import load_scene
-    from hoigen.synthesis import GENERATOR_REGISTRY
+    from hoigen.synthesis import check_generator
 
     scene = load_scene(scene_path)  # a bad scene fails here, before the run folder is made
     check_llm_timeout(llm_timeout_s)
     make_backend(llm, base_url=llm_base_url, deadline_s=llm_timeout_s)  # a bad --llm fails before any stage
-    GENERATOR_REGISTRY.factory(generator)
+    check_generator(generator, options)
     if render:
         from hoigen.io.video import check_video_options
 
@@ -163,10 +166,11 @@ def run_pipeline(
     # --- synthesize ---
     from hoigen.synthesis import synthesize
 
-    synth_hash = _sha256_bytes((out_dir / PLAN_FILE).read_bytes(), generator.encode(), str(seed).encode())
+    synth_hash = _sha256_bytes((out_dir / PLAN_FILE).read_bytes(), generator.encode(), str(seed).encode(),
+                               *([json.dumps(options, sort_keys=True).encode()] if options else []))
 
     def do_synth() -> None:
-        synthesize(out_dir, generator=generator, out=out_dir / MOTION_FILE, seed=seed, force=True)
+        synthesize(out_dir, generator=generator, out=out_dir / MOTION_FILE, seed=seed, force=True, options=options)
 
     stage("synthesize", synth_hash, [MOTION_FILE], do_synth)
 

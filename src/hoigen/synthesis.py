@@ -23,6 +23,7 @@ from hoigen import __version__
 from hoigen.clip import Clip, concat, scene_object_tracks
 from hoigen.conventions import MOTION_FILE, PLAN_FILE, SCENE_FILE
 from hoigen.errors import (
+    HoigenError,
     NoGraspError,
     PlanError,
     SceneError,
@@ -107,16 +108,36 @@ class Generator(Protocol):
 
 # name -> factory(scene, body, seed) -> Generator
 GENERATOR_REGISTRY: Registry[Generator] = Registry(
-    "generator", {"procedural": "hoigen.procedural.generator:ProceduralGenerator"})
+    "generator", {"procedural": "hoigen.procedural.generator:ProceduralGenerator",
+                  "diffusion": "hoigen.interaction.generator:DiffusionGenerator"})
 GENERATORS = GENERATOR_REGISTRY.factories
 register_generator = GENERATOR_REGISTRY.register
 generator_names = GENERATOR_REGISTRY.names
 
 
-def make_generator(name: str, scene: Scene, body: BodyModel, seed: int = 0) -> Generator:
-    """The generator registered as `name` for this scene, body and seed; HoigenError naming the
-    available ones otherwise."""
-    return GENERATOR_REGISTRY.make(name, scene, body, seed)
+def check_generator(name: str, options: dict | None = None):
+    """The factory of generator `name`, after checking that it takes `options` (and, where the
+    factory has a `check_options`, their values): HoigenError in one sentence otherwise."""
+    import inspect
+
+    factory = GENERATOR_REGISTRY.factory(name)
+    options = options or {}
+    params = inspect.signature(factory).parameters
+    unknown = [k for k in options if k not in params]
+    if unknown:
+        raise HoigenError(f"the {name} generator has no option {', '.join(unknown)}; leave it out or choose a "
+                          "generator that takes it.")
+    check = getattr(factory, "check_options", None)
+    if check is not None:
+        check(**options)
+    return factory
+
+
+def make_generator(name: str, scene: Scene, body: BodyModel, seed: int = 0, **options) -> Generator:
+    """The generator registered as `name` for this scene, body and seed, with its own keyword
+    options (the diffusion generator's `stages`); HoigenError naming the available ones otherwise,
+    or naming an option the generator does not take."""
+    return check_generator(name, options)(scene, body, seed, **options)
 
 
 # --- the step loop -----------------------------------------------------------------------------
@@ -172,7 +193,7 @@ def _task(scene: Scene, step: PlanStep, k: int, poses: dict, room) -> StepTask:
 
 
 def generate(plan: Plan, scene: Scene, body: BodyModel, seed: int = 0,
-             generator: str = "procedural") -> tuple[Motion, dict]:
+             generator: str = "procedural", options: dict | None = None) -> tuple[Motion, dict]:
     """(Motion, stage timings) of a plan in a loaded Scene with the named generator.
 
     Segments (motion.npz `segments`): per step a navigation segment and an interaction segment
@@ -180,7 +201,7 @@ def generate(plan: Plan, scene: Scene, body: BodyModel, seed: int = 0,
     contact phases per hand and the named phases of its clip."""
     from hoigen.io.motion import motion_from_params
 
-    gen = make_generator(generator, scene, body, seed)
+    gen = make_generator(generator, scene, body, seed, **(options or {}))
     poses = {o.name: (np.asarray(o.position, float), o.yaw_rad) for o in scene.objects}
     room = scene.room.outline()
     parts: list[Clip] = [gen.start()]
@@ -236,13 +257,14 @@ def find_scene_file(plan_dir: Path, scene_path=None) -> Path:
 
 def synthesize(plan_dir: str | os.PathLike, generator: str = "procedural", out: str | os.PathLike | None = None,
                seed: int = 0, force: bool = False, *, scene_path: str | os.PathLike | None = None,
-               body=None) -> Path:
+               body=None, options: dict | None = None) -> Path:
     """Turn PLAN_DIR/plan.json (and the scene beside it) into a motion file; returns its path.
 
     out: motion file (default PLAN_DIR/motion.npz); an existing file is only replaced with
     `force`. seed: varies walking style and speeds. scene_path: the scene (default
     PLAN_DIR/scene.json). body: a BodyModel (default: SMPL-X when HOIGEN_SMPLX_DIR is set, else
-    the default body; body.smplx_body.load_body).
+    the default body; body.smplx_body.load_body). options: the generator's own keyword options
+    (make_generator), recorded in the motion's meta.
     """
     plan_dir = Path(plan_dir)
     if plan_dir.is_file():
@@ -251,7 +273,7 @@ def synthesize(plan_dir: str | os.PathLike, generator: str = "procedural", out: 
         plan_path = plan_dir / PLAN_FILE
     out = Path(out) if out is not None else plan_dir / MOTION_FILE
     check_writable(out, force, suffixes=(".npz",))
-    GENERATOR_REGISTRY.factory(generator)  # an unknown name fails before anything is read
+    check_generator(generator, options)  # an unknown name or option fails before anything is read
     t0 = time.perf_counter()
     plan = load_plan(plan_path)
     scene_file = find_scene_file(plan_dir, scene_path)
@@ -263,7 +285,7 @@ def synthesize(plan_dir: str | os.PathLike, generator: str = "procedural", out: 
         from hoigen.body.smplx_body import load_body
 
         body = load_body()
-    motion, timings = generate(plan, scene, body, seed=seed, generator=generator)
+    motion, timings = generate(plan, scene, body, seed=seed, generator=generator, options=options)
     timings["total_s"] = round(time.perf_counter() - t0, 3)
     try:
         scene_ref = os.path.relpath(scene_file.resolve(), out.resolve().parent)

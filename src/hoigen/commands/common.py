@@ -8,6 +8,18 @@ console = Console()
 console_err = Console(stderr=True)
 
 
+def stages_option():
+    """A --stages option: the diffusion generator's ablation (cnet | cnet+rnet | full)."""
+    import typer
+
+    return typer.Option(None, "--stages", help="Diffusion generator stages: cnet | cnet+rnet | full (default full).")
+
+
+def generator_options(stages: str | None) -> dict:
+    """The generator keyword options of the command-line flags that were given."""
+    return {} if stages is None else {"stages": stages}
+
+
 def seed_option(help: str = "Random seed."):
     """A --seed option: a whole number from 0 to conventions.MAX_SEED (a usage error otherwise)."""
     import typer

@@ -5,7 +5,6 @@ from __future__ import annotations
 import json
 import warnings
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -79,7 +78,7 @@ def register(app: typer.Typer) -> None:
     @app.command("grasp")
     def grasp(
         obj: str = typer.Option(..., "--object", help="Catalog category (large_box, floor_lamp, ...) or a mesh file."),
-        size: Optional[tuple[float, float, float]] = typer.Option(  # noqa: UP007
+        size: tuple[float, float, float] | None = typer.Option(
             None, "--size", help="Object size W D H in metres (three values).", show_default=False),
         wrist_pose: list[str] = typer.Option(
             [], "--wrist-pose", help="Start wrist pose SIDE:x,y,z,rx,ry,rz in the object frame (repeat per hand); "

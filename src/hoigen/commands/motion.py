@@ -4,11 +4,16 @@
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Optional
 
 import typer
 
-from hoigen.commands.common import console, seed_option, subgroup
+from hoigen.commands.common import (
+    console,
+    generator_options,
+    seed_option,
+    stages_option,
+    subgroup,
+)
 from hoigen.usertext import for_console
 
 
@@ -133,17 +138,19 @@ def register(app: typer.Typer) -> None:
     def synthesize_cmd(
         plan_dir: Path = typer.Argument(..., help="Folder with plan.json and scene.json (or the plan.json)."),
         generator: str = typer.Option("procedural", "--generator", help="Motion generator (hoigen.synthesis registry)."),
-        out: Optional[Path] = typer.Option(None, "-o", "--out", help="Motion file (default PLAN_DIR/motion.npz)."),  # noqa: UP007
-        scene: Optional[Path] = typer.Option(None, "--scene", help="Scene file (default PLAN_DIR/scene.json)."),  # noqa: UP007
+        out: Path | None = typer.Option(None, "-o", "--out", help="Motion file (default PLAN_DIR/motion.npz)."),
+        scene: Path | None = typer.Option(None, "--scene", help="Scene file (default PLAN_DIR/scene.json)."),
         seed: int = seed_option("Seed of the walking style and speed variations."),
         force: bool = typer.Option(False, "--force", help="Overwrite an existing motion file."),
+        stages: str | None = stages_option(),
     ) -> None:
         """Turn a plan into human, finger and object motion (motion.npz)."""
         from hoigen.io.motion import load_motion
         from hoigen.synthesis import synthesize
 
         with console.status("synthesizing…"):
-            path = synthesize(plan_dir, generator=generator, out=out, seed=seed, force=force, scene_path=scene)
+            path = synthesize(plan_dir, generator=generator, out=out, seed=seed, force=force, scene_path=scene,
+                              options=generator_options(stages))
         motion = load_motion(path)
         steps = sum(1 for s in motion.segments if s.get("kind") == "interaction")
         took = motion.meta.get("timings", {}).get("total_s")

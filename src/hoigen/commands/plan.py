@@ -4,7 +4,6 @@ from __future__ import annotations
 
 import json
 from pathlib import Path
-from typing import Optional
 
 import typer
 
@@ -24,7 +23,7 @@ def register(app: typer.Typer) -> None:
         instruction: str = typer.Option(..., "--instruction", help="What should happen, in words."),
         out: Path = typer.Option(..., "--out", help="Folder for plan.json and plan.png."),
         llm: str = typer.Option("offline", "--llm", help="offline, openai:MODEL or replay:FILE."),
-        llm_base_url: Optional[str] = typer.Option(  # noqa: UP007 - typer needs Optional
+        llm_base_url: str | None = typer.Option(
             None, "--llm-base-url", help="OpenAI-compatible server (vLLM, llama.cpp, Ollama)."
         ),
         baseline: bool = typer.Option(
@@ -83,17 +82,17 @@ def register(app: typer.Typer) -> None:
             ..., "--instructions",
             help="JSONL evaluation file: scene, instruction, split, kind, expect per line.",
         ),
-        out: Optional[Path] = typer.Option(  # noqa: UP007 - typer needs Optional
+        out: Path | None = typer.Option(
             None, "--out", help="Folder for every plan.json (default: a temporary folder)."
         ),
-        json_path: Optional[Path] = typer.Option(  # noqa: UP007
+        json_path: Path | None = typer.Option(
             None, "--json", help="Write the per-instruction records here."
         ),
-        limit: Optional[int] = typer.Option(  # noqa: UP007
+        limit: int | None = typer.Option(
             None, "--limit", min=0, help="Print at most this many failures and errors."
         ),
         llm: str = typer.Option("offline", "--llm", help="offline, openai:MODEL or replay:FILE."),
-        llm_base_url: Optional[str] = typer.Option(None, "--llm-base-url"),  # noqa: UP007
+        llm_base_url: str | None = typer.Option(None, "--llm-base-url"),
         seed: int = seed_option(),
         force: bool = typer.Option(False, "--force", help="Overwrite plans in --out and --json."),
     ) -> None:

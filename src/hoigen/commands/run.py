@@ -9,7 +9,12 @@ import typer
 from rich.progress import Progress, SpinnerColumn, TextColumn, TimeElapsedColumn
 from rich.table import Table
 
-from hoigen.commands.common import console, seed_option
+from hoigen.commands.common import (
+    console,
+    generator_options,
+    seed_option,
+    stages_option,
+)
 from hoigen.commands.outputs import parse_size
 from hoigen.planner.llm.base import DEFAULT_DEADLINE_S
 from hoigen.usertext import for_console
@@ -31,6 +36,7 @@ def register(app: typer.Typer) -> None:
         llm_timeout: float = typer.Option(DEFAULT_DEADLINE_S, "--llm-timeout",
                                           help="Seconds an LLM server may take in all (requests and retries)."),
         force: bool = typer.Option(False, "--force", help="Redo every stage (and replace another run in --out)."),
+        stages: str = stages_option(),
     ) -> None:
         """Plan, synthesize and export in one go; stages whose inputs did not change are skipped."""
         from hoigen.run import run_pipeline
@@ -52,7 +58,7 @@ def register(app: typer.Typer) -> None:
             result = run_pipeline(
                 scene, instruction, out, llm=llm, llm_base_url=llm_base_url, seed=seed,
                 generator=generator, render=render, video_fps=fps, video_size=video_size,
-                force=force, on_stage=on_stage, llm_timeout_s=llm_timeout,
+                force=force, on_stage=on_stage, llm_timeout_s=llm_timeout, options=generator_options(stages),
             )
         table = Table(title=f"hoigen run → {for_console(out)}")
         table.add_column("stage")

@@ -1,0 +1,620 @@
+"""The interaction module of the learned generator (paper §5, supplement §B): one plan step from
+the frame where the navigation hands over to the step back after the put-down.
+
+1. A script of the step (`Script`): when the hands should close and open, where the pelvis is
+   every 30 frames (the pick-up standing point, the carry route, the put-down standing point, a
+   step back) and a prior of the object's path (still, lifted to a carry pose in front of the
+   body, carried, put down at its goal), whose pose at the end of each 120-frame window is that
+   window's object condition (the object's goal at the last one).
+2. CoarseNet, window by window, each starting at the last frame of the one before: body without
+   fingers, object motion and per-hand contact labels.
+3. The contact phases from the predicted labels (pre-contact, contact, post-contact) and the
+   average wrist pose in the object frame during contact, from which the grasp optimizer starts.
+4. RefineNet with CoarseNet's conditions plus the contact labels, each wrist's pose in the object
+   frame (the grasp's) while in contact and the object held still outside contact.
+5. Post-processing (supplement §B.3): the object still outside contact, its refined path during
+   contact shifted so that it leaves its start pose and lands on its goal exactly (the offset at
+   each phase boundary blended in over the contact), the wrists recomputed from the object and
+   the grasp during contact (arm IK, the pelvis moved where an arm cannot reach), feet planted.
+6. Fingers: FingerNet's approach and release windows between the rest pose and the grasp pose,
+   the grasp pose held during contact (left hands by mirroring).
+
+`stages`: "cnet" stops after 2 (the paper's CNet ablation: hands as they were, no
+post-processing), "cnet+rnet" after 5 with the fingers blended between rest and grasp pose
+(C+RNet), "full" runs all of it (C+R+FNet).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+import numpy as np
+
+from hoigen.clip import Clip, concat
+from hoigen.conventions import FPS, WINDOW_FRAMES, WRIST, hand_slice
+from hoigen.geometry.interpolation import slerp_matrices
+from hoigen.geometry.rotations import axis_angle_to_matrix, heading_yaw_from_root, rot_z
+from hoigen.interaction.motion import (
+    SIDES,
+    clean_labels,
+    clip_sequence,
+    join_start,
+    plant_feet,
+    planted,
+    runs,
+    sequence_clip,
+    smooth_path,
+)
+
+STAGES = ("cnet", "cnet+rnet", "full")
+STEP = WINDOW_FRAMES - 1
+# The script's phases (seconds at their own pace; all are stretched to fill whole windows).
+REACH_S = 1.1
+LIFT_S = 0.8
+CARRY_SPEED_MPS = 0.8
+PUT_S = 1.0
+RELEASE_S = 1.0
+STEP_BACK_M = 0.3
+CARRY_HAND_HEIGHT_OF_STATURE = 0.5  # the hands' height while carrying
+BELLY_OF_STATURE = 0.11  # the object's near face this far in front of the pelvis while carried
+MIN_LIFT_M = 0.06
+MIN_CONTACT_FRAMES = 20
+SPAN_SLACK_FRAMES = 6  # the predicted contact may close this much earlier (twice as much later) than scripted
+HAND_BLEND_FRAMES = 16  # the wrists ease onto the grasp (and off it) over this many frames
+REACH_TOLERANCE_M = 0.002  # an arm ending further than this from its grasp moves the pelvis
+REACH_TRIES = 10
+SHIFT_EASE_FRAMES = 24  # the pelvis eases into (and out of) such a move over this many frames
+OBJECT_SMOOTH_FRAMES = 5.0  # Gaussian sigma of the refined object path (frames): a carry is slow
+FINGER_FRAMES = 31
+
+
+@dataclasses.dataclass
+class Script:
+    """The timeline of one step, frames 0..n-1 (n = windows * 119 + 1), frame 0 the state's:
+    the hands hold the object over [grasp, release); pelvis_xy (n, 2) and yaw (n,) where the
+    body should be; obj_t (n, 3), obj_R (n, 3, 3) the object's prior path."""
+
+    windows: int
+    grasp: int
+    release: int
+    pelvis_xy: np.ndarray
+    yaw: np.ndarray
+    obj_t: np.ndarray
+    obj_R: np.ndarray
+
+    @property
+    def frames(self) -> int:
+        return self.windows * STEP + 1
+
+
+@dataclasses.dataclass
+class InteractionMotion:
+    """What the step loop reads (hoigen.synthesis.InteractionMotion): the clip, per grasping hand
+    its contact frames [first, end), the grasp style."""
+
+    clip: Clip
+    contact: dict[str, tuple[int, int]]
+    grasp_style: str
+    grasp: object = None
+    reach_error_m: float = float("nan")  # the worst wrist-to-grasp distance left in contact
+
+
+def _smooth(u):
+    u = np.clip(u, 0.0, 1.0)
+    return u * u * (3 - 2 * u)
+
+
+def _yaw(R) -> float:
+    return float(math.atan2(R[1, 0], R[0, 0]))
+
+
+def _path_at(path: np.ndarray, u: np.ndarray) -> np.ndarray:
+    seg = np.linalg.norm(np.diff(path, axis=0), axis=1)
+    cum = np.concatenate([[0.0], np.cumsum(seg)])
+    s = np.clip(u, 0, 1) * cum[-1]
+    return np.stack([np.interp(s, cum, path[:, 0]), np.interp(s, cum, path[:, 1])], -1)
+
+
+def make_script(body, state: Clip, grasp, start_t, start_yaw: float, goal_t, goal_yaw: float, mesh,
+                route=None) -> Script:
+    """The script of a step from the state's last frame (the person at the pick-up standing point)
+    for an object at (start_t, start_yaw) going to (goal_t, goal_yaw) with `grasp`. route(a, b):
+    a carrying walk (M, 2) between two pelvis points, or None (then straight)."""
+    here = state.frame(-1)
+    p0 = here.trans[0, :2].copy()
+    yaw0 = float(heading_yaw_from_root(axis_angle_to_matrix(here.root_orient[0])))
+    start_t, goal_t = np.asarray(start_t, float), np.asarray(goal_t, float)
+    R0, R1 = rot_z(start_yaw), rot_z(goal_yaw)
+    # The put-down standing point: the pick-up one, carried with the object to its goal.
+    rel = R0[:2, :2].T @ (p0 - start_t[:2])
+    p1 = goal_t[:2] + R1[:2, :2] @ rel
+    yaw1 = yaw0 - start_yaw + goal_yaw
+    back = p1 - STEP_BACK_M * np.array([-math.sin(yaw1), math.cos(yaw1)])
+    path = route(p0, p1) if route is not None else None
+    path = np.asarray([p0, p1] if path is None or len(path) < 2 else path, float)
+    path[0], path[-1] = p0, p1
+    carry_m = float(np.linalg.norm(np.diff(path, axis=0), axis=1).sum())
+    base = np.array([REACH_S, LIFT_S, carry_m / CARRY_SPEED_MPS, PUT_S, RELEASE_S]) * FPS
+    K = max(1, round(base.sum() / STEP))
+    n = K * STEP + 1
+    ends = np.round(np.cumsum(base * (n - 1) / base.sum())).astype(int)
+    g, lifted, carried, r = ends[0], ends[1], ends[2], ends[3]
+    f = np.arange(n)
+    # Pelvis: still for the reach and the lift, along the route, still for the put-down, a step back.
+    u = _smooth((f - lifted) / max(carried - lifted, 1))
+    xy = _path_at(path, u)
+    xy[f >= r] = p1 + (back - p1) * _smooth((f[f >= r] - r) / max(n - 1 - r, 1))[:, None]
+    d = np.gradient(xy, axis=0)
+    yaw = np.full(n, yaw0)
+    walking = (f > lifted) & (f < carried) & (np.linalg.norm(d, axis=1) > 1e-4)
+    if walking.any():
+        yaw[walking] = np.arctan2(-d[walking, 0], d[walking, 1])
+    yaw = np.unwrap(yaw)
+    turn_to = lambda a, b: a + (b - a + np.pi) % (2 * np.pi) - np.pi
+    k1 = max(carried - int(0.6 * FPS), lifted + 1)
+    yaw[f >= k1] = yaw[k1] + (turn_to(yaw[k1], yaw1) - yaw[k1]) * _smooth((f[f >= k1] - k1) / max(carried - k1, 1))
+    # The object: still, lifted to its carry pose, carried in front of the body, put down.
+    hands = np.stack([h.wrist_t for h in grasp.hands])
+    wm = hands.mean(0)  # the wrists' midpoint, object frame
+    lo = float(np.asarray(mesh.bounds)[0][2]) if mesh is not None else 0.0
+    forward = BELLY_OF_STATURE * body.height_m + grasp.near_face_m
+    carry_z = max(CARRY_HAND_HEIGHT_OF_STATURE * body.height_m - wm[2], start_t[2] + MIN_LIFT_M, goal_t[2] + MIN_LIFT_M,
+                  -lo + MIN_LIFT_M)
+    oyaw = yaw - grasp.facing_rad
+    fwd = np.stack([-np.sin(yaw), np.cos(yaw)], -1)
+    left = np.stack([-np.cos(yaw), -np.sin(yaw)], -1)
+    Ro = rot_z(oyaw)
+    wm_world = np.einsum("tij,j->ti", Ro, wm)[:, :2]
+    carry_t = np.concatenate([xy + forward * fwd - grasp.lateral_m * left - wm_world, np.full((n, 1), carry_z)], -1)
+    obj_t = np.repeat(start_t[None], n, 0)
+    obj_R = np.repeat(R0[None], n, 0)
+    a = _smooth((f - g) / max(lifted - g, 1))[:, None]
+    lift = (f >= g) & (f < lifted)
+    obj_t[lift] = (1 - a[lift]) * start_t + a[lift] * carry_t[lift]
+    obj_R[lift] = slerp_matrices(np.broadcast_to(R0, (lift.sum(), 3, 3)), Ro[lift], a[lift, 0])
+    mid = (f >= lifted) & (f < carried)
+    obj_t[mid], obj_R[mid] = carry_t[mid], Ro[mid]
+    b = _smooth((f - carried) / max(r - carried, 1))[:, None]
+    put = (f >= carried) & (f < r)
+    c_t, c_R = carry_t[min(carried, n - 1)], Ro[min(carried, n - 1)]
+    obj_t[put] = (1 - b[put]) * c_t + b[put] * goal_t
+    obj_R[put] = slerp_matrices(np.broadcast_to(c_R, (put.sum(), 3, 3)), np.broadcast_to(R1, (put.sum(), 3, 3)),
+                                b[put, 0])
+    obj_t[f >= r], obj_R[f >= r] = goal_t, R1
+    return Script(K, int(g), int(r), xy, yaw, obj_t, obj_R)
+
+
+# --- the models, window by window ----------------------------------------------------------------
+
+
+@dataclasses.dataclass
+class Models:
+    """The loaded motion models (hoigen.diffusion.api.MotionModel) and how they are sampled."""
+
+    coarse: object
+    refine: object | None = None
+    finger: object | None = None
+    steps: int = 50
+
+
+def _canon_first(body, first: Clip, obj_t, obj_R, mesh):
+    from hoigen.data.windows import canonical_frame, canonicalize
+
+    seq0 = clip_sequence(body, first, obj=(obj_t[None], obj_R[None], mesh))
+    frame = canonical_frame(seq0)
+    canon, _ = canonicalize(seq0, frame)
+    return canon, frame
+
+
+def _to_canon(frame, t=None, R=None):
+    out = []
+    if t is not None:
+        out.append((np.asarray(t, float) - frame.t) @ frame.R.T)
+    if R is not None:
+        out.append(frame.R @ np.asarray(R, float))
+    return out[0] if len(out) == 1 else out
+
+
+def _window_conditions(model, body, first: Clip, first_obj, mesh, end_obj, pelvis_xy, index, basis):
+    """(known (120, D) zeros outside the conditions, geometry (BPS, first position), frame) of one
+    interaction window: frame 0's human and object pose, the object at the last frame, the
+    pelvis xy at the waypoint frames; in the window's canonical frame."""
+    from hoigen.data import features as F
+    from hoigen.data.bps import bps_deltas
+    from hoigen.diffusion.models import _joint_xy, block, waypoint_frames
+
+    lay = model.spec.features
+    canon, frame = _canon_first(body, first, first_obj[0], first_obj[1], mesh)
+    enc = F.refine_features if lay == "refine" else F.interaction_features
+    known = np.zeros((WINDOW_FRAMES, F.feature_size(lay)))
+    known[0] = enc(canon)[0]
+    et, eR = _to_canon(frame, end_obj[0], end_obj[1])
+    known[-1, block(lay, "object_position")] = et
+    known[-1, block(lay, "object_rotation")] = eR.reshape(9)
+    for w in waypoint_frames():
+        p = frame.R[:2, :2] @ (pelvis_xy[w] - frame.t[:2])
+        known[w, _joint_xy(lay)] = p
+        if lay == "refine":
+            known[w, block(lay, "root_xy")] = p
+    geometry = (bps_deltas(index, canon.object_rot[0], basis).astype(np.float32),
+                canon.object_trans[0].astype(np.float32))
+    return known, geometry, frame
+
+
+def _decode(x, frame, first: Clip):
+    """A sampled window back in the world: (clip joined to `first`, object_t, object_R, contacts)."""
+    from hoigen.data import features as F
+    from hoigen.data.windows import to_world
+
+    world = to_world(F.decode_interaction(x), frame)
+    clip = join_start(sequence_clip(world, first.pose_hand[0]), first)
+    return clip, world.object_trans, world.object_rot, np.asarray(world.contacts, float)
+
+
+def _text_embedding(text: str) -> np.ndarray:
+    from hoigen.data.text import embed_minilm
+
+    return np.asarray(embed_minilm([text])[0], np.float32)
+
+
+def sample_coarse(models: Models, body, state: Clip, script: Script, mesh, text_emb, seed: int):
+    """CoarseNet over the script's windows: (clip (n frames, world), object_t (n, 3), object_R
+    (n, 3, 3), contacts (n, 4) predicted labels)."""
+    from hoigen.data.bps import SurfaceIndex, basis_points
+
+    index, basis = SurfaceIndex(mesh), basis_points()
+    here = state.frame(-1)
+    clips, ts, Rs, cs = [here], [script.obj_t[:1]], [script.obj_R[:1]], [here.contacts[:1]]
+    for k in range(script.windows):
+        a = k * STEP
+        first = clips[-1].frame(-1)
+        known, geometry, frame = _window_conditions(
+            models.coarse, body, first, (ts[-1][-1], Rs[-1][-1]), mesh, (script.obj_t[a + STEP], script.obj_R[a + STEP]),
+            script.pelvis_xy[a:a + WINDOW_FRAMES], index, basis)
+        x = models.coarse.sample(known, text=text_emb, geometry=geometry, steps=models.steps, seed=seed + k)[0]
+        clip, t, R, c = _decode(x, frame, first)
+        clips.append(clip)
+        ts.append(t[1:])
+        Rs.append(R[1:])
+        cs.append(c[1:])
+    return concat(clips), np.concatenate(ts), np.concatenate(Rs), np.concatenate(cs)
+
+
+def contact_span(labels: np.ndarray, sides, script: Script) -> tuple[int, int]:
+    """[first, end) frames of the hands' contact: per grasping hand the predicted run (labels
+    (n, 4)) that overlaps the script's [grasp, release) most, their median ends, kept within
+    SPAN_SLACK_FRAMES of the script (the body has walked there for the scripted reach); the
+    script's own span where the prediction overlaps it less than half."""
+    n = len(labels)
+    want = (script.grasp, script.release)
+    starts, ends = [], []
+    for side in sides:
+        col = 0 if side == "left" else 1
+        best, best_overlap = None, 0
+        for a, b in runs(clean_labels(labels[:, col], 3)):
+            ov = min(b, want[1]) - max(a, want[0])
+            if ov > best_overlap:
+                best, best_overlap = (a, b), ov
+        if best is None or best_overlap < 0.5 * (want[1] - want[0]):
+            return want
+        starts.append(best[0])
+        ends.append(best[1])
+    a, b = int(np.median(starts)), int(np.median(ends))
+    a = int(np.clip(a, want[0] - SPAN_SLACK_FRAMES, want[0] + 2 * SPAN_SLACK_FRAMES))
+    b = int(np.clip(b, want[1] - 2 * SPAN_SLACK_FRAMES, want[1] + SPAN_SLACK_FRAMES))
+    a = min(max(a, HAND_BLEND_FRAMES + 1), n - 2)
+    b = min(max(b, a + MIN_CONTACT_FRAMES), n - HAND_BLEND_FRAMES - 1)
+    return (a, b) if b - a >= MIN_CONTACT_FRAMES else want
+
+
+def mean_wrists(body, clip: Clip, obj_t, obj_R, span, sides) -> dict:
+    """Per side, the average wrist pose (R (3, 3), t (3,)) in the object frame over the contact span."""
+    from hoigen.procedural.posture import clip_fk
+
+    joints, G = clip_fk(body, clip)
+    a, b = span
+    out = {}
+    for side in sides:
+        j = WRIST[side]
+        RoT = np.swapaxes(obj_R[a:b], -1, -2)
+        t = np.einsum("tij,tj->ti", RoT, joints[a:b, j] - obj_t[a:b]).mean(0)
+        M = (RoT @ G[a:b, j]).mean(0)
+        u, _, vt = np.linalg.svd(M)
+        out[side] = (u @ vt, t)
+    return out
+
+
+def refine_known_extra(known, frame, span_local, grasp, free_obj, lay="refine"):
+    """Fill RefineNet's extra conditions of one window in place: the hands' contact labels over
+    the window, the grasp's wrist poses (object frame) while in contact, the object still (its
+    pose `free_obj` (L, 3) / (L, 3, 3), world) while no hand holds it."""
+    from hoigen.data import features as F
+    from hoigen.diffusion.models import block
+    from hoigen.geometry.rotations import matrix_to_rotation_6d
+
+    contacts, wcols = block(lay, "contacts"), block(lay, "wrists_in_object_frame")
+    L = known.shape[0]
+    held = np.zeros(L, bool)
+    a, b = span_local
+    held[max(a, 0):max(min(b, L), 0)] = True
+    for k, side in enumerate(SIDES):
+        on = held if side in grasp.sides else np.zeros(L, bool)
+        known[:, contacts.start + k] = on
+        if side in grasp.sides:
+            h = grasp.hand(side)
+            six = np.asarray(matrix_to_rotation_6d(h.wrist_R)).reshape(6)
+            known[on, wcols.start + 9 * k:wcols.start + 9 * k + 3] = h.wrist_t
+            known[on, wcols.start + 9 * k + 3:wcols.start + 9 * k + 9] = six
+    free = ~held
+    t, R = _to_canon(frame, free_obj[0], free_obj[1])
+    known[free, block(lay, "object_position")] = t[free]
+    known[free, block(lay, "object_rotation")] = R[free].reshape(-1, 9)
+    del F
+    return known
+
+
+def sample_refine(models: Models, body, state: Clip, script: Script, mesh, text_emb, seed: int, span, grasp,
+                  coarse_obj):
+    """RefineNet over the script's windows with the contact span, the grasp and the object still
+    outside contact: (clip, object_t, object_R)."""
+    from hoigen.data.bps import SurfaceIndex, basis_points
+
+    index, basis = SurfaceIndex(mesh), basis_points()
+    n = script.frames
+    f = np.arange(n)
+    still_t = np.where((f < span[0])[:, None], script.obj_t[0], script.obj_t[-1])
+    still_R = np.where((f < span[0])[:, None, None], script.obj_R[0], script.obj_R[-1])
+    end_t, end_R = coarse_obj
+    here = state.frame(-1)
+    clips, ts, Rs = [here], [script.obj_t[:1]], [script.obj_R[:1]]
+    for k in range(script.windows):
+        a = k * STEP
+        e = a + STEP
+        first = clips[-1].frame(-1)
+        last = (script.obj_t[-1], script.obj_R[-1]) if k == script.windows - 1 else (end_t[e], end_R[e])
+        if not span[0] <= e < span[1]:
+            last = (still_t[e], still_R[e])
+        known, geometry, frame = _window_conditions(models.refine, body, first, (ts[-1][-1], Rs[-1][-1]), mesh, last,
+                                                    script.pelvis_xy[a:a + WINDOW_FRAMES], index, basis)
+        refine_known_extra(known, frame, (span[0] - a, span[1] - a), grasp,
+                           (still_t[a:a + WINDOW_FRAMES], still_R[a:a + WINDOW_FRAMES]))
+        x = models.refine.sample(known, text=text_emb, geometry=geometry, steps=models.steps, seed=seed + 100 + k)[0]
+        clip, t, R, _ = _decode(x, frame, first)
+        clips.append(clip)
+        ts.append(t[1:])
+        Rs.append(R[1:])
+    return concat(clips), np.concatenate(ts), np.concatenate(Rs)
+
+
+# --- post-processing ---------------------------------------------------------------------------
+
+
+def _gauss(x: np.ndarray, sigma: float) -> np.ndarray:
+    from scipy.ndimage import gaussian_filter1d
+
+    return gaussian_filter1d(x, sigma, axis=0, mode="nearest") if len(x) > 2 else x
+
+
+def object_path(obj_t, obj_R, span, start, goal, mesh) -> tuple[np.ndarray, np.ndarray]:
+    """The object's final path: still at `start` (t, R) before the contact span, at `goal` from its
+    end; during contact the predicted path, smoothed, with the offsets at both ends blended in
+    (Ô_t = O_t + (1 - α_t) Δ_start + α_t Δ_goal, rotations likewise), and never below the floor."""
+    n = len(obj_t)
+    a, b = span
+    t = np.repeat(np.asarray(start[0], float)[None], n, 0)
+    R = np.repeat(np.asarray(start[1], float)[None], n, 0)
+    t[b:], R[b:] = goal[0], goal[1]
+    pt = _gauss(np.asarray(obj_t[a:b], float), OBJECT_SMOOTH_FRAMES)
+    pR = np.asarray(obj_R[a:b], float)
+    m = b - a
+    alpha = np.linspace(0.0, 1.0, m)[:, None]
+    d0, d1 = np.asarray(start[0]) - pt[0], np.asarray(goal[0]) - pt[-1]
+    t[a:b] = pt + (1 - alpha) * d0 + alpha * d1
+    c0 = np.asarray(start[1]) @ pR[0].T
+    c1 = np.asarray(goal[1]) @ pR[-1].T
+    corr = slerp_matrices(np.broadcast_to(c0, (m, 3, 3)), np.broadcast_to(c1, (m, 3, 3)), alpha[:, 0])
+    R[a:b] = corr @ pR
+    if mesh is not None:
+        v = np.asarray(mesh.vertices, float)
+        low = np.einsum("tij,vj->tvi", R[a:b], v)[..., 2].min(1) + t[a:b, 2]
+        t[a:b, 2] += np.maximum(-low, 0.0)
+    return t, R
+
+
+def reach_arms(body, trans, root_orient, pose_body, pose_hand, targets: dict) -> np.ndarray:
+    """pose_body (T, 63) with each arm of `targets` (side -> wrist position (T, 3), global
+    rotation (T, 3, 3)) reaching it by two-bone IK, the elbow bending the way it bends in the
+    given pose (its direction from the shoulder-wrist line, smoothed over time), the wrist turned
+    to the target rotation. Frame by frame in closed form, so it cannot flip between frames the
+    way an iterative solve can."""
+    from hoigen.body.ik import limb_ik
+    from hoigen.conventions import JOINT_INDEX
+    from hoigen.geometry.rotations import matrix_to_axis_angle
+
+    pose = np.array(pose_body, float)
+    for side, (p, Rw) in targets.items():
+        sh, el, wr = (JOINT_INDEX[f"{side}_{n}"] for n in ("shoulder", "elbow", "wrist"))
+        joints, _ = body.fk(trans, root_orient, pose, pose_hand)
+        pole = joints[:, el] - 0.5 * (joints[:, sh] + joints[:, wr])
+        out = np.array([1.0 if side == "left" else -1.0, 0.0, 0.0])  # a fallback: elbow down and out
+        weak = np.linalg.norm(pole, axis=-1) < 0.02
+        pole[weak] = np.array([0.0, 0.0, -1.0]) + 0.3 * out
+        pole = _gauss(pole / np.linalg.norm(pole, axis=-1, keepdims=True), 3.0)
+        pose = np.asarray(limb_ik(body, f"{side}_arm", trans, root_orient, pose, p, pole, pose_hand=pose_hand,
+                                  keep_end_orientation=False))
+        _, G = body.fk(trans, root_orient, pose, pose_hand)
+        local = np.swapaxes(G[:, el], -1, -2) @ np.asarray(Rw, float)
+        pose[:, 3 * (wr - 1):3 * wr] = np.asarray(matrix_to_axis_angle(local))
+    return pose
+
+
+def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, float]:
+    """The arms of the grasping hands reaching the grasp on the object during the contact span
+    (reach_arms), eased onto it and off it over HAND_BLEND_FRAMES. Where an arm cannot reach, the
+    pelvis moves toward the grasp by what the arms miss (smoothed, eased in over the reach and out
+    after the release) and the arms reach again, up to REACH_TRIES times. Returns the clip and
+    the worst remaining wrist error in contact (metres)."""
+    n = clip.num_frames
+    a, b = span
+    lo, hi = max(a - HAND_BLEND_FRAMES, 1), min(b + HAND_BLEND_FRAMES, n)
+    f = np.arange(lo, hi)
+    w = np.ones(len(f))
+    w[f < a] = _smooth((f[f < a] - lo + 1) / (a - lo + 1))
+    w[f >= b] = _smooth((hi - f[f >= b]) / (hi - b + 1))
+    # The pelvis moves over a wider span than the hands, so that it leans in before they close.
+    allf = np.arange(n)
+    s_lo, s_hi = max(a - SHIFT_EASE_FRAMES, 1), min(b + SHIFT_EASE_FRAMES, n)
+    ws = np.where(allf < a, _smooth((allf - s_lo) / max(a - s_lo, 1)),
+                  np.where(allf >= b, _smooth((s_hi - 1 - allf) / max(s_hi - 1 - b, 1)), 1.0))
+    wants = grasp.wrists_world(obj_t[lo:hi], obj_R[lo:hi])
+    trans = np.array(clip.trans, float)
+    held = (f >= a) & (f < b)
+    ro, pb, ph = clip.root_orient[lo:hi], clip.pose_body[lo:hi], clip.pose_hand[lo:hi]
+    shift = np.zeros((n, 3))
+    worst = 0.0
+    for attempt in range(REACH_TRIES):
+        tr = trans[lo:hi] + shift[lo:hi]
+        joints, G = body.fk(tr, ro, pb, ph)
+        targets = {side: (joints[:, WRIST[side]] + w[:, None] * (p - joints[:, WRIST[side]]),
+                          slerp_matrices(G[:, WRIST[side]], Rw, w)) for side, (p, Rw) in wants.items()}
+        pose = reach_arms(body, tr, ro, pb, ph, targets)
+        joints2, _ = body.fk(tr, ro, pose, ph)
+        miss = np.stack([targets[s][0] - joints2[:, WRIST[s]] for s in wants]).mean(0)  # (F, 3)
+        worst = float(np.linalg.norm(miss[held], axis=-1).max()) if held.any() else 0.0
+        if worst <= REACH_TOLERANCE_M or attempt == REACH_TRIES - 1:
+            break
+        # What the arms miss in contact (a little more, so that the elbows keep a bend), spread
+        # over the pelvis' wider span and smoothed.
+        need = np.zeros((n, 3))
+        need[f[held]] = 1.15 * miss[held]
+        need[:a] = need[a]
+        need[b:] = need[b - 1]
+        shift += _gauss(need, 1.5) * ws[:, None]
+    trans += shift
+    pb = np.array(clip.pose_body, float)
+    pb[lo:hi] = pose
+    out = dataclasses.replace(clip, trans=trans, pose_body=pb, objects=dict(clip.objects), phases=list(clip.phases))
+    return out, worst
+
+
+def finger_track(models: Models | None, body, clip: Clip, grasp, obj_t, obj_R, span, mesh, seed: int,
+                 learned: bool) -> np.ndarray:
+    """pose_hand (n, 90): each grasping hand from its pose at the start to the grasp pose over the
+    FINGER_FRAMES before contact, the grasp pose held in contact, back to the starting pose over
+    the FINGER_FRAMES after it; by FingerNet when `learned`, else blended (smoothstep)."""
+    n = clip.num_frames
+    rest = np.array(clip.pose_hand[0], float)
+    hand = np.repeat(rest[None], n, 0)
+    a, b = span
+    for side in grasp.sides:
+        sl = hand_slice(side)
+        gpose = np.asarray(grasp.hand(side).pose, float)
+        hand[a:b, sl] = gpose
+        for lo, hi, p0, p1 in ((max(a - FINGER_FRAMES + 1, 0), a + 1, rest[sl], gpose),
+                               (b - 1, min(b - 1 + FINGER_FRAMES, n), gpose, rest[sl])):
+            m = hi - lo
+            if m < 2:
+                continue
+            if learned and m == FINGER_FRAMES:
+                hand[lo:hi, sl] = _finger_window(models, body, clip, hand, obj_t, obj_R, mesh, side, lo, hi, p0, p1,
+                                                 seed)
+            else:
+                u = _smooth(np.linspace(0, 1, m))[:, None]
+                hand[lo:hi, sl] = (1 - u) * p0 + u * p1
+    return hand
+
+
+def _finger_window(models, body, clip, hand, obj_t, obj_R, mesh, side, lo, hi, p0, p1, seed):
+    from hoigen.data import features as F
+    from hoigen.data.bps import (
+        HAND_BPS_POINTS,
+        HAND_BPS_RADIUS_M,
+        HAND_BPS_SEED,
+        SurfaceIndex,
+        basis_points,
+    )
+
+    win = dataclasses.replace(clip, trans=clip.trans[lo:hi], root_orient=clip.root_orient[lo:hi],
+                              pose_body=clip.pose_body[lo:hi], pose_hand=hand[lo:hi], contacts=clip.contacts[lo:hi],
+                              objects={}, phases=[])
+    seq = clip_sequence(body, win, obj=(obj_t[lo:hi], obj_R[lo:hi], mesh))
+    basis = basis_points(HAND_BPS_POINTS, HAND_BPS_RADIUS_M, HAND_BPS_SEED)
+    dist, hbps = F.finger_condition(seq, side, body, SurfaceIndex(mesh), basis)
+    both = np.zeros((hi - lo, 90))
+    both[0, hand_slice(side)], both[-1, hand_slice(side)] = p0, p1
+    known = F.finger_features(both, side)
+    x = models.finger.sample(known, frame_cond=(dist.astype(np.float32), hbps.astype(np.float32)),
+                             steps=models.steps, seed=seed)[0]
+    out = F.decode_finger(x, side)
+    out[0], out[-1] = p0, p1
+    return out
+
+
+# --- the module ----------------------------------------------------------------------------------
+
+
+def interact(models: Models, body, state: Clip, name: str, mesh, grasp, start_t, start_yaw: float, goal_t,
+             goal_yaw: float, text: str, seed: int = 0, stages: str = "full", route=None, provider=None,
+             request=None) -> InteractionMotion:
+    """One step's interaction from the state's last frame (see the module docstring).
+
+    grasp: the approach's grasp (the stance it was chosen for); with `provider` (the grasp
+    optimizer) and `request` (its GraspRequest) the grasp is re-optimized from CoarseNet's
+    average wrist poses in contact, kept when it succeeds."""
+    if stages not in STAGES:
+        raise ValueError(f"stages must be one of {', '.join(STAGES)}, not {stages!r}")
+    script = make_script(body, state, grasp, start_t, start_yaw, goal_t, goal_yaw, mesh, route)
+    emb = _text_embedding(text)
+    clip, t, R, labels = sample_coarse(models, body, state, script, mesh, emb, seed)
+    start = (script.obj_t[0], script.obj_R[0])
+    goal = (script.obj_t[-1], script.obj_R[-1])
+    if stages == "cnet":
+        span = contact_span(labels, grasp.sides, script)
+        t[-1], R[-1] = goal
+        clip.objects[name] = (t, R)
+        clip.contacts[:, :2] = 0.0
+        for k, side in enumerate(SIDES):
+            if side in grasp.sides:
+                clip.contacts[span[0]:span[1], k] = 1.0
+        return InteractionMotion(clip, {s: span for s in grasp.sides}, grasp.style, grasp)
+    span = contact_span(labels, grasp.sides, script)
+    if provider is not None and request is not None:
+        grasp = _optimized(body, grasp, provider, request, mean_wrists(body, clip, t, R, span, grasp.sides))
+    clip, t, R = sample_refine(models, body, state, script, mesh, emb, seed, span, grasp, (t, R))
+    t, R = object_path(t, R, span, start, goal, mesh)
+    clip = smooth_path(clip)
+    feet = planted(body, clip)
+    clip, miss = attach_hands(body, clip, grasp, t, R, span)
+    clip = plant_feet(body, clip, feet)
+    clip.pose_hand = finger_track(models, body, clip, grasp, t, R, span, mesh, seed, learned=stages == "full")
+    clip.contacts[:, :2] = 0.0
+    for k, side in enumerate(SIDES):
+        if side in grasp.sides:
+            clip.contacts[span[0]:span[1], k] = 1.0
+    clip.objects[name] = (t, R)
+    clip.phases = [{"name": "reach", "start": 0, "end": span[0] + 1},
+                   {"name": "hold", "start": span[0], "end": span[1]},
+                   {"name": "release", "start": span[1] - 1, "end": clip.num_frames}]
+    return InteractionMotion(clip, {s: span for s in grasp.sides}, grasp.style, grasp, miss)
+
+
+def _optimized(body, grasp, provider, request, starts):
+    """The grasp optimizer's grasp from `starts` (CoarseNet's wrists), with the approach grasp's
+    stance; the approach grasp where the optimizer finds none."""
+    import warnings
+
+    from hoigen.errors import NoGraspError
+
+    req = dataclasses.replace(request, wrist_start=starts, style=grasp.style,
+                              side=grasp.sides[0] if grasp.style == "one_hand" else None)
+    try:
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            g = provider.grasp(body, req)
+    except NoGraspError:
+        return grasp
+    if caught or set(g.sides) != set(grasp.sides):
+        return grasp  # no candidate met the optimizer's thresholds: keep the one the stance is for
+    return dataclasses.replace(g, facing_rad=grasp.facing_rad, lateral_m=grasp.lateral_m,
+                               near_face_m=grasp.near_face_m, style=grasp.style)
