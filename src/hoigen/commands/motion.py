@@ -39,10 +39,6 @@ def _quality_table(quality: dict, title: str):
     return q
 
 
-# `hoigen eval motion --bounds`: which tables of metrics.bounds decide the exit code.
-EVAL_BOUND_SETS = ("all", "quality", "naturalness")
-
-
 def _naturalness_table(checks: dict, title: str):
     from rich.table import Table
 
@@ -88,43 +84,25 @@ def register(app: typer.Typer) -> None:
         import json
         import math
 
-        from hoigen.errors import HoigenError
+        from hoigen.metrics.checks import check_bound_set, motion_checks
 
-        if bounds not in EVAL_BOUND_SETS:
-            raise HoigenError(f"--bounds {bounds!r} is not a set of bounds; choose one of "
-                              f"{', '.join(EVAL_BOUND_SETS)}.")
-
-        from hoigen.data.stats import (
-            naturalness_checks,
-            quality_figures,
-            sequence_naturalness,
-            sequence_quality,
-        )
-        from hoigen.io.rundir import load_run
-        from hoigen.metrics.bounds import QUALITY_BOUNDS, meets_bound
-
-        run = load_run(run_dir)
-        motion = run.pick(tracked)
-        goals = {n: g.model_dump() for n, g in run.plan.goals().items()} if run.plan is not None else {}
-        figures = quality_figures(*sequence_quality(motion, run.body, run.scene, goals))
-        quality = {name: {"worst": float(v), "mean": float(v), "bound": " ".join(map(str, QUALITY_BOUNDS[name])),
-                          "ok": meets_bound(name, v)} for name, v in figures.items()}
-        natural = naturalness_checks(sequence_naturalness(motion, run.body, run.scene))
-        quality_ok = all(f["ok"] for f in quality.values())
-        natural_ok = all(f["ok"] for f in natural.values())
-        ok = {"all": quality_ok and natural_ok, "quality": quality_ok, "naturalness": natural_ok}[bounds]
+        check_bound_set(bounds)
+        checks = motion_checks(run_dir, tracked)
+        quality, natural = checks.quality, checks.naturalness
+        quality_ok, natural_ok = checks.quality_ok, checks.naturalness_ok
+        ok = checks.ok(bounds)
         if as_json:
             def finite(v):
                 return v if v is None or math.isfinite(v) else None
 
-            report = {"run": str(run_dir), "frames": motion.num_frames, "fps": motion.fps, "bounds": bounds, "ok": ok,
+            report = {"run": str(run_dir), "frames": checks.frames, "fps": checks.fps, "bounds": bounds, "ok": ok,
                       "quality_ok": quality_ok, "naturalness_ok": natural_ok,
                       "quality": {n: {"value": finite(f["worst"]), "bound": f["bound"], "ok": f["ok"]}
                                   for n, f in quality.items()},
                       "naturalness": natural}
             typer.echo(json.dumps(report, indent=1))
         else:
-            console.print(_quality_table(quality, f"motion quality of {for_console(run_dir)} ({motion.num_frames} frames)"))
+            console.print(_quality_table(quality, f"motion quality of {for_console(run_dir)} ({checks.frames} frames)"))
             console.print(_naturalness_table(natural, "naturalness"))
         if not ok:
             raise typer.Exit(1)
