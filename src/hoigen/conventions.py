@@ -186,6 +186,7 @@ TRACKED_FILE = "tracked.npz"
 GLB_FILE = "motion.glb"
 PREVIEW_FILE = "preview.mp4"
 RUN_MANIFEST = "run.json"
+BATCH_FILE = "batch.json"  # the rows of `hoigen batch`, beside its run folders
 
 # Seeds a user may give (--seed): every random generator we use (numpy, torch) takes these.
 MAX_SEED = 2**31 - 1

@@ -13,6 +13,7 @@ _COMMAND_MODULES = (
     "hoigen.commands.motion",
     "hoigen.commands.outputs",
     "hoigen.commands.run",
+    "hoigen.commands.batch",
     "hoigen.commands.grasp",
     "hoigen.commands.track",
     "hoigen.commands.evaluate",

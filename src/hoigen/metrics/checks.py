@@ -55,7 +55,12 @@ def check_bound_set(bounds: str) -> str:
 def motion_checks(run_dir: str | os.PathLike, tracked: bool = False) -> MotionChecks:
     """The bound figures of the run folder's motion.npz (tracked.npz with `tracked`), its goals
     taken from the plan beside it; hoigen.io.rundir.load_run's errors for a folder that is not a run."""
-    from hoigen.data.stats import naturalness_checks, quality_figures, sequence_naturalness, sequence_quality
+    from hoigen.data.stats import (
+        naturalness_checks,
+        quality_figures,
+        sequence_naturalness,
+        sequence_quality,
+    )
     from hoigen.io.rundir import load_run
     from hoigen.metrics.bounds import QUALITY_BOUNDS, meets_bound
 
