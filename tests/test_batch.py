@@ -123,6 +123,15 @@ def test_a_bad_line_fails_validation_naming_it_and_writes_nothing(tmp_path, bad,
     assert not (tmp_path / "out").exists()
 
 
+def test_the_example_jobs_file_reads_with_its_scenes_beside_it():
+    from hoigen.batch import read_jobs
+
+    jobs = read_jobs(ROOT / "examples" / "jobs.jsonl", seed=7)
+    assert [(j.line, j.name, j.scene, j.seed, j.llm) for j in jobs] == [
+        (1, "yoga", ROOT / "examples" / "living_room.json", 7, "offline"),
+        (2, "workspace", ROOT / "examples" / "office.json", 1, "offline")]
+
+
 def test_cli_bad_jobs_file_is_one_sentence_and_exit_2(tmp_path, capsys):
     from hoigen.cli import run
 
