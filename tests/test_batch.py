@@ -4,11 +4,8 @@ before anything is written, run-time failures recorded, and --workers 2 making t
 from __future__ import annotations
 
 import json
-import os
 import re
 import shutil
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -143,9 +140,9 @@ def test_cli_bad_jobs_file_is_one_sentence_and_exit_2(tmp_path, capsys):
     assert not (tmp_path / "out").exists()
 
 
-def test_a_failing_job_is_recorded_while_the_others_finish(tmp_path, monkeypatch):
+def test_cli_records_a_failing_job_while_the_others_finish_and_exits_1(tmp_path, monkeypatch, capsys):
     import hoigen.run
-    from hoigen.batch import run_batch
+    from hoigen.cli import run
 
     real = hoigen.run.run_pipeline
 
@@ -156,28 +153,24 @@ def test_a_failing_job_is_recorded_while_the_others_finish(tmp_path, monkeypatch
 
     monkeypatch.setattr(hoigen.run, "run_pipeline", breaks_on_the_mat)
     jobs = _jobs_file(tmp_path, {**MAT, "name": "mat"}, UNPLANNABLE, LAMP)
-    result = run_batch(jobs, tmp_path / "out", render=False)
-    mat, nonsense, lamp = result.rows
-    assert (mat.status, nonsense.status, lamp.status) == ("failed", "failed", "ok")
-    assert mat.error.startswith("RuntimeError: a stage broke") and "Traceback" in mat.traceback
-    assert "does not understand 'xyzzy'" in nonsense.error and nonsense.traceback == ""
-    assert (tmp_path / "out" / "lamp" / "motion.npz").is_file()
-    rows = json.loads((tmp_path / "out" / "batch.json").read_text())["rows"]
-    assert [r["status"] for r in rows] == ["failed", "failed", "ok"]
+    assert run(["batch", str(jobs), "--out", str(tmp_path / "out"), "--no-render"]) == 1
+    printed = capsys.readouterr().out
+    assert "mat failed: RuntimeError: a stage broke" in printed and "nonsense failed: The offline planner" in printed
+    mat, nonsense, lamp = json.loads((tmp_path / "out" / "batch.json").read_text())["rows"]
+    assert (mat["status"], nonsense["status"], lamp["status"]) == ("failed", "failed", "ok")
+    assert "Traceback" in mat["traceback"] and "RuntimeError: a stage broke" in mat["traceback"]
+    assert "does not understand 'xyzzy'" in nonsense["error"] and nonsense["traceback"] == ""
+    assert lamp["bounds"] == "yes" and (tmp_path / "out" / "lamp" / "motion.npz").is_file()
 
 
-def test_cli_two_workers_make_the_same_motion_and_exit_1_on_a_failure(batch, tmp_path):
+def test_two_workers_make_the_same_motion_and_record_a_failure(batch, tmp_path):
+    from hoigen.batch import run_batch
+
     _, one_worker, _ = batch
     jobs = _jobs_file(tmp_path, LAMP, MAT, UNPLANNABLE)
-    out = tmp_path / "out"
-    env = {**os.environ, "PYTHONPATH": str(ROOT / "src"), "OMP_NUM_THREADS": "1", "COLUMNS": "200"}
-    res = subprocess.run([sys.executable, "-m", "hoigen.cli", "batch", str(jobs), "--out", str(out),
-                          "--workers", "2", "--no-render"], capture_output=True, text=True, env=env, check=False)
-    assert res.returncode == 1, res.stdout + res.stderr
-    assert "Traceback" not in res.stdout + res.stderr
-    assert "nonsense failed: The offline planner does not understand 'xyzzy'" in res.stdout
-    rows = json.loads((out / "batch.json").read_text())["rows"]
-    assert [r["status"] for r in rows] == ["ok", "ok", "failed"]
+    result = run_batch(jobs, tmp_path / "out", render=False, workers=2)
+    assert [r.status for r in result.rows] == ["ok", "ok", "failed"]
+    assert "does not understand 'xyzzy'" in result.rows[2].error
     for row in one_worker.rows:
-        parallel, serial = out / row.job / "motion.npz", one_worker.out_dir / row.job / "motion.npz"
+        parallel, serial = result.out_dir / row.job / "motion.npz", one_worker.out_dir / row.job / "motion.npz"
         assert _motion_arrays(parallel) == _motion_arrays(serial)

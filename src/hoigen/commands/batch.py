@@ -54,16 +54,22 @@ def register(app: typer.Typer) -> None:
 
         from hoigen.batch import run_batch
 
-        with Progress(TextColumn("jobs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
-                      TextColumn("{task.description}"), console=console, transient=True) as bar:
-            task = bar.add_task("", total=None)
+        bar = Progress(TextColumn("jobs"), BarColumn(), MofNCompleteColumn(), TimeElapsedColumn(),
+                       TextColumn("{task.description}"), console=console, transient=True)
+        task = bar.add_task("", total=None)
 
-            def progress(row, done: int, total: int) -> None:
-                last = "" if row is None else f"{for_console(row.job)} {row.status}"
-                bar.update(task, completed=done, total=total, description=last)
+        def progress(row, done: int, total: int) -> None:
+            if row is None:  # the jobs are checked: a bad jobs file prints its error alone
+                bar.start()
+            last = "" if row is None else f"{for_console(row.job)} {row.status}"
+            bar.update(task, completed=done, total=total, description=last)
 
+        try:
             result = run_batch(jobs, out, workers=workers, generator=generator, llm=llm, llm_base_url=llm_base_url,
                                seed=seed, render=render, force=force, progress=progress)
+        finally:
+            if bar.live.is_started:
+                bar.stop()
         console.print(_summary(result))
         for row in result.failed:
             console.print(f"[red]{for_console(row.job)}[/] failed: {for_console(row.error, None)}", highlight=False)
