@@ -58,6 +58,19 @@ def test_interaction_round_trip(interaction_window):
                                axis_angle_to_matrix(interaction_window.pose_body.reshape(120, 21, 3)), atol=TOL)
 
 
+def test_a_predicted_reflection_decodes_to_the_nearest_rotation(interaction_window):
+    """A predicted 3x3 block whose nearest orthogonal matrix is a reflection (det -1) decodes to
+    a proper rotation: the object track must never mirror the mesh."""
+    from hoigen.diffusion.models import block
+
+    x = interaction_features(interaction_window)
+    sl = block("interaction", "object_rotation")
+    x[:, sl] *= -1.0  # -R: det -1 for every frame
+    R = decode_interaction(x).object_rot
+    np.testing.assert_allclose(np.linalg.det(R), 1.0, atol=1e-6)
+    np.testing.assert_allclose(np.swapaxes(R, -1, -2) @ R, np.broadcast_to(np.eye(3), R.shape), atol=1e-6)
+
+
 def test_decoded_parameters_reproduce_the_joints_by_fk():
     from hoigen.body.skeleton import default_body
     from hoigen.data.sequence import Sequence
