@@ -43,6 +43,7 @@ class DiffusionGenerator:
         self.folders = {k: str(v) for k, v in (models or {}).items()}
         self._models: dict = {}
         self._step = 0
+        self.seconds: dict[str, float] = {}  # wall time per part, summed over the steps
         for name in self._needed():  # a missing or wrong checkpoint fails before any motion is made
             self._model(name)
 
@@ -90,8 +91,17 @@ class DiffusionGenerator:
         if path is None:
             path = task.approach_path if task.approach_path is not None else np.array([here, approach.stand_xy])
         path = np.concatenate([np.asarray(path, float).reshape(-1, 2), np.asarray(approach.stand_xy, float)[None]])
-        return walk(self._model("nav"), self.body, state, path, approach.stand_yaw, seed=self.seed + 1000 * self._step,
+        import time
+
+        t0 = time.perf_counter()
+        clip = walk(self._model("nav"), self.body, state, path, approach.stand_yaw, seed=self.seed + 1000 * self._step,
                     steps=self.steps)
+        self._add({"navigation": time.perf_counter() - t0})
+        return clip
+
+    def _add(self, seconds: dict) -> None:
+        for k, v in seconds.items():
+            self.seconds[k] = round(self.seconds.get(k, 0.0) + float(v), 3)
 
     def interact(self, state: Clip, task, approach):
         from hoigen.conventions import action_text, object_noun
@@ -113,10 +123,12 @@ class DiffusionGenerator:
                             route=lambda a, b: self.procedural._walk_path(a, b, task, carrying=True),
                             provider=self.provider, request=request)
         self._step += 1
+        self._add(out.seconds)
         return out
 
     def meta(self) -> dict:
         from hoigen.diffusion.api import model_folder
 
         return {"stages": self.stages, "grasp_provider": self.grasp_provider, "sampler": f"ddim{self.steps}",
-                "checkpoints": {k: str(model_folder(self.folders.get(k, k))) for k in self._needed()}}
+                "checkpoints": {k: str(model_folder(self.folders.get(k, k))) for k in self._needed()},
+                "stage_seconds": dict(self.seconds)}
