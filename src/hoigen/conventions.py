@@ -127,6 +127,7 @@ def hand_slice(side: str) -> slice:
 
 
 WRIST = {"left": JOINT_INDEX["left_wrist"], "right": JOINT_INDEX["right_wrist"]}
+SHOULDER = {"left": JOINT_INDEX["left_shoulder"], "right": JOINT_INDEX["right_shoulder"]}
 ANKLE = {"left": JOINT_INDEX["left_ankle"], "right": JOINT_INDEX["right_ankle"]}
 FOOT = {"left": JOINT_INDEX["left_foot"], "right": JOINT_INDEX["right_foot"]}  # toe-ball joint
 FOOT_JOINTS = (ANKLE["left"], ANKLE["right"], FOOT["left"], FOOT["right"])

@@ -24,7 +24,7 @@ SIDES = ("left", "right")
 CONTACT_ON = 0.5
 MIN_FOOT_RUN = 3  # frames: a shorter predicted foot contact is a flicker, not a step
 FOOT_BLEND_FRAMES = 4  # a planted foot eases into and out of its lock over this many frames
-JOIN_BLEND_FRAMES = 8  # a sampled clip eases out of the frame it starts at over this many frames
+JOIN_BLEND_FRAMES = 30  # a sampled clip's offset from the frame it starts at fades over this many frames
 
 
 def clip_sequence(body, clip: Clip, name: str = "clip", obj: tuple | None = None, text: str = "") -> Sequence:
@@ -72,6 +72,8 @@ def clean_labels(p: np.ndarray, min_run: int) -> np.ndarray:
 
 PLANTED_SPEED_MPS = 0.3  # an ankle moving slower than this (horizontally) may be planted
 PLANTED_HEIGHT_M = 0.03  # ... and no higher than this above a flat foot's ankle
+PLANT_SPREAD_M = 0.10  # a planted run whose ankle wanders further than this is a slide: made steps
+STEP_SWING_FRAMES = 8  # the swing of such a step
 
 
 def planted(body, clip: Clip, predicted: np.ndarray | None = None) -> np.ndarray:
@@ -88,8 +90,26 @@ def planted(body, clip: Clip, predicted: np.ndarray | None = None) -> np.ndarray
         on = (v < PLANTED_SPEED_MPS) & (a[:, 2] < flat + PLANTED_HEIGHT_M)
         if predicted is not None:
             on &= np.asarray(predicted)[:, k] > CONTACT_ON
-        out.append(clean_labels(on.astype(float), MIN_FOOT_RUN))
+        out.append(_steps(a[:, :2], clean_labels(on.astype(float), MIN_FOOT_RUN)))
     return np.stack(out, -1)
+
+
+def _steps(ankle_xy: np.ndarray, on: np.ndarray) -> np.ndarray:
+    """`on` (T,) with every run over which the ankle (T, 2) wanders further than PLANT_SPREAD_M
+    cut into steps: a piece ends where the ankle has left its first position by that much, a
+    swing of STEP_SWING_FRAMES follows, the next piece starts after it. A foot sliding slowly
+    (the model's way of stepping back) becomes a foot put down, lifted and put down again."""
+    out = np.zeros_like(on)
+    for s, e in runs(on):
+        a = s
+        while a < e:
+            d = np.linalg.norm(ankle_xy[a:e] - ankle_xy[a], axis=-1)
+            far = np.flatnonzero(d > PLANT_SPREAD_M)
+            b = a + int(far[0]) if len(far) else e
+            if b - a >= MIN_FOOT_RUN:
+                out[a:b] = True
+            a = b + STEP_SWING_FRAMES
+    return out
 
 
 def plant_feet(body, clip: Clip, feet_on: np.ndarray, keep_first: bool = True) -> Clip:
@@ -165,23 +185,224 @@ def smooth_path(clip: Clip, sigma: float = 1.5) -> Clip:
     if clip.num_frames < 3:
         return clip
     t = gaussian_filter1d(np.asarray(clip.trans, float), sigma, axis=0, mode="nearest")
-    w = np.clip(np.arange(clip.num_frames) / 4.0, 0.0, 1.0)[:, None]
-    t = clip.trans + w * (t - clip.trans)
+    t = t + _start_keep(clip.num_frames, sigma)[:, None] * (clip.trans[0] - t[0])
     return dataclasses.replace(clip, trans=t, objects=dict(clip.objects), phases=list(clip.phases))
 
 
-def join_start(clip: Clip, first: Clip, frames: int = JOIN_BLEND_FRAMES) -> Clip:
-    """`clip` eased out of `first`'s pose (one frame): frame 0 is `first`'s exactly and frame i
-    < `frames` is interpolated from it toward the clip's own frame i by smoothstep(i / frames)
-    (positions linearly, every joint rotation by slerp), so that a sampled window whose first
-    frames drift from its hard-masked first pose starts where the motion is without a jump."""
+def _start_keep(T: int, sigma: float) -> np.ndarray:
+    """(T,) how much of the offset between a clip's first frame and its smoothed first frame is
+    added back: 1 at frame 0, fading by smoothstep to 0 at 3 sigma, so that a smoothed clip
+    starts exactly where the clip did and curves into the smoothed motion without a jump."""
+    u = np.clip(np.arange(T) / max(3.0 * sigma, 1.0), 0.0, 1.0)
+    return 1.0 - u * u * (3 - 2 * u)
+
+
+def smooth_rotations(clip: Clip, sigma: float = 2.0) -> Clip:
+    """`clip` with every body joint's local rotation (root included) low-pass filtered over time
+    (Gaussian on unit quaternions kept on one hemisphere, `sigma` frames), easing in from the
+    first frame, which stays as it is: sampled windows jitter from frame to frame where the
+    corpus does not."""
+    from scipy.ndimage import gaussian_filter1d
+
+    from hoigen.geometry.rotations import (
+        axis_angle_to_quaternion,
+        quaternion_to_axis_angle,
+    )
+
     T = clip.num_frames
+    if T < 3:
+        return clip
+    aa = np.concatenate([clip.root_orient, clip.pose_body], -1).reshape(T, -1, 3)
+    q = np.asarray(axis_angle_to_quaternion(aa), float)
+    for t in range(1, T):  # q and -q are the same rotation: keep each on the side of the one before
+        q[t] *= np.where(np.sum(q[t] * q[t - 1], -1, keepdims=True) < 0.0, -1.0, 1.0)
+    qs = gaussian_filter1d(q, sigma, axis=0, mode="nearest")
+    qs /= np.linalg.norm(qs, axis=-1, keepdims=True)
+    Rs = axis_angle_to_matrix(np.asarray(quaternion_to_axis_angle(qs)))
+    delta = np.einsum("jab,jcb->jac", axis_angle_to_matrix(aa[0]), Rs[0])  # frame 0 times its smoothed self's inverse
+    keep = np.broadcast_to(_start_keep(T, sigma)[:, None], Rs.shape[:2])
+    Rs = slerp_matrices(np.broadcast_to(np.eye(3), Rs.shape), np.broadcast_to(delta, Rs.shape), keep) @ Rs
+    out = np.asarray(matrix_to_axis_angle(Rs)).reshape(T, -1)
+    return dataclasses.replace(clip, root_orient=out[:, :3], pose_body=out[:, 3:], objects=dict(clip.objects),
+                               phases=list(clip.phases))
+
+
+CALM_SPEED_MPS = 2.4  # a body joint faster than this (a person's head peaks near 2 m/s in a quick crouch) ...
+CALM_SIGMA_FRAMES = 5.0  # ... is smoothed this much more (Gaussian sigma, frames) ...
+CALM_REACH_FRAMES = 12  # ... over this many frames either side, easing in and out
+CALM_PASSES = 3
+
+
+def calm(body, clip: Clip) -> Clip:
+    """`clip` with its too-fast stretches slowed: where a body joint moves faster than
+    CALM_SPEED_MPS the pelvis path and every body rotation are blended toward a copy smoothed
+    with CALM_SIGMA_FRAMES (the blend weight rising to 1 over CALM_REACH_FRAMES around the fast
+    frames), again with twice the sigma where that was not enough, up to CALM_PASSES times. A
+    sampled window that drops into a crouch in a third of a second does it in two thirds; slow
+    motion is left as it is. The first frame never changes."""
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    from hoigen.procedural.posture import clip_fk
+
+    T = clip.num_frames
+    if T < 2 * CALM_REACH_FRAMES:
+        return clip
+    sigma = CALM_SIGMA_FRAMES
+    for _ in range(CALM_PASSES):
+        joints, _ = clip_fk(body, clip)
+        v = np.linalg.norm(np.diff(joints[:, :22], axis=0), axis=-1).max(1) * FPS  # (T-1,)
+        fast = np.concatenate([[False], v > CALM_SPEED_MPS])
+        if not fast.any():
+            break
+        m = maximum_filter1d(fast.astype(float), CALM_REACH_FRAMES + 1, mode="constant")
+        m = np.clip(gaussian_filter1d(m, CALM_REACH_FRAMES / 4.0, mode="constant") * 1.5, 0.0, 1.0)
+        m[0] = 0.0
+        heavy = smooth_rotations(smooth_path(clip, sigma), sigma)
+        clip = _blend(clip, heavy, m)
+        sigma *= 2.0
+    return clip
+
+
+OBJECT_CALM_MPS = 1.2  # a carried object faster than this ...
+OBJECT_CALM_RAD_S = 2.5  # ... or turning faster than this is smoothed more where it is
+
+
+def smooth_matrices(R: np.ndarray, sigma: float) -> np.ndarray:
+    """Rotations (T, ..., 3, 3) low-pass filtered over time: Gaussian (`sigma` frames) on unit
+    quaternions kept on one hemisphere, renormalized."""
+    from scipy.ndimage import gaussian_filter1d
+
+    from hoigen.geometry.rotations import matrix_to_quaternion, quaternion_to_matrix
+
+    q = np.asarray(matrix_to_quaternion(np.asarray(R, float)), float)
+    for t in range(1, len(q)):
+        q[t] *= np.where(np.sum(q[t] * q[t - 1], -1, keepdims=True) < 0.0, -1.0, 1.0)
+    q = gaussian_filter1d(q, sigma, axis=0, mode="nearest")
+    return np.asarray(quaternion_to_matrix(q / np.linalg.norm(q, axis=-1, keepdims=True)), float)
+
+
+def calm_object(t: np.ndarray, R: np.ndarray, sigma: float) -> tuple[np.ndarray, np.ndarray]:
+    """An object path (T, 3), (T, 3, 3) with its too-fast stretches (over OBJECT_CALM_MPS or
+    OBJECT_CALM_RAD_S) blended toward a copy smoothed with `sigma`, doubled each pass, up to
+    CALM_PASSES times (as `calm` does for the body); the first and last frames kept."""
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    T = len(t)
+    t, R = np.array(t, float), np.array(R, float)
+    if T < 2 * CALM_REACH_FRAMES:
+        return t, R
+    for _ in range(CALM_PASSES):
+        v = np.linalg.norm(np.diff(t, axis=0), axis=-1) * FPS
+        rel = np.einsum("tba,tbc->tac", R[:-1], R[1:])
+        w = np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)) * FPS
+        fast = np.concatenate([[False], (v > OBJECT_CALM_MPS) | (w > OBJECT_CALM_RAD_S)])
+        if not fast.any():
+            break
+        m = maximum_filter1d(fast.astype(float), CALM_REACH_FRAMES + 1, mode="constant")
+        m = np.clip(gaussian_filter1d(m, CALM_REACH_FRAMES / 4.0, mode="constant") * 1.5, 0.0, 1.0)
+        ends = _start_keep(T, sigma)
+        m *= (1.0 - ends) * (1.0 - ends[::-1])  # nothing at the first and last frames
+        ts = gaussian_filter1d(t, sigma, axis=0, mode="nearest")
+        Rs = smooth_matrices(R, sigma)
+        t = t + m[:, None] * (ts - t)
+        R = slerp_matrices(R, Rs, m)
+        sigma *= 2.0
+    return t, R
+
+
+def _blend(a: Clip, b: Clip, w: np.ndarray) -> Clip:
+    """Clip a blended toward b frame by frame with weight w (T,): pelvis linearly, every body
+    rotation (root included) by slerp; hands, contacts and objects a's."""
+    T = a.num_frames
+    rot = lambda c: axis_angle_to_matrix(np.concatenate([c.root_orient, c.pose_body], -1).reshape(T, -1, 3))
+    Ra, Rb = rot(a), rot(b)
+    R = slerp_matrices(Ra, Rb, np.broadcast_to(w[:, None], Ra.shape[:2]))
+    aa = np.asarray(matrix_to_axis_angle(R)).reshape(T, -1)
+    trans = a.trans + w[:, None] * (b.trans - a.trans)
+    return dataclasses.replace(a, trans=trans, root_orient=aa[:, :3], pose_body=aa[:, 3:], objects=dict(a.objects),
+                               phases=list(a.phases))
+
+
+def stand_up(clip: Clip, start: int) -> Clip:
+    """`clip` from frame `start` to its end eased back to the posture of its first frame (the
+    person as the walk brought them): pelvis height, the root's tilt about its own heading and
+    every body joint, weight rising smoothly to 1 at the last frame; the pelvis' floor position
+    and heading are the clip's own. After a put-down the models may stay in their crouch, and
+    the walk that follows would carry it on."""
+    T = clip.num_frames
+    if start >= T - 1:
+        return clip
+    Rr = axis_angle_to_matrix(np.asarray(clip.root_orient, float))
+    yaw = np.asarray(heading_yaw_from_root(Rr), float)
+    tilt0 = heading_rotation(yaw[0]).T @ Rr[0]
+    target = dataclasses.replace(clip, trans=np.array(clip.trans, float),
+                                 root_orient=np.asarray(matrix_to_axis_angle(heading_rotation(yaw) @ tilt0)),
+                                 pose_body=np.repeat(np.asarray(clip.pose_body[:1], float), T, 0))
+    target.trans[:, 2] = clip.trans[0, 2]
+    u = np.clip((np.arange(T) - start) / (T - 1 - start), 0.0, 1.0)
+    return _blend(clip, target, u * u * (3 - 2 * u))
+
+
+SPIKE_RAD_S = 12.0  # a joint turning faster than this for a frame or two is a spike (the bound is 15)
+SPIKE_REACH = 3  # frames on either side that a spike is bridged over
+
+
+def despike(clip: Clip, keep: np.ndarray | None = None) -> Clip:
+    """`clip` with every short burst of a joint turning faster than SPIKE_RAD_S (root, body and
+    finger joints) bridged: its local rotation over the burst and SPIKE_REACH frames on either
+    side slerped between the frames just outside. keep (T, 52) bool (root, 21 body joints, 30
+    finger joints): entries left as they are
+    (a held hand's arm). The first and last frames never change (they join other clips)."""
+    T = clip.num_frames
+    if T < 2 * SPIKE_REACH + 3:
+        return clip
+    aa = np.concatenate([clip.root_orient, clip.pose_body, clip.pose_hand], -1).reshape(T, -1, 3)
+    R = axis_angle_to_matrix(aa)
+    rel = np.einsum("tjba,tjbc->tjac", R[:-1], R[1:])
+    speed = np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)) * FPS  # (T-1, J)
+    out = R.copy()
+    changed = False
+    for j in range(R.shape[1]):
+        fast = np.zeros(T, bool)
+        fast[1:] |= speed[:, j] > SPIKE_RAD_S
+        for a, b in runs(fast):
+            lo, hi = max(a - SPIKE_REACH, 1), min(b + SPIKE_REACH, T - 1)
+            if hi - lo > 4 * SPIKE_REACH + 4 or (keep is not None and keep[lo:hi, j].any()):
+                continue  # a long fast stretch is motion, not a spike
+            u = (np.arange(lo, hi) - (lo - 1)) / (hi - (lo - 1))
+            out[lo:hi, j] = slerp_matrices(np.broadcast_to(R[lo - 1, j], (hi - lo, 3, 3)),
+                                           np.broadcast_to(R[hi, j], (hi - lo, 3, 3)), u)
+            changed = True
+    if not changed:
+        return clip
+    flat = np.asarray(matrix_to_axis_angle(out)).reshape(T, -1)
+    return dataclasses.replace(clip, root_orient=flat[:, :3], pose_body=flat[:, 3:66], pose_hand=flat[:, 66:],
+                               objects=dict(clip.objects), phases=list(clip.phases))
+
+
+def join_start(clip: Clip, first: Clip, frames: int = JOIN_BLEND_FRAMES) -> Clip:
+    """`clip` joined to `first`'s pose (one frame) without a jump: frame 0 becomes `first`'s
+    exactly, and the offset between it and the clip's own start (its frame 1, where the sampled
+    motion begins once the hard-masked frame 0 is left) fades out over `frames` frames by
+    smoothstep, positions linearly and every joint rotation by slerp (the paper's boundary
+    offset Ô_t = O_t + α_t Δ, supplement §B.3). A window whose first frames drift from its first
+    pose by dm thus reaches its own motion at about 1.5 dm / `frames` per frame more, never
+    more."""
+    T = clip.num_frames
+    if T < 2:
+        return clip
     u = np.clip(np.arange(T) / max(frames, 1), 0.0, 1.0)
-    w = u * u * (3 - 2 * u)  # 0 at frame 0, 1 from `frames` on
-    trans = first.trans[0] + w[:, None] * (clip.trans - first.trans[0])
+    keep = 1.0 - u * u * (3 - 2 * u)  # 1 at frame 0, 0 from `frames` on: how much offset is left
+    trans = clip.trans + keep[:, None] * (first.trans[0] - clip.trans[1])
     rot = lambda aa: axis_angle_to_matrix(np.asarray(aa, float).reshape(len(aa), -1, 3))
     R = rot(np.concatenate([clip.root_orient, clip.pose_body], -1))
-    R0 = np.broadcast_to(rot(np.concatenate([first.root_orient, first.pose_body], -1))[0], R.shape)
-    aa = matrix_to_axis_angle(slerp_matrices(R0, R, np.broadcast_to(w[:, None], R.shape[:2]))).reshape(T, -1)
+    R0 = rot(np.concatenate([first.root_orient, first.pose_body], -1))[0]
+    delta = np.einsum("jab,jcb->jac", R0, R[1])  # per joint: first's rotation times the clip's own start's inverse
+    eye = np.broadcast_to(np.eye(3), R.shape)
+    corr = slerp_matrices(eye, np.broadcast_to(delta, R.shape), np.broadcast_to(keep[:, None], R.shape[:2]))
+    out = corr @ R
+    out[0] = R0
+    trans[0] = first.trans[0]
+    aa = matrix_to_axis_angle(out).reshape(T, -1)
     return dataclasses.replace(clip, trans=trans, root_orient=aa[:, :3], pose_body=aa[:, 3:],
                                objects=dict(clip.objects), phases=list(clip.phases))

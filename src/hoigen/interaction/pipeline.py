@@ -32,19 +32,26 @@ import math
 import numpy as np
 
 from hoigen.clip import Clip, concat
-from hoigen.conventions import FPS, WINDOW_FRAMES, WRIST, hand_slice
+from hoigen.conventions import FPS, SHOULDER, WINDOW_FRAMES, WRIST, hand_slice
 from hoigen.geometry.interpolation import slerp_matrices
 from hoigen.geometry.rotations import axis_angle_to_matrix, heading_yaw_from_root, rot_z
 from hoigen.interaction.motion import (
+    MIN_FOOT_RUN,
     SIDES,
+    calm,
+    calm_object,
     clean_labels,
     clip_sequence,
+    despike,
     join_start,
     plant_feet,
     planted,
     runs,
     sequence_clip,
+    smooth_matrices,
     smooth_path,
+    smooth_rotations,
+    stand_up,
 )
 
 STAGES = ("cnet", "cnet+rnet", "full")
@@ -61,12 +68,21 @@ BELLY_OF_STATURE = 0.11  # the object's near face this far in front of the pelvi
 MIN_LIFT_M = 0.06
 MIN_CONTACT_FRAMES = 20
 SPAN_SLACK_FRAMES = 6  # the predicted contact may close this much earlier (twice as much later) than scripted
-HAND_BLEND_FRAMES = 16  # the wrists ease onto the grasp (and off it) over this many frames
-REACH_TOLERANCE_M = 0.002  # an arm ending further than this from its grasp moves the pelvis
-REACH_TRIES = 10
+HAND_BLEND_FRAMES = 24  # the wrists ease onto the grasp (and off it) over this many frames
+REACH_TOLERANCE_M = 0.001  # an arm ending further than this from its grasp moves the pelvis
+REACH_TRIES = 12
 SHIFT_EASE_FRAMES = 24  # the pelvis eases into (and out of) such a move over this many frames
+BOUNDARY_BLEND_FRAMES = 30  # frames over which the object's offset at a contact boundary is blended in
+MIN_PELVIS_OF_STATURE = 0.18  # a deep squat's pelvis height (0.31 m at 1.70 m): the post-processing never goes lower
 OBJECT_SMOOTH_FRAMES = 5.0  # Gaussian sigma of the refined object path (frames): a carry is slow
 FINGER_FRAMES = 31
+ARM_MIN_REACH = 0.6  # a held wrist at least this fraction of the arm's length from its shoulder
+POLE_SMOOTH_FRAMES = 6.0  # Gaussian sigma of the elbows' bending direction (frames)
+# The elbows bend out and back, and down as much as the hand is in front (ELBOW_DOWN times the
+# forward part of the shoulder-to-wrist direction): the arm hanging, its elbow points back; held
+# out in front, down and a little out. Only a hand held out sideways behind the body would be
+# along that direction.
+ELBOW_OUT, ELBOW_BACK, ELBOW_DOWN = 0.5, 0.6, 2.0
 
 
 @dataclasses.dataclass
@@ -78,6 +94,8 @@ class Script:
     windows: int
     grasp: int
     release: int
+    lifted: int
+    carried: int
     pelvis_xy: np.ndarray
     yaw: np.ndarray
     obj_t: np.ndarray
@@ -98,6 +116,7 @@ class InteractionMotion:
     grasp_style: str
     grasp: object = None
     reach_error_m: float = float("nan")  # the worst wrist-to-grasp distance left in contact
+    seconds: dict = dataclasses.field(default_factory=dict)  # wall time per part of the module
 
 
 def _smooth(u):
@@ -182,7 +201,7 @@ def make_script(body, state: Clip, grasp, start_t, start_yaw: float, goal_t, goa
     obj_R[put] = slerp_matrices(np.broadcast_to(c_R, (put.sum(), 3, 3)), np.broadcast_to(R1, (put.sum(), 3, 3)),
                                 b[put, 0])
     obj_t[f >= r], obj_R[f >= r] = goal_t, R1
-    return Script(K, int(g), int(r), xy, yaw, obj_t, obj_R)
+    return Script(K, int(g), int(r), int(lifted), int(carried), xy, yaw, obj_t, obj_R)
 
 
 # --- the models, window by window ----------------------------------------------------------------
@@ -399,22 +418,31 @@ def _gauss(x: np.ndarray, sigma: float) -> np.ndarray:
 def object_path(obj_t, obj_R, span, start, goal, mesh) -> tuple[np.ndarray, np.ndarray]:
     """The object's final path: still at `start` (t, R) before the contact span, at `goal` from its
     end; during contact the predicted path, smoothed, with the offsets at both ends blended in
-    (Ô_t = O_t + (1 - α_t) Δ_start + α_t Δ_goal, rotations likewise), and never below the floor."""
+    (Ô_t = O_t + α_t Δ_start + β_t Δ_goal, α falling from 1 to 0 over the first
+    BOUNDARY_BLEND_FRAMES of the span, β rising over its last; rotations likewise), and never
+    below the floor."""
     n = len(obj_t)
     a, b = span
     t = np.repeat(np.asarray(start[0], float)[None], n, 0)
     R = np.repeat(np.asarray(start[1], float)[None], n, 0)
     t[b:], R[b:] = goal[0], goal[1]
     pt = _gauss(np.asarray(obj_t[a:b], float), OBJECT_SMOOTH_FRAMES)
-    pR = np.asarray(obj_R[a:b], float)
+    pR = smooth_matrices(np.asarray(obj_R[a:b], float), OBJECT_SMOOTH_FRAMES)
     m = b - a
-    alpha = np.linspace(0.0, 1.0, m)[:, None]
+    # α_t: each end's offset is carried over BOUNDARY_BLEND_FRAMES inside the span and gone after
+    # it, so an offset at the release does not tilt the whole carry (a span ending before the
+    # predicted object reaches its goal would otherwise pull the carry down by half the gap).
+    k = np.arange(m)
+    ramp = max(1, min(BOUNDARY_BLEND_FRAMES, m // 3))
+    w0 = _smooth(1.0 - k / ramp)[:, None]
+    w1 = _smooth(1.0 - (m - 1 - k) / ramp)[:, None]
     d0, d1 = np.asarray(start[0]) - pt[0], np.asarray(goal[0]) - pt[-1]
-    t[a:b] = pt + (1 - alpha) * d0 + alpha * d1
-    c0 = np.asarray(start[1]) @ pR[0].T
-    c1 = np.asarray(goal[1]) @ pR[-1].T
-    corr = slerp_matrices(np.broadcast_to(c0, (m, 3, 3)), np.broadcast_to(c1, (m, 3, 3)), alpha[:, 0])
-    R[a:b] = corr @ pR
+    t[a:b] = pt + w0 * d0 + w1 * d1
+    I = np.broadcast_to(np.eye(3), (m, 3, 3))
+    c0 = slerp_matrices(I, np.broadcast_to(np.asarray(start[1]) @ pR[0].T, (m, 3, 3)), w0[:, 0])
+    c1 = slerp_matrices(I, np.broadcast_to(np.asarray(goal[1]) @ pR[-1].T, (m, 3, 3)), w1[:, 0])
+    R[a:b] = c1 @ c0 @ pR
+    t[a:b], R[a:b] = calm_object(t[a:b], R[a:b], OBJECT_SMOOTH_FRAMES)
     if mesh is not None:
         v = np.asarray(mesh.vertices, float)
         low = np.einsum("tij,vj->tvi", R[a:b], v)[..., 2].min(1) + t[a:b, 2]
@@ -424,23 +452,31 @@ def object_path(obj_t, obj_R, span, start, goal, mesh) -> tuple[np.ndarray, np.n
 
 def reach_arms(body, trans, root_orient, pose_body, pose_hand, targets: dict) -> np.ndarray:
     """pose_body (T, 63) with each arm of `targets` (side -> wrist position (T, 3), global
-    rotation (T, 3, 3)) reaching it by two-bone IK, the elbow bending the way it bends in the
-    given pose (its direction from the shoulder-wrist line, smoothed over time), the wrist turned
-    to the target rotation. Frame by frame in closed form, so it cannot flip between frames the
-    way an iterative solve can."""
+    rotation (T, 3, 3)) reaching it by two-bone IK, the elbow bending out, back and (for a hand
+    in front) down in the body's heading frame (ELBOW_OUT, ELBOW_BACK, ELBOW_DOWN), smoothed over
+    time: a direction far from the shoulder-wrist line wherever a hand can be held, so the elbow
+    cannot swing over from one frame to the next (the sampled arm's own bend is no guide: the
+    grasp puts the wrist elsewhere). The wrist turned to the target
+    rotation. Frame by frame in closed form, so it cannot flip between frames the way an
+    iterative solve can."""
     from hoigen.body.ik import limb_ik
     from hoigen.conventions import JOINT_INDEX
     from hoigen.geometry.rotations import matrix_to_axis_angle
 
     pose = np.array(pose_body, float)
+    yaw = np.unwrap(np.asarray(heading_yaw_from_root(axis_angle_to_matrix(np.asarray(root_orient, float))), float))
+    fwd = np.stack([-np.sin(yaw), np.cos(yaw), np.zeros_like(yaw)], -1)
+    left = np.stack([-np.cos(yaw), -np.sin(yaw), np.zeros_like(yaw)], -1)
+    joints, _ = body.fk(trans, root_orient, pose, pose_hand)
     for side, (p, Rw) in targets.items():
         sh, el, wr = (JOINT_INDEX[f"{side}_{n}"] for n in ("shoulder", "elbow", "wrist"))
-        joints, _ = body.fk(trans, root_orient, pose, pose_hand)
-        pole = joints[:, el] - 0.5 * (joints[:, sh] + joints[:, wr])
-        out = np.array([1.0 if side == "left" else -1.0, 0.0, 0.0])  # a fallback: elbow down and out
-        weak = np.linalg.norm(pole, axis=-1) < 0.02
-        pole[weak] = np.array([0.0, 0.0, -1.0]) + 0.3 * out
-        pole = _gauss(pole / np.linalg.norm(pole, axis=-1, keepdims=True), 3.0)
+        out = left if side == "left" else -left
+        u = np.asarray(p, float) - joints[:, sh]
+        u = u / np.maximum(np.linalg.norm(u, axis=-1, keepdims=True), 1e-6)
+        down = np.clip(np.sum(u * fwd, -1, keepdims=True), 0.0, None) * ELBOW_DOWN
+        pole = ELBOW_OUT * out - ELBOW_BACK * fwd + down * np.array([0.0, 0.0, -1.0])
+        pole = pole - np.sum(pole * u, -1, keepdims=True) * u
+        pole = _gauss(pole / np.maximum(np.linalg.norm(pole, axis=-1, keepdims=True), 1e-6), POLE_SMOOTH_FRAMES)
         pose = np.asarray(limb_ik(body, f"{side}_arm", trans, root_orient, pose, p, pole, pose_hand=pose_hand,
                                   keep_end_orientation=False))
         _, G = body.fk(trans, root_orient, pose, pose_hand)
@@ -449,11 +485,30 @@ def reach_arms(body, trans, root_orient, pose_body, pose_hand, targets: dict) ->
     return pose
 
 
+def _too_close(body, d: np.ndarray) -> np.ndarray:
+    """(F, 3) how far the shoulder must move away from a wrist target at `d` (F, 3, from the
+    shoulder) for the arm to hold it without folding shut: to ARM_MIN_REACH of the arm's length."""
+    from hoigen.conventions import JOINT_INDEX
+
+    off = np.asarray(body.rest_offsets, float)
+    arm = np.linalg.norm(off[JOINT_INDEX["right_elbow"]]) + np.linalg.norm(off[JOINT_INDEX["right_wrist"]])
+    r = np.linalg.norm(d, axis=-1, keepdims=True)
+    return -np.maximum(ARM_MIN_REACH * arm - r, 0.0) * d / np.maximum(r, 1e-6)
+
+
+def _at_least(z: np.ndarray, floor: float) -> np.ndarray:
+    """z (T,) raised to `floor` wherever it is below, the raise smoothed over time so that it
+    eases in and out rather than clipping."""
+    return np.maximum(z + _gauss(np.maximum(floor - z, 0.0), 3.0), floor)
+
+
 def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, float]:
     """The arms of the grasping hands reaching the grasp on the object during the contact span
     (reach_arms), eased onto it and off it over HAND_BLEND_FRAMES. Where an arm cannot reach, the
-    pelvis moves toward the grasp by what the arms miss (smoothed, eased in over the reach and out
-    after the release) and the arms reach again, up to REACH_TRIES times. Returns the clip and
+    pelvis moves toward the grasp by what the arms miss (and away from it where an arm would have
+    to fold shut, ARM_MIN_REACH; smoothed, eased in over the reach and out after the release) and
+    the arms reach again, up to REACH_TRIES times; the pelvis never below a deep squat
+    (MIN_PELVIS_OF_STATURE, the models' own deeper crouches raised to it too). Returns the clip and
     the worst remaining wrist error in contact (metres)."""
     n = clip.num_frames
     a, b = span
@@ -471,6 +526,8 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     trans = np.array(clip.trans, float)
     held = (f >= a) & (f < b)
     ro, pb, ph = clip.root_orient[lo:hi], clip.pose_body[lo:hi], clip.pose_hand[lo:hi]
+    zmin = MIN_PELVIS_OF_STATURE * body.height_m
+    trans[:, 2] = _at_least(trans[:, 2], zmin)  # the models' deepest crouches, raised to a squat
     shift = np.zeros((n, 3))
     worst = 0.0
     for attempt in range(REACH_TRIES):
@@ -480,7 +537,8 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
                           slerp_matrices(G[:, WRIST[side]], Rw, w)) for side, (p, Rw) in wants.items()}
         pose = reach_arms(body, tr, ro, pb, ph, targets)
         joints2, _ = body.fk(tr, ro, pose, ph)
-        miss = np.stack([targets[s][0] - joints2[:, WRIST[s]] for s in wants]).mean(0)  # (F, 3)
+        miss = np.stack([targets[s][0] - joints2[:, WRIST[s]] + _too_close(body, targets[s][0] - joints2[:, SHOULDER[s]])
+                         for s in wants]).mean(0)  # (F, 3)
         worst = float(np.linalg.norm(miss[held], axis=-1).max()) if held.any() else 0.0
         if worst <= REACH_TOLERANCE_M or attempt == REACH_TRIES - 1:
             break
@@ -490,7 +548,8 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
         need[f[held]] = 1.15 * miss[held]
         need[:a] = need[a]
         need[b:] = need[b - 1]
-        shift += _gauss(need, 1.5) * ws[:, None]
+        shift += _gauss(need, 2.5) * ws[:, None]
+        shift[:, 2] = _at_least(trans[:, 2] + shift[:, 2], zmin) - trans[:, 2]  # no lower than a squat
     trans += shift
     pb = np.array(clip.pose_body, float)
     pb[lo:hi] = pose
@@ -564,39 +623,90 @@ def interact(models: Models, body, state: Clip, name: str, mesh, grasp, start_t,
     average wrist poses in contact, kept when it succeeds."""
     if stages not in STAGES:
         raise ValueError(f"stages must be one of {', '.join(STAGES)}, not {stages!r}")
+    import time
+
+    seconds: dict[str, float] = {}
+    clock = [time.perf_counter()]
+
+    def tick(name: str) -> None:
+        now = time.perf_counter()
+        seconds[name] = round(seconds.get(name, 0.0) + now - clock[0], 3)
+        clock[0] = now
+
     script = make_script(body, state, grasp, start_t, start_yaw, goal_t, goal_yaw, mesh, route)
     emb = _text_embedding(text)
+    tick("script")
     clip, t, R, labels = sample_coarse(models, body, state, script, mesh, emb, seed)
+    tick("coarse")
     start = (script.obj_t[0], script.obj_R[0])
     goal = (script.obj_t[-1], script.obj_R[-1])
-    if stages == "cnet":
-        span = contact_span(labels, grasp.sides, script)
-        t[-1], R[-1] = goal
-        clip.objects[name] = (t, R)
-        clip.contacts[:, :2] = 0.0
-        for k, side in enumerate(SIDES):
-            if side in grasp.sides:
-                clip.contacts[span[0]:span[1], k] = 1.0
-        return InteractionMotion(clip, {s: span for s in grasp.sides}, grasp.style, grasp)
     span = contact_span(labels, grasp.sides, script)
+    if stages == "cnet":
+        t[-1], R[-1] = goal
+        # CoarseNet's own foot labels, as labels (its feet are not planted in this ablation).
+        for k in (2, 3):
+            clip.contacts[:, k] = clean_labels(clip.contacts[:, k], MIN_FOOT_RUN)
+        _label(clip, grasp, span, name, t, R, script)
+        return InteractionMotion(clip, {s: span for s in grasp.sides}, grasp.style, grasp, seconds=seconds)
     if provider is not None and request is not None:
         grasp = _optimized(body, grasp, provider, request, mean_wrists(body, clip, t, R, span, grasp.sides))
+    tick("grasp")
     clip, t, R = sample_refine(models, body, state, script, mesh, emb, seed, span, grasp, (t, R))
+    tick("refine")
     t, R = object_path(t, R, span, start, goal, mesh)
-    clip = smooth_path(clip)
-    feet = planted(body, clip)
+    clip = stand_up(calm(body, despike(smooth_rotations(smooth_path(clip)))), span[1])
     clip, miss = attach_hands(body, clip, grasp, t, R, span)
+    feet = planted(body, clip)  # where the feet rest once the pelvis has moved for the hands
     clip = plant_feet(body, clip, feet)
+    tick("post")
     clip.pose_hand = finger_track(models, body, clip, grasp, t, R, span, mesh, seed, learned=stages == "full")
+    # The last pass bridges what IK and the finger track left (a knee or free arm flipping); the
+    # feet are planted again on what it made, so none ends below the floor.
+    clip = plant_feet(body, despike(clip, _settled(clip.num_frames, grasp.sides, span)), feet)
+    tick("finger")
+    _label(clip, grasp, span, name, t, R, script)
+    return InteractionMotion(clip, {s: span for s in grasp.sides}, grasp.style, grasp, miss, seconds)
+
+
+def _settled(n: int, sides, span) -> np.ndarray:
+    """(n, 52) True (columns: root, the 21 body joints, the 30 finger joints, as despike reads a
+    clip) for what the last despiking pass must leave alone: the root (the pelvis path was
+    settled before the hands were attached), and while they hold the object the holding arms
+    (collar to wrist) and their fingers."""
+    from hoigen.conventions import JOINT_INDEX, hand_slice
+
+    keep = np.zeros((n, 52), bool)
+    keep[:, 0] = True
+    for side in sides:
+        sl = hand_slice(side)
+        a, b = span
+        keep[a:b, 22 + sl.start // 3:22 + sl.stop // 3] = True
+        for part in ("collar", "shoulder", "elbow", "wrist"):
+            keep[a:b, JOINT_INDEX[f"{side}_{part}"]] = True
+    return keep
+
+
+def _label(clip: Clip, grasp, span, name: str, t, R, script: Script) -> None:
+    """Set the clip's object track, hand contact labels (the span) and named phases in place."""
     clip.contacts[:, :2] = 0.0
     for k, side in enumerate(SIDES):
         if side in grasp.sides:
             clip.contacts[span[0]:span[1], k] = 1.0
     clip.objects[name] = (t, R)
-    clip.phases = [{"name": "reach", "start": 0, "end": span[0] + 1},
-                   {"name": "hold", "start": span[0], "end": span[1]},
-                   {"name": "release", "start": span[1] - 1, "end": clip.num_frames}]
-    return InteractionMotion(clip, {s: span for s in grasp.sides}, grasp.style, grasp, miss)
+    clip.phases = phases(script, span, clip.num_frames)
+
+
+def phases(script: Script, span, n: int) -> list[dict]:
+    """The named parts of the clip (the procedural generator's names: reach, lift, carry,
+    put_down, release), consecutive parts sharing their boundary frame: the hands close on the
+    last frame of the reach and open on the last frame of the put-down (the contact span); lift
+    and carry end where the script's do, kept inside the span."""
+    a, b = span
+    lifted = int(np.clip(script.lifted, a + 1, b - 3))
+    carried = int(np.clip(script.carried, lifted + 1, b - 2))
+    bounds = [("reach", 0, a + 1), ("lift", a, lifted + 1), ("carry", lifted, carried + 1),
+              ("put_down", carried, b), ("release", b - 1, n)]
+    return [{"name": k, "start": int(s), "end": int(e)} for k, s, e in bounds]
 
 
 def _optimized(body, grasp, provider, request, starts):

@@ -14,11 +14,14 @@ from hoigen.clip import Clip, concat
 from hoigen.conventions import FPS, WINDOW_FRAMES, yaw_of_vector
 from hoigen.interaction.motion import (
     clip_sequence,
+    calm,
+    despike,
     join_start,
     plant_feet,
     planted,
     sequence_clip,
     smooth_path,
+    smooth_rotations,
 )
 
 WALK_SPEED_MPS = 1.0
@@ -127,6 +130,6 @@ def walk(model, body, state: Clip, path: np.ndarray, end_yaw: float, seed: int =
         x = model.sample(known, steps=steps, seed=seed + k)[0]
         world = to_world(F.decode_navigation(x), frame)
         clips.append(join_start(sequence_clip(world, first.pose_hand[0]), first))
-    clip = smooth_path(concat(clips))
+    clip = calm(body, despike(smooth_rotations(smooth_path(concat(clips)))))
     feet = planted(body, clip, clip.contacts[:, 2:4])
     return plant_feet(body, clip, feet)
