@@ -19,7 +19,7 @@ $(STAMP): pyproject.toml | $(BIN)/python
 	touch $@
 
 $(STAMP_DEV): pyproject.toml | $(BIN)/python
-	$(BIN)/pip install -q -e '.[dev,physics]'
+	$(BIN)/pip install -q -e '.[dev,physics,ray]'
 	touch $(STAMP) $@
 
 venv: $(STAMP)
