@@ -1,6 +1,7 @@
 """`hoigen batch`: many (scene, instruction) jobs from a JSONL file, one run folder each made by
-hoigen.run.run_pipeline, optionally in parallel worker processes. A failed job is recorded and
-never stops the others; DIR/batch.json holds one row per job (status, seconds, bounds met).
+hoigen.run.run_pipeline, optionally in parallel worker processes or as tasks on a Ray cluster
+(hoigen.batch_ray). A failed job is recorded and never stops the others; DIR/batch.json holds one
+row per job (status, seconds, bounds met).
 
 Every job is checked before any runs. A job whose recorded row still describes its run folder
 (same inputs, same motion.npz) is skipped at once; any other job goes through run_pipeline,
@@ -9,6 +10,7 @@ which itself skips the stages whose inputs did not change.
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import json
 import os
@@ -20,7 +22,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 from dataclasses import asdict, dataclass, field, fields, replace
 from pathlib import Path
 
-from hoigen import __version__
+from hoigen import __version__, batch_ray
 from hoigen.conventions import BATCH_FILE, MAX_SEED, MOTION_FILE, RUN_MANIFEST
 from hoigen.errors import HoigenError
 from hoigen.io import jsontext
@@ -97,12 +99,14 @@ class JobRow:
 
 @dataclass
 class BatchResult:
-    """What run_batch did: one row per job in the jobs file's order, and the batch.json written."""
+    """What run_batch did: one row per job in the jobs file's order, the batch.json written, and
+    where the jobs ran ("this process", "2 worker processes", "Ray cluster at …")."""
 
     out_dir: Path
     rows: list[JobRow]
     path: Path
     seconds: float
+    ran_on: str = "this process"
 
     @property
     def failed(self) -> list[JobRow]:
@@ -386,7 +390,8 @@ def run_batch(
     jobs_file: str | os.PathLike,
     out_dir: str | os.PathLike,
     *,
-    workers: int = 1,
+    workers: int | None = None,
+    ray: str | None = None,
     generator: str = "procedural",
     llm: str = "offline",
     llm_base_url: str | None = None,
@@ -396,21 +401,36 @@ def run_batch(
     progress: Callable[[JobRow | None, int, int], None] | None = None,
 ) -> BatchResult:
     """Run every job of `jobs_file` into out_dir/NAME and write out_dir/batch.json (after each
-    job, so an interrupted batch resumes). generator / llm / seed: defaults of jobs without their
-    own; llm_base_url: the server of openai:MODEL jobs; force: redo every job. progress(row,
-    done, total) is called with row None once the jobs are checked, then as each job ends. Bad
-    jobs or options raise HoigenError before anything is written; a job's failure is only its row's."""
+    job, so an interrupted batch resumes). workers: jobs at once in worker processes (default 1);
+    ray: "auto" or a head's HOST:PORT to run each job as a task on that Ray cluster instead, at most
+    `workers` at once when given (else as many as its CPUs). generator / llm / seed: defaults of
+    jobs without their own; llm_base_url: the server of openai:MODEL jobs; force: redo every job.
+    progress(row, done, total) is called with row None once the jobs are checked (and the cluster
+    connected), then as each job ends. Bad jobs or options, a missing ray package or an unreachable
+    cluster raise HoigenError before anything is written; a job's failure is only its row's."""
     from hoigen.io.atomic import check_out_dir, check_writable, make_out_dir
 
     t0 = time.perf_counter()
-    if workers < 1:
+    if workers is not None and workers < 1:
         raise HoigenError(f"--workers must be at least 1, got {workers}.")
+    if ray is not None:
+        ray = batch_ray.check_ray_option(ray)
     jobs_file = Path(jobs_file)
     jobs = read_jobs(jobs_file, seed=seed, generator=generator, llm=llm, llm_base_url=llm_base_url)
     out_dir = check_out_dir(out_dir)
     batch_path = check_writable(out_dir / BATCH_FILE, force=True)
     recorded = {} if force else _recorded_rows(batch_path)
-    make_out_dir(out_dir)
+    with batch_ray.connect(ray) if ray is not None else contextlib.nullcontext() as cluster:
+        make_out_dir(out_dir)
+        return _run_jobs(jobs, jobs_file, out_dir, batch_path, recorded, RunOptions(render, force, llm_base_url),
+                         workers, cluster, progress, t0)
+
+
+def _run_jobs(jobs: list[Job], jobs_file: Path, out_dir: Path, batch_path: Path, recorded: dict[str, JobRow],
+              options: RunOptions, workers: int | None, cluster, progress, t0: float) -> BatchResult:
+    """run_batch once everything is checked and out_dir exists: skip the jobs still done, run the
+    others here, in worker processes or on the Ray `cluster`, and record each row as it comes."""
+    render = options.render
     rows: dict[str, JobRow] = {}
     todo = []
     for job in jobs:
@@ -430,6 +450,14 @@ def run_batch(
         progress(None, 0, len(jobs))
     for row in [rows[j.name] for j in jobs if j.name in rows]:
         record(row)
-    for row in _execute(todo, out_dir, RunOptions(render, force, llm_base_url), workers):
-        record(row)
-    return BatchResult(out_dir, [rows[j.name] for j in jobs], batch_path, time.perf_counter() - t0)
+    if cluster is not None:
+        ran_on = cluster.describe() + (f", at most {workers} task{'s' * (workers != 1)} at once" if workers else "")
+        finished = batch_ray.execute(todo, out_dir.resolve(), options, cluster, workers)
+    else:
+        workers = workers or 1
+        ran_on = "this process" if workers == 1 or len(todo) <= 1 else f"{min(workers, len(todo))} worker processes"
+        finished = _execute(todo, out_dir, options, workers)
+    with contextlib.closing(finished):  # an interrupted batch stops its workers or tasks at once
+        for row in finished:
+            record(row)
+    return BatchResult(out_dir, [rows[j.name] for j in jobs], batch_path, time.perf_counter() - t0, ran_on)

@@ -33,7 +33,12 @@ def register(app: typer.Typer) -> None:
         jobs: Path = typer.Argument(..., help="JSONL file: one {\"scene\", \"instruction\"[, \"name\", \"seed\", "
                                               "\"generator\", \"llm\"]} object per line."),
         out: Path = typer.Option(..., "--out", help="Batch folder: one run folder per job and batch.json."),
-        workers: int = typer.Option(1, "--workers", min=1, help="Jobs run at once, each in its own process."),
+        workers: int = typer.Option(None, "--workers", min=1, help="Jobs run at once, each in its own process "
+                                    "(default 1); with --ray, the most tasks at once (default: the cluster's CPUs)."),
+        ray: str = typer.Option(None, "--ray", metavar="auto|ADDRESS",
+                                help="Run each job as a task on a Ray cluster: auto (RAY_ADDRESS, or the cluster "
+                                     "`ray start` began on this machine) or the head's HOST:PORT. --out must be "
+                                     "on a file system every node shares. Needs pip install 'hoigen\\[ray]'."),
         generator: str = typer.Option("procedural", "--generator", help="Motion generator of jobs without one."),
         llm: str = typer.Option("offline", "--llm", help="Planner of jobs without one: offline | openai:MODEL | "
                                                          "replay:FILE"),
@@ -65,7 +70,7 @@ def register(app: typer.Typer) -> None:
             bar.update(task, completed=done, total=total, description=last)
 
         try:
-            result = run_batch(jobs, out, workers=workers, generator=generator, llm=llm, llm_base_url=llm_base_url,
+            result = run_batch(jobs, out, workers=workers, ray=ray, generator=generator, llm=llm, llm_base_url=llm_base_url,
                                seed=seed, render=render, force=force, progress=progress)
         finally:
             if bar.live.is_started:
@@ -73,6 +78,6 @@ def register(app: typer.Typer) -> None:
         console.print(_summary(result))
         for row in result.failed:
             console.print(f"[red]{for_console(row.job)}[/] failed: {for_console(row.error, None)}", highlight=False)
-        console.print(f"wrote {for_console(result.path)}", highlight=False)
+        console.print(f"ran on {for_console(result.ran_on)}; wrote {for_console(result.path)}", highlight=False)
         if result.failed:
             raise typer.Exit(1)
