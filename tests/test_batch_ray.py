@@ -51,9 +51,10 @@ def _free_port() -> int:
 
 
 @pytest.fixture(scope="module")
-def head():
-    """HOST:PORT of a Ray head with 2 CPUs, started by `ray start --head --block` for this module
-    and stopped by SIGTERM to that process (which stops the processes it started)."""
+def head_process():
+    """(process, log file, port) of a Ray head with 2 CPUs, `ray start --head --block` started for
+    this module (it boots while the local reference runs) and stopped by SIGTERM to that process,
+    which stops the processes it started."""
     temp_dir = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: Ray's socket paths must fit 107 bytes
     log_path = Path(temp_dir) / "head.log"
     port = _free_port()
@@ -63,12 +64,7 @@ def head():
     with open(log_path, "w") as log:
         proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
-        deadline = time.monotonic() + HEAD_START_TIMEOUT_S
-        while "Ray runtime started" not in log_path.read_text():
-            assert proc.poll() is None, f"ray start exited: {log_path.read_text()[-2000:]}"
-            assert time.monotonic() < deadline, f"ray start took over {HEAD_START_TIMEOUT_S} s"
-            time.sleep(0.2)
-        yield f"127.0.0.1:{port}"
+        yield proc, log_path, port
     finally:
         proc.send_signal(signal.SIGTERM)
         try:
@@ -80,7 +76,19 @@ def head():
 
 
 @pytest.fixture(scope="module")
-def local(tmp_path_factory):
+def head(head_process):
+    """HOST:PORT of the head of head_process, once it has started."""
+    proc, log_path, port = head_process
+    deadline = time.monotonic() + HEAD_START_TIMEOUT_S
+    while "Ray runtime started" not in log_path.read_text():
+        assert proc.poll() is None, f"ray start exited: {log_path.read_text()[-2000:]}"
+        assert time.monotonic() < deadline, f"ray start took over {HEAD_START_TIMEOUT_S} s"
+        time.sleep(0.2)
+    return f"127.0.0.1:{port}"
+
+
+@pytest.fixture(scope="module")
+def local(head_process, tmp_path_factory):
     """LAMP run by the local path (this process), the reference of the Ray run."""
     from hoigen.batch import run_batch
 
@@ -102,7 +110,7 @@ def on_ray(head, tmp_path_factory):
     return jobs, folder / "out", code, printed.getvalue()
 
 
-def test_ray_tasks_make_the_local_runs_and_record_the_failure(on_ray, local):
+def test_ray_tasks_make_the_local_runs_and_record_the_failure(local, on_ray):
     import ray
 
     jobs, out, code, printed = on_ray
