@@ -18,6 +18,7 @@ from rsl_rl.algorithms import PPO
 from hoigen.errors import HoigenError
 from hoigen.io.atomic import atomic_path, write_text
 from hoigen.physics.constants import PPOConfig
+from hoigen.physics.reward import MAX_REWARD
 
 CHECKPOINT_WEIGHTS = "policy.safetensors"
 CHECKPOINT_STATE = "policy.json"
@@ -65,15 +66,31 @@ def train_config(cfg: PPOConfig, num_envs: int) -> dict:
 ACTOR_OUTPUT_INIT_SCALE = 0.01
 
 
+def initial_value(cfg: PPOConfig) -> float:
+    """The critic's starting output: the return of tracking perfectly, MAX_REWARD / (1 - gamma)
+    (21 at the paper's gamma 0.95), the scale of the returns. The untrained policy's mean is the
+    PD-only baseline, which earns near MAX_REWARD per step on a reference it can follow, its
+    exploration noise somewhat less. A critic starting at 0 is off by the whole return at first,
+    and until it catches up the advantages measure its error (how many steps are left in the
+    rollout buffer) rather than the actions."""
+    return MAX_REWARD / (1.0 - cfg.gamma)
+
+
+def _output_layer(model) -> torch.nn.Linear:
+    return [m for m in model.mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
+
+
 def make_algorithm(env, cfg: PPOConfig) -> DualLrPPO:
-    """The PPO algorithm (actor, critic, rollout storage) for `env`."""
+    """The PPO algorithm (actor, critic, rollout storage) for `env`; the actor starts near a zero
+    residual (ACTOR_OUTPUT_INIT_SCALE), the critic at initial_value(cfg)."""
     with contextlib.redirect_stdout(io.StringIO()):  # rsl_rl prints the networks
         alg = DualLrPPO.construct_algorithm(env.get_observations(), env, train_config(cfg, env.num_envs),
                                             str(env.device))
-    last = [m for m in alg.actor.mlp.modules() if isinstance(m, torch.nn.Linear)][-1]
     with torch.no_grad():
+        last = _output_layer(alg.actor)
         last.weight.mul_(ACTOR_OUTPUT_INIT_SCALE)
         last.bias.zero_()
+        _output_layer(alg.critic).bias.fill_(initial_value(cfg))
     return alg
 
 

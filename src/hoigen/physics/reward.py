@@ -16,6 +16,9 @@ from hoigen.physics.constants import (
     REWARD_HAND_WEIGHT,
 )
 
+# The most one control step can earn (every term at 1): 1.05.
+MAX_REWARD = REWARD_BODY_WEIGHT + REWARD_HAND_WEIGHT + REWARD_ENERGY_WEIGHT
+
 
 def rotation_error(R_sim: torch.Tensor, R_ref: torch.Tensor) -> torch.Tensor:
     """Angle (...) in radians of the rotation between R_sim and R_ref (..., 3, 3)."""
