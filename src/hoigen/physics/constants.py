@@ -154,3 +154,7 @@ class PPOConfig:
     init_std: float = 0.2  # initial action noise (in units of ACTION_SCALE_RAD)
     hidden_dims: tuple[int, ...] = (1024, 512)
     max_grad_norm: float = 1.0
+    # rsl_rl's clipped value loss (its default) stops the critic's prediction 0.2 (the policy's
+    # clip, in return units) from its rollout value each iteration. Our returns are ~17-21
+    # (rewards up to 1.05 per step, gamma 0.95), so that is ~1 % of their scale; off.
+    clip_value_loss: bool = False

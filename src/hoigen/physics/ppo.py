@@ -51,6 +51,7 @@ def train_config(cfg: PPOConfig, num_envs: int) -> dict:
             "gamma": cfg.gamma, "lam": cfg.lam, "clip_param": cfg.clip, "num_learning_epochs": cfg.epochs,
             "num_mini_batches": max(1, samples // cfg.batch_size), "entropy_coef": cfg.entropy_coef,
             "max_grad_norm": cfg.max_grad_norm, "desired_kl": None,
+            "use_clipped_value_loss": cfg.clip_value_loss,
         },
         "actor": {"class_name": "MLPModel", "hidden_dims": list(cfg.hidden_dims), "activation": "elu",
                   "obs_normalization": True,
