@@ -15,9 +15,19 @@ from hoigen.physics.ppo import (
     policy_from_checkpoint,
     train,
 )
+from hoigen.physics.reward import MAX_REWARD
 
 SMOKE = replace(PPOConfig(), actor_lr=1e-3, critic_lr=1e-3, hidden_dims=(64, 64), batch_size=64)
 ITERATIONS = 4
+
+# The smoke run on CPU: 32 envs x 16 steps (512 samples, 2 minibatches of the paper's 256) per
+# iteration, 10 Adam steps; the paper's rates (actor 5e-6) are for 2048 envs, 64 minibatches x 5
+# epochs per iteration, and thousands of iterations.
+SMOKE_RUN = replace(PPOConfig(), actor_lr=3e-4, critic_lr=1e-3, hidden_dims=(64, 64), steps_per_env=16)
+SMOKE_RUN_ENVS = 32
+SMOKE_RUN_ITERATIONS = 30
+EVAL_ROLLOUTS = 64
+REWARD_MARGIN = 0.015
 
 
 def test_separate_actor_and_critic_learning_rates(tracking_setup):
@@ -69,7 +79,7 @@ def test_training_checkpoints_and_resumes(tracking_setup, tmp_path):
     alg, state = train(env, SMOKE, ITERATIONS, tmp_path, save_every=2,
                        progress=lambda done, total, stats: seen.append((done, total)))
     assert seen[-1] == (ITERATIONS, ITERATIONS)
-    assert all(0 < h["mean_reward"] <= 1.05 and h["mean_episode_length"] > 0 for h in state["history"])
+    assert all(0 < h["mean_reward"] <= MAX_REWARD and h["mean_episode_length"] > 0 for h in state["history"])
     assert (tmp_path / "policy.safetensors").is_file() and (tmp_path / "policy.json").is_file()
     assert not list(tmp_path.glob("*.pt"))  # no pickles
 
@@ -120,3 +130,44 @@ def test_a_time_limit_stops_training_after_the_iteration_that_passes_it(tracking
     env = TrackingEnv(tracking_setup.humanoid, tracking_setup.reference, 2, threads=1, seed=0)
     _, state = train(env, SMOKE, 50, tmp_path, time_limit_s=0.0)
     assert state["iteration"] == 1 and load_checkpoint(tmp_path, make_algorithm(env, SMOKE))["iteration"] == 1
+
+
+def stochastic_reward(setup, alg, rollouts: int = EVAL_ROLLOUTS, seed: int = 123) -> float:
+    """Mean reward per step of `rollouts` rollouts of the stochastic policy (its mean plus noise of
+    its own std) over the whole reference from frame 0, without early termination. The noise is
+    the same draws z for every policy (action = mean + std z), so two policies are compared on the
+    same draws; the global random stream is left as it was."""
+    env = TrackingEnv(setup.humanoid, setup.reference, rollouts, threads=1, terminate=False, auto_reset=False)
+    env.reset(torch.arange(rollouts), torch.zeros(rollouts, dtype=torch.long))
+    noise = torch.Generator().manual_seed(seed)
+    actor = alg.get_policy()
+    obs, total = env.get_observations(), torch.zeros(rollouts)
+    with torch.inference_mode(), torch.random.fork_rng():  # the actor's own sample is thrown away
+        for _ in range(env.T - 1):
+            actor(obs, stochastic_output=True)
+            z = torch.randn(rollouts, env.num_actions, generator=noise)
+            obs, rew, _, _ = env.step(actor.output_mean + actor.output_std * z)
+            total += rew
+    return float(total.mean()) / (env.T - 1)
+
+
+def smoke_run(setup, cfg: PPOConfig, folder, seed: int = 0) -> tuple[float, float]:
+    """stochastic_reward of a fresh policy before and after SMOKE_RUN_ITERATIONS of PPO with `cfg`."""
+    torch.manual_seed(seed)
+    env = TrackingEnv(setup.humanoid, setup.reference, SMOKE_RUN_ENVS, threads=1, seed=seed)
+    alg = make_algorithm(env, cfg)
+    before = stochastic_reward(setup, alg)
+    alg, _ = train(env, cfg, SMOKE_RUN_ITERATIONS, folder, save_every=SMOKE_RUN_ITERATIONS, alg=alg)
+    return before, stochastic_reward(setup, alg)
+
+
+def test_a_short_run_raises_the_mean_reward_of_the_policy(tracking_setup, tmp_path):
+    """30 PPO iterations (32 envs x 16 steps each) on the 1-s standing reference raise the mean
+    reward of the stochastic policy by more than REWARD_MARGIN, on the same noise draws before and
+    after. The deterministic policy could not show it: the untrained policy's mean is the PD-only
+    baseline, which already earns 1.0499 of MAX_REWARD (1.05) per step here, while the exploration
+    noise (0.2 x ACTION_SCALE_RAD on every joint) costs about 0.2 of it. PPO gains mostly by
+    reacting to the errors the noise causes (its std barely moves in 30 iterations). Seeds 0-3 gained 0.028-0.043; with learning rates 0 (only the
+    observation normalizers move) the same run moved it by under 0.002."""
+    before, after = smoke_run(tracking_setup, SMOKE_RUN, tmp_path)
+    assert after > before + REWARD_MARGIN, (before, after)
