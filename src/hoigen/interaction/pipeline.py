@@ -73,10 +73,13 @@ REACH_TOLERANCE_M = 0.001  # an arm ending further than this from its grasp move
 REACH_TRIES = 12
 SHIFT_EASE_FRAMES = 24  # the pelvis eases into (and out of) such a move over this many frames
 BOUNDARY_BLEND_FRAMES = 30  # frames over which the object's offset at a contact boundary is blended in
+TRUNK_LEVER_M = 0.45  # pelvis to shoulders: how far a radian of trunk bend lowers the hands, about
+MAX_LEAN_RAD = 1.4  # the most trunk bend the post-processing adds (80 deg)
 MIN_PELVIS_OF_STATURE = 0.18  # a deep squat's pelvis height (0.31 m at 1.70 m): the post-processing never goes lower
 OBJECT_SMOOTH_FRAMES = 5.0  # Gaussian sigma of the refined object path (frames): a carry is slow
 FINGER_FRAMES = 31
 ARM_MIN_REACH = 0.6  # a held wrist at least this fraction of the arm's length from its shoulder
+ARM_MAX_REACH = 0.93  # ... and at most this fraction: the elbow keeps a bend
 POLE_SMOOTH_FRAMES = 6.0  # Gaussian sigma of the elbows' bending direction (frames)
 # The elbows bend out and back, and down as much as the hand is in front (ELBOW_DOWN times the
 # forward part of the shoulder-to-wrist direction): the arm hanging, its elbow points back; held
@@ -485,15 +488,35 @@ def reach_arms(body, trans, root_orient, pose_body, pose_hand, targets: dict) ->
     return pose
 
 
-def _too_close(body, d: np.ndarray) -> np.ndarray:
-    """(F, 3) how far the shoulder must move away from a wrist target at `d` (F, 3, from the
-    shoulder) for the arm to hold it without folding shut: to ARM_MIN_REACH of the arm's length."""
+def _out_of_range(body, d: np.ndarray) -> np.ndarray:
+    """(F, 3) how far the shoulder must move for a wrist target at `d` (F, 3, from the shoulder)
+    to lie between ARM_MIN_REACH and ARM_MAX_REACH of the arm's length: away where the arm would
+    fold shut, toward it where the arm would be nearly straight (a straight arm snaps its elbow
+    from bent to locked and back as the body sways; what lies beyond the full length is the
+    wrist's own miss, not counted again)."""
     from hoigen.conventions import JOINT_INDEX
 
     off = np.asarray(body.rest_offsets, float)
     arm = np.linalg.norm(off[JOINT_INDEX["right_elbow"]]) + np.linalg.norm(off[JOINT_INDEX["right_wrist"]])
     r = np.linalg.norm(d, axis=-1, keepdims=True)
-    return -np.maximum(ARM_MIN_REACH * arm - r, 0.0) * d / np.maximum(r, 1e-6)
+    move = np.maximum(np.minimum(r, arm) - ARM_MAX_REACH * arm, 0.0) - np.maximum(ARM_MIN_REACH * arm - r, 0.0)
+    return move * d / np.maximum(r, 1e-6)
+
+
+def lean_trunk(pose_body: np.ndarray, lean: np.ndarray) -> np.ndarray:
+    """pose_body (T, 63) with the trunk bent forward by `lean` (T,) radians more, shared equally
+    by the three spine joints (a bend about each one's lateral axis, the body frame's x)."""
+    from hoigen.conventions import JOINT_INDEX
+    from hoigen.geometry.rotations import matrix_to_axis_angle
+
+    pose = np.array(pose_body, float)
+    if not np.any(lean > 0.0):
+        return pose
+    bend = axis_angle_to_matrix(np.asarray(lean, float)[:, None] / 3.0 * np.array([1.0, 0.0, 0.0]))
+    for name in ("spine1", "spine2", "spine3"):
+        sl = slice(3 * (JOINT_INDEX[name] - 1), 3 * JOINT_INDEX[name])
+        pose[:, sl] = np.asarray(matrix_to_axis_angle(bend @ axis_angle_to_matrix(pose[:, sl])))
+    return pose
 
 
 def _at_least(z: np.ndarray, floor: float) -> np.ndarray:
@@ -506,9 +529,11 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     """The arms of the grasping hands reaching the grasp on the object during the contact span
     (reach_arms), eased onto it and off it over HAND_BLEND_FRAMES. Where an arm cannot reach, the
     pelvis moves toward the grasp by what the arms miss (and away from it where an arm would have
-    to fold shut, ARM_MIN_REACH; smoothed, eased in over the reach and out after the release) and
+    to fold shut, ARM_MIN_REACH, and toward it where it would be nearly straight,
+    ARM_MAX_REACH; smoothed, eased in over the reach and out after the release) and
     the arms reach again, up to REACH_TRIES times; the pelvis never below a deep squat
-    (MIN_PELVIS_OF_STATURE, the models' own deeper crouches raised to it too). Returns the clip and
+    (MIN_PELVIS_OF_STATURE, the models' own deeper crouches raised to it too), the trunk bent
+    over (lean_trunk) for what is still too low. Returns the clip and
     the worst remaining wrist error in contact (metres)."""
     n = clip.num_frames
     a, b = span
@@ -525,19 +550,21 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     wants = grasp.wrists_world(obj_t[lo:hi], obj_R[lo:hi])
     trans = np.array(clip.trans, float)
     held = (f >= a) & (f < b)
-    ro, pb, ph = clip.root_orient[lo:hi], clip.pose_body[lo:hi], clip.pose_hand[lo:hi]
+    ro, ph = clip.root_orient[lo:hi], clip.pose_hand[lo:hi]
     zmin = MIN_PELVIS_OF_STATURE * body.height_m
     trans[:, 2] = _at_least(trans[:, 2], zmin)  # the models' deepest crouches, raised to a squat
     shift = np.zeros((n, 3))
+    lean = np.zeros(n)  # radians of trunk bend added where the pelvis can go no lower
     worst = 0.0
     for attempt in range(REACH_TRIES):
+        pb = lean_trunk(clip.pose_body, lean)[lo:hi]
         tr = trans[lo:hi] + shift[lo:hi]
         joints, G = body.fk(tr, ro, pb, ph)
         targets = {side: (joints[:, WRIST[side]] + w[:, None] * (p - joints[:, WRIST[side]]),
                           slerp_matrices(G[:, WRIST[side]], Rw, w)) for side, (p, Rw) in wants.items()}
         pose = reach_arms(body, tr, ro, pb, ph, targets)
         joints2, _ = body.fk(tr, ro, pose, ph)
-        miss = np.stack([targets[s][0] - joints2[:, WRIST[s]] + _too_close(body, targets[s][0] - joints2[:, SHOULDER[s]])
+        miss = np.stack([targets[s][0] - joints2[:, WRIST[s]] + _out_of_range(body, targets[s][0] - joints2[:, SHOULDER[s]])
                          for s in wants]).mean(0)  # (F, 3)
         worst = float(np.linalg.norm(miss[held], axis=-1).max()) if held.any() else 0.0
         if worst <= REACH_TOLERANCE_M or attempt == REACH_TRIES - 1:
@@ -549,9 +576,12 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
         need[:a] = need[a]
         need[b:] = need[b - 1]
         shift += _gauss(need, 2.5) * ws[:, None]
-        shift[:, 2] = _at_least(trans[:, 2] + shift[:, 2], zmin) - trans[:, 2]  # no lower than a squat
+        wanted = trans[:, 2] + shift[:, 2]
+        shift[:, 2] = _at_least(wanted, zmin) - trans[:, 2]  # no lower than a squat ...
+        # ... and what is still too low for the hands, reached by bending the trunk over.
+        lean = np.clip(lean + _gauss((trans[:, 2] + shift[:, 2] - wanted) / TRUNK_LEVER_M, 3.0) * ws, 0.0, MAX_LEAN_RAD)
     trans += shift
-    pb = np.array(clip.pose_body, float)
+    pb = lean_trunk(clip.pose_body, lean)
     pb[lo:hi] = pose
     out = dataclasses.replace(clip, trans=trans, pose_body=pb, objects=dict(clip.objects), phases=list(clip.phases))
     return out, worst
