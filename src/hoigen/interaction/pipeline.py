@@ -71,11 +71,14 @@ SPAN_SLACK_FRAMES = 6  # the predicted contact may close this much earlier (twic
 HAND_BLEND_FRAMES = 24  # the wrists ease onto the grasp (and off it) over this many frames
 REACH_TOLERANCE_M = 0.001  # an arm ending further than this from its grasp moves the pelvis
 REACH_TRIES = 12
-SHIFT_EASE_FRAMES = 24  # the pelvis eases into (and out of) such a move over this many frames
-BOUNDARY_BLEND_FRAMES = 30  # frames over which the object's offset at a contact boundary is blended in
+LEVEL_TRIES = 3  # the first tries move the pelvis only across the floor: a far object is walked to
+SHIFT_EASE_FRAMES = 24  # the pelvis eases into such a move over this many frames (and out of its height)
+BOUNDARY_BLEND_FRAMES = 30  # frames over which the object's offset at a contact boundary is blended in,
+BOUNDARY_BLEND_MPS = 0.8  # ... or more, so that the offset is made up at no more than this speed
 TRUNK_LEVER_M = 0.45  # pelvis to shoulders: how far a radian of trunk bend lowers the hands, about
 MAX_LEAN_RAD = 1.4  # the most trunk bend the post-processing adds (80 deg)
 MIN_PELVIS_OF_STATURE = 0.18  # a deep squat's pelvis height (0.31 m at 1.70 m): the post-processing never goes lower
+CARRY_SLACK_M = 0.10  # how far below the script's carry height the refined object may be carried
 OBJECT_SMOOTH_FRAMES = 5.0  # Gaussian sigma of the refined object path (frames): a carry is slow
 FINGER_FRAMES = 31
 ARM_MIN_REACH = 0.6  # a held wrist at least this fraction of the arm's length from its shoulder
@@ -418,12 +421,14 @@ def _gauss(x: np.ndarray, sigma: float) -> np.ndarray:
     return gaussian_filter1d(x, sigma, axis=0, mode="nearest") if len(x) > 2 else x
 
 
-def object_path(obj_t, obj_R, span, start, goal, mesh) -> tuple[np.ndarray, np.ndarray]:
+def object_path(obj_t, obj_R, span, start, goal, mesh, prior_z=None) -> tuple[np.ndarray, np.ndarray]:
     """The object's final path: still at `start` (t, R) before the contact span, at `goal` from its
     end; during contact the predicted path, smoothed, with the offsets at both ends blended in
     (Ô_t = O_t + α_t Δ_start + β_t Δ_goal, α falling from 1 to 0 over the first
-    BOUNDARY_BLEND_FRAMES of the span, β rising over its last; rotations likewise), and never
-    below the floor."""
+    BOUNDARY_BLEND_FRAMES of the span (more for an offset that would be made up faster than
+    BOUNDARY_BLEND_MPS), β rising over its last; rotations likewise), with
+    `prior_z` (n,) (the script's object height) no lower than it less CARRY_SLACK_M away from
+    the span's ends, and never below the floor."""
     n = len(obj_t)
     a, b = span
     t = np.repeat(np.asarray(start[0], float)[None], n, 0)
@@ -435,17 +440,24 @@ def object_path(obj_t, obj_R, span, start, goal, mesh) -> tuple[np.ndarray, np.n
     # α_t: each end's offset is carried over BOUNDARY_BLEND_FRAMES inside the span and gone after
     # it, so an offset at the release does not tilt the whole carry (a span ending before the
     # predicted object reaches its goal would otherwise pull the carry down by half the gap).
+    # A large offset is blended over more frames, at no more than BOUNDARY_BLEND_MPS.
     k = np.arange(m)
-    ramp = max(1, min(BOUNDARY_BLEND_FRAMES, m // 3))
-    w0 = _smooth(1.0 - k / ramp)[:, None]
-    w1 = _smooth(1.0 - (m - 1 - k) / ramp)[:, None]
     d0, d1 = np.asarray(start[0]) - pt[0], np.asarray(goal[0]) - pt[-1]
+    ramp0, ramp1 = (max(1, min(max(BOUNDARY_BLEND_FRAMES, 1.5 * np.linalg.norm(d) * FPS / BOUNDARY_BLEND_MPS), m - 1))
+                    for d in (d0, d1))
+    w0 = _smooth(1.0 - k / ramp0)[:, None]
+    w1 = _smooth(1.0 - (m - 1 - k) / ramp1)[:, None]
     t[a:b] = pt + w0 * d0 + w1 * d1
     I = np.broadcast_to(np.eye(3), (m, 3, 3))
     c0 = slerp_matrices(I, np.broadcast_to(np.asarray(start[1]) @ pR[0].T, (m, 3, 3)), w0[:, 0])
     c1 = slerp_matrices(I, np.broadcast_to(np.asarray(goal[1]) @ pR[-1].T, (m, 3, 3)), w1[:, 0])
     R[a:b] = c1 @ c0 @ pR
     t[a:b], R[a:b] = calm_object(t[a:b], R[a:b], OBJECT_SMOOTH_FRAMES)
+    if prior_z is not None:
+        # Carried, not dragged: no lower than the script's carry height less CARRY_SLACK_M,
+        # faded out toward both ends of the contact (where the object sits on its support).
+        short = np.maximum(np.asarray(prior_z, float)[a:b] - CARRY_SLACK_M - t[a:b, 2], 0.0)
+        t[a:b, 2] += _gauss(short * ((1.0 - w0) * (1.0 - w1))[:, 0], 3.0)
     if mesh is not None:
         v = np.asarray(mesh.vertices, float)
         low = np.einsum("tij,vj->tvi", R[a:b], v)[..., 2].min(1) + t[a:b, 2]
@@ -530,8 +542,9 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     (reach_arms), eased onto it and off it over HAND_BLEND_FRAMES. Where an arm cannot reach, the
     pelvis moves toward the grasp by what the arms miss (and away from it where an arm would have
     to fold shut, ARM_MIN_REACH, and toward it where it would be nearly straight,
-    ARM_MAX_REACH; smoothed, eased in over the reach and out after the release) and
-    the arms reach again, up to REACH_TRIES times; the pelvis never below a deep squat
+    ARM_MAX_REACH; smoothed, eased in over the reach; its height eased out after the release, its move across the floor kept) and
+    the arms reach again, up to REACH_TRIES times (the first LEVEL_TRIES across the floor
+    only, so that a hand far from the object is not met by crouching toward it); the pelvis never below a deep squat
     (MIN_PELVIS_OF_STATURE, the models' own deeper crouches raised to it too), the trunk bent
     over (lean_trunk) for what is still too low. Returns the clip and
     the worst remaining wrist error in contact (metres)."""
@@ -545,6 +558,7 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     # The pelvis moves over a wider span than the hands, so that it leans in before they close.
     allf = np.arange(n)
     s_lo, s_hi = max(a - SHIFT_EASE_FRAMES, 1), min(b + SHIFT_EASE_FRAMES, n)
+    ws_floor = np.where(allf < a, _smooth((allf - s_lo) / max(a - s_lo, 1)), 1.0)
     ws = np.where(allf < a, _smooth((allf - s_lo) / max(a - s_lo, 1)),
                   np.where(allf >= b, _smooth((s_hi - 1 - allf) / max(s_hi - 1 - b, 1)), 1.0))
     wants = grasp.wrists_world(obj_t[lo:hi], obj_R[lo:hi])
@@ -575,7 +589,11 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
         need[f[held]] = 1.15 * miss[held]
         need[:a] = need[a]
         need[b:] = need[b - 1]
-        shift += _gauss(need, 2.5) * ws[:, None]
+        if attempt < LEVEL_TRIES:
+            need[:, 2] = 0.0  # the body walks to the object before it crouches for it
+        # Across the floor the move is kept to the end (the body stays by the object it put
+        # down; the next walk starts from there); up and down it eases out after the release.
+        shift += _gauss(need, 2.5) * np.stack([ws_floor, ws_floor, ws], -1)
         wanted = trans[:, 2] + shift[:, 2]
         shift[:, 2] = _at_least(wanted, zmin) - trans[:, 2]  # no lower than a squat ...
         # ... and what is still too low for the hands, reached by bending the trunk over.
@@ -683,7 +701,7 @@ def interact(models: Models, body, state: Clip, name: str, mesh, grasp, start_t,
     tick("grasp")
     clip, t, R = sample_refine(models, body, state, script, mesh, emb, seed, span, grasp, (t, R))
     tick("refine")
-    t, R = object_path(t, R, span, start, goal, mesh)
+    t, R = object_path(t, R, span, start, goal, mesh, prior_z=script.obj_t[:, 2])
     clip = stand_up(calm(body, despike(smooth_rotations(smooth_path(clip)))), span[1])
     clip, miss = attach_hands(body, clip, grasp, t, R, span)
     feet = planted(body, clip)  # where the feet rest once the pelvis has moved for the hands
