@@ -457,7 +457,7 @@ def object_path(obj_t, obj_R, span, start, goal, mesh, prior_z=None) -> tuple[np
         # Carried, not dragged: no lower than the script's carry height less CARRY_SLACK_M,
         # faded out toward both ends of the contact (where the object sits on its support).
         short = np.maximum(np.asarray(prior_z, float)[a:b] - CARRY_SLACK_M - t[a:b, 2], 0.0)
-        t[a:b, 2] += _gauss(short * ((1.0 - w0) * (1.0 - w1))[:, 0], 3.0)
+        t[a:b, 2] += _gauss(short, 3.0) * ((1.0 - w0) * (1.0 - w1))[:, 0]
     if mesh is not None:
         v = np.asarray(mesh.vertices, float)
         low = np.einsum("tij,vj->tvi", R[a:b], v)[..., 2].min(1) + t[a:b, 2]
