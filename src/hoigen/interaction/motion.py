@@ -12,7 +12,7 @@ import numpy as np
 from hoigen.clip import Clip
 from hoigen.conventions import ANKLE, FPS
 from hoigen.data.sequence import Sequence
-from hoigen.geometry.interpolation import slerp_matrices
+from hoigen.geometry.interpolation import slerp_matrices, smoothstep
 from hoigen.geometry.rotations import (
     axis_angle_to_matrix,
     heading_rotation,
@@ -194,7 +194,7 @@ def _start_keep(T: int, sigma: float) -> np.ndarray:
     added back: 1 at frame 0, fading by smoothstep to 0 at 3 sigma, so that a smoothed clip
     starts exactly where the clip did and curves into the smoothed motion without a jump."""
     u = np.clip(np.arange(T) / max(3.0 * sigma, 1.0), 0.0, 1.0)
-    return 1.0 - u * u * (3 - 2 * u)
+    return 1.0 - smoothstep(u)
 
 
 def smooth_rotations(clip: Clip, sigma: float = 2.0) -> Clip:
@@ -202,23 +202,11 @@ def smooth_rotations(clip: Clip, sigma: float = 2.0) -> Clip:
     (Gaussian on unit quaternions kept on one hemisphere, `sigma` frames), easing in from the
     first frame, which stays as it is: sampled windows jitter from frame to frame where the
     corpus does not."""
-    from scipy.ndimage import gaussian_filter1d
-
-    from hoigen.geometry.rotations import (
-        axis_angle_to_quaternion,
-        quaternion_to_axis_angle,
-    )
-
     T = clip.num_frames
     if T < 3:
         return clip
     aa = np.concatenate([clip.root_orient, clip.pose_body], -1).reshape(T, -1, 3)
-    q = np.asarray(axis_angle_to_quaternion(aa), float)
-    for t in range(1, T):  # q and -q are the same rotation: keep each on the side of the one before
-        q[t] *= np.where(np.sum(q[t] * q[t - 1], -1, keepdims=True) < 0.0, -1.0, 1.0)
-    qs = gaussian_filter1d(q, sigma, axis=0, mode="nearest")
-    qs /= np.linalg.norm(qs, axis=-1, keepdims=True)
-    Rs = axis_angle_to_matrix(np.asarray(quaternion_to_axis_angle(qs)))
+    Rs = smooth_matrices(axis_angle_to_matrix(aa), sigma)
     delta = np.einsum("jab,jcb->jac", axis_angle_to_matrix(aa[0]), Rs[0])  # frame 0 times its smoothed self's inverse
     keep = np.broadcast_to(_start_keep(T, sigma)[:, None], Rs.shape[:2])
     Rs = slerp_matrices(np.broadcast_to(np.eye(3), Rs.shape), np.broadcast_to(delta, Rs.shape), keep) @ Rs
@@ -233,6 +221,21 @@ CALM_REACH_FRAMES = 12  # ... over this many frames either side, easing in and o
 CALM_PASSES = 3
 
 
+def _around(fast: np.ndarray) -> np.ndarray:
+    """(T,) blend weight around the frames where `fast` (T,) is on: 1 within CALM_REACH_FRAMES of
+    them, easing to 0 over about as many frames beyond."""
+    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+
+    m = maximum_filter1d(np.asarray(fast, float), CALM_REACH_FRAMES + 1, mode="constant")
+    return np.clip(gaussian_filter1d(m, CALM_REACH_FRAMES / 4.0, mode="constant") * 1.5, 0.0, 1.0)
+
+
+def _turn_rates(R: np.ndarray) -> np.ndarray:
+    """(T-1, ...) rad/s by which rotations R (T, ..., 3, 3) turn from each frame to the next."""
+    rel = np.einsum("t...ba,t...bc->t...ac", R[:-1], R[1:])
+    return np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)) * FPS
+
+
 def calm(body, clip: Clip) -> Clip:
     """`clip` with its too-fast stretches slowed: where a body joint moves faster than
     CALM_SPEED_MPS the pelvis path and every body rotation are blended toward a copy smoothed
@@ -240,8 +243,6 @@ def calm(body, clip: Clip) -> Clip:
     frames), again with twice the sigma where that was not enough, up to CALM_PASSES times. A
     sampled window that drops into a crouch in a third of a second does it in two thirds; slow
     motion is left as it is. The first frame never changes."""
-    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
-
     from hoigen.procedural.posture import clip_fk
 
     T = clip.num_frames
@@ -254,8 +255,7 @@ def calm(body, clip: Clip) -> Clip:
         fast = np.concatenate([[False], v > CALM_SPEED_MPS])
         if not fast.any():
             break
-        m = maximum_filter1d(fast.astype(float), CALM_REACH_FRAMES + 1, mode="constant")
-        m = np.clip(gaussian_filter1d(m, CALM_REACH_FRAMES / 4.0, mode="constant") * 1.5, 0.0, 1.0)
+        m = _around(fast)
         m[0] = 0.0
         heavy = smooth_rotations(smooth_path(clip, sigma), sigma)
         clip = _blend(clip, heavy, m)
@@ -285,7 +285,7 @@ def calm_object(t: np.ndarray, R: np.ndarray, sigma: float) -> tuple[np.ndarray,
     """An object path (T, 3), (T, 3, 3) with its too-fast stretches (over OBJECT_CALM_MPS or
     OBJECT_CALM_RAD_S) blended toward a copy smoothed with `sigma`, doubled each pass, up to
     CALM_PASSES times (as `calm` does for the body); the first and last frames kept."""
-    from scipy.ndimage import gaussian_filter1d, maximum_filter1d
+    from scipy.ndimage import gaussian_filter1d
 
     T = len(t)
     t, R = np.array(t, float), np.array(R, float)
@@ -293,13 +293,11 @@ def calm_object(t: np.ndarray, R: np.ndarray, sigma: float) -> tuple[np.ndarray,
         return t, R
     for _ in range(CALM_PASSES):
         v = np.linalg.norm(np.diff(t, axis=0), axis=-1) * FPS
-        rel = np.einsum("tba,tbc->tac", R[:-1], R[1:])
-        w = np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)) * FPS
+        w = _turn_rates(R)
         fast = np.concatenate([[False], (v > OBJECT_CALM_MPS) | (w > OBJECT_CALM_RAD_S)])
         if not fast.any():
             break
-        m = maximum_filter1d(fast.astype(float), CALM_REACH_FRAMES + 1, mode="constant")
-        m = np.clip(gaussian_filter1d(m, CALM_REACH_FRAMES / 4.0, mode="constant") * 1.5, 0.0, 1.0)
+        m = _around(fast)
         ends = _start_keep(T, sigma)
         m *= (1.0 - ends) * (1.0 - ends[::-1])  # nothing at the first and last frames
         ts = gaussian_filter1d(t, sigma, axis=0, mode="nearest")
@@ -340,7 +338,7 @@ def stand_up(clip: Clip, start: int) -> Clip:
                                  pose_body=np.repeat(np.asarray(clip.pose_body[:1], float), T, 0))
     target.trans[:, 2] = clip.trans[0, 2]
     u = np.clip((np.arange(T) - start) / (T - 1 - start), 0.0, 1.0)
-    return _blend(clip, target, u * u * (3 - 2 * u))
+    return _blend(clip, target, smoothstep(u))
 
 
 SPIKE_RAD_S = 12.0  # a joint turning faster than this for a frame or two is a spike (the bound is 15)
@@ -358,8 +356,7 @@ def despike(clip: Clip, keep: np.ndarray | None = None) -> Clip:
         return clip
     aa = np.concatenate([clip.root_orient, clip.pose_body, clip.pose_hand], -1).reshape(T, -1, 3)
     R = axis_angle_to_matrix(aa)
-    rel = np.einsum("tjba,tjbc->tjac", R[:-1], R[1:])
-    speed = np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)) * FPS  # (T-1, J)
+    speed = _turn_rates(R)  # (T-1, J)
     out = R.copy()
     changed = False
     for j in range(R.shape[1]):
@@ -392,7 +389,7 @@ def join_start(clip: Clip, first: Clip, frames: int = JOIN_BLEND_FRAMES) -> Clip
     if T < 2:
         return clip
     u = np.clip(np.arange(T) / max(frames, 1), 0.0, 1.0)
-    keep = 1.0 - u * u * (3 - 2 * u)  # 1 at frame 0, 0 from `frames` on: how much offset is left
+    keep = 1.0 - smoothstep(u)  # 1 at frame 0, 0 from `frames` on: how much offset is left
     trans = clip.trans + keep[:, None] * (first.trans[0] - clip.trans[1])
     rot = lambda aa: axis_angle_to_matrix(np.asarray(aa, float).reshape(len(aa), -1, 3))
     R = rot(np.concatenate([clip.root_orient, clip.pose_body], -1))

@@ -33,7 +33,7 @@ import numpy as np
 
 from hoigen.clip import Clip, concat
 from hoigen.conventions import FPS, SHOULDER, WINDOW_FRAMES, WRIST, hand_slice
-from hoigen.geometry.interpolation import slerp_matrices
+from hoigen.geometry.interpolation import slerp_matrices, smoothstep
 from hoigen.geometry.rotations import axis_angle_to_matrix, heading_yaw_from_root, rot_z
 from hoigen.interaction.motion import (
     MIN_FOOT_RUN,
@@ -125,11 +125,6 @@ class InteractionMotion:
     seconds: dict = dataclasses.field(default_factory=dict)  # wall time per part of the module
 
 
-def _smooth(u):
-    u = np.clip(u, 0.0, 1.0)
-    return u * u * (3 - 2 * u)
-
-
 def _yaw(R) -> float:
     return float(math.atan2(R[1, 0], R[0, 0]))
 
@@ -167,9 +162,9 @@ def make_script(body, state: Clip, grasp, start_t, start_yaw: float, goal_t, goa
     g, lifted, carried, r = ends[0], ends[1], ends[2], ends[3]
     f = np.arange(n)
     # Pelvis: still for the reach and the lift, along the route, still for the put-down, a step back.
-    u = _smooth((f - lifted) / max(carried - lifted, 1))
+    u = smoothstep((f - lifted) / max(carried - lifted, 1))
     xy = _path_at(path, u)
-    xy[f >= r] = p1 + (back - p1) * _smooth((f[f >= r] - r) / max(n - 1 - r, 1))[:, None]
+    xy[f >= r] = p1 + (back - p1) * smoothstep((f[f >= r] - r) / max(n - 1 - r, 1))[:, None]
     d = np.gradient(xy, axis=0)
     yaw = np.full(n, yaw0)
     walking = (f > lifted) & (f < carried) & (np.linalg.norm(d, axis=1) > 1e-4)
@@ -178,7 +173,7 @@ def make_script(body, state: Clip, grasp, start_t, start_yaw: float, goal_t, goa
     yaw = np.unwrap(yaw)
     turn_to = lambda a, b: a + (b - a + np.pi) % (2 * np.pi) - np.pi
     k1 = max(carried - int(0.6 * FPS), lifted + 1)
-    yaw[f >= k1] = yaw[k1] + (turn_to(yaw[k1], yaw1) - yaw[k1]) * _smooth((f[f >= k1] - k1) / max(carried - k1, 1))
+    yaw[f >= k1] = yaw[k1] + (turn_to(yaw[k1], yaw1) - yaw[k1]) * smoothstep((f[f >= k1] - k1) / max(carried - k1, 1))
     # The object: still, lifted to its carry pose, carried in front of the body, put down.
     hands = np.stack([h.wrist_t for h in grasp.hands])
     wm = hands.mean(0)  # the wrists' midpoint, object frame
@@ -194,13 +189,13 @@ def make_script(body, state: Clip, grasp, start_t, start_yaw: float, goal_t, goa
     carry_t = np.concatenate([xy + forward * fwd - grasp.lateral_m * left - wm_world, np.full((n, 1), carry_z)], -1)
     obj_t = np.repeat(start_t[None], n, 0)
     obj_R = np.repeat(R0[None], n, 0)
-    a = _smooth((f - g) / max(lifted - g, 1))[:, None]
+    a = smoothstep((f - g) / max(lifted - g, 1))[:, None]
     lift = (f >= g) & (f < lifted)
     obj_t[lift] = (1 - a[lift]) * start_t + a[lift] * carry_t[lift]
     obj_R[lift] = slerp_matrices(np.broadcast_to(R0, (lift.sum(), 3, 3)), Ro[lift], a[lift, 0])
     mid = (f >= lifted) & (f < carried)
     obj_t[mid], obj_R[mid] = carry_t[mid], Ro[mid]
-    b = _smooth((f - carried) / max(r - carried, 1))[:, None]
+    b = smoothstep((f - carried) / max(r - carried, 1))[:, None]
     put = (f >= carried) & (f < r)
     c_t, c_R = carry_t[min(carried, n - 1)], Ro[min(carried, n - 1)]
     obj_t[put] = (1 - b[put]) * c_t + b[put] * goal_t
@@ -445,8 +440,8 @@ def object_path(obj_t, obj_R, span, start, goal, mesh, prior_z=None) -> tuple[np
     d0, d1 = np.asarray(start[0]) - pt[0], np.asarray(goal[0]) - pt[-1]
     ramp0, ramp1 = (max(1, min(max(BOUNDARY_BLEND_FRAMES, 1.5 * np.linalg.norm(d) * FPS / BOUNDARY_BLEND_MPS), m - 1))
                     for d in (d0, d1))
-    w0 = _smooth(1.0 - k / ramp0)[:, None]
-    w1 = _smooth(1.0 - (m - 1 - k) / ramp1)[:, None]
+    w0 = smoothstep(1.0 - k / ramp0)[:, None]
+    w1 = smoothstep(1.0 - (m - 1 - k) / ramp1)[:, None]
     t[a:b] = pt + w0 * d0 + w1 * d1
     I = np.broadcast_to(np.eye(3), (m, 3, 3))
     c0 = slerp_matrices(I, np.broadcast_to(np.asarray(start[1]) @ pR[0].T, (m, 3, 3)), w0[:, 0])
@@ -542,10 +537,11 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     (reach_arms), eased onto it and off it over HAND_BLEND_FRAMES. Where an arm cannot reach, the
     pelvis moves toward the grasp by what the arms miss (and away from it where an arm would have
     to fold shut, ARM_MIN_REACH, and toward it where it would be nearly straight,
-    ARM_MAX_REACH; smoothed, eased in over the reach; its height eased out after the release, its move across the floor kept) and
-    the arms reach again, up to REACH_TRIES times (the first LEVEL_TRIES across the floor
-    only, so that a hand far from the object is not met by crouching toward it); the pelvis never below a deep squat
-    (MIN_PELVIS_OF_STATURE, the models' own deeper crouches raised to it too), the trunk bent
+    ARM_MAX_REACH; smoothed, eased in over the reach; its height eased out after the release,
+    its move across the floor kept) and the arms reach again, up to REACH_TRIES times (the first
+    LEVEL_TRIES across the floor only, so that a hand far from the object is not met by
+    crouching toward it); the pelvis never below a deep squat (MIN_PELVIS_OF_STATURE, the
+    models' own deeper crouches raised to it too), the trunk bent
     over (lean_trunk) for what is still too low. Returns the clip and
     the worst remaining wrist error in contact (metres)."""
     n = clip.num_frames
@@ -553,14 +549,13 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     lo, hi = max(a - HAND_BLEND_FRAMES, 1), min(b + HAND_BLEND_FRAMES, n)
     f = np.arange(lo, hi)
     w = np.ones(len(f))
-    w[f < a] = _smooth((f[f < a] - lo + 1) / (a - lo + 1))
-    w[f >= b] = _smooth((hi - f[f >= b]) / (hi - b + 1))
+    w[f < a] = smoothstep((f[f < a] - lo + 1) / (a - lo + 1))
+    w[f >= b] = smoothstep((hi - f[f >= b]) / (hi - b + 1))
     # The pelvis moves over a wider span than the hands, so that it leans in before they close.
     allf = np.arange(n)
     s_lo, s_hi = max(a - SHIFT_EASE_FRAMES, 1), min(b + SHIFT_EASE_FRAMES, n)
-    ws_floor = np.where(allf < a, _smooth((allf - s_lo) / max(a - s_lo, 1)), 1.0)
-    ws = np.where(allf < a, _smooth((allf - s_lo) / max(a - s_lo, 1)),
-                  np.where(allf >= b, _smooth((s_hi - 1 - allf) / max(s_hi - 1 - b, 1)), 1.0))
+    ws_floor = np.where(allf < a, smoothstep((allf - s_lo) / max(a - s_lo, 1)), 1.0)  # eased in, then kept
+    ws = np.where(allf >= b, smoothstep((s_hi - 1 - allf) / max(s_hi - 1 - b, 1)), ws_floor)  # ... and eased out
     wants = grasp.wrists_world(obj_t[lo:hi], obj_R[lo:hi])
     trans = np.array(clip.trans, float)
     held = (f >= a) & (f < b)
@@ -578,8 +573,8 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
                           slerp_matrices(G[:, WRIST[side]], Rw, w)) for side, (p, Rw) in wants.items()}
         pose = reach_arms(body, tr, ro, pb, ph, targets)
         joints2, _ = body.fk(tr, ro, pose, ph)
-        miss = np.stack([targets[s][0] - joints2[:, WRIST[s]] + _out_of_range(body, targets[s][0] - joints2[:, SHOULDER[s]])
-                         for s in wants]).mean(0)  # (F, 3)
+        miss = np.stack([targets[s][0] - joints2[:, WRIST[s]]
+                         + _out_of_range(body, targets[s][0] - joints2[:, SHOULDER[s]]) for s in wants]).mean(0)  # (F, 3)
         worst = float(np.linalg.norm(miss[held], axis=-1).max()) if held.any() else 0.0
         if worst <= REACH_TOLERANCE_M or attempt == REACH_TRIES - 1:
             break
@@ -627,7 +622,7 @@ def finger_track(models: Models | None, body, clip: Clip, grasp, obj_t, obj_R, s
                 hand[lo:hi, sl] = _finger_window(models, body, clip, hand, obj_t, obj_R, mesh, side, lo, hi, p0, p1,
                                                  seed)
             else:
-                u = _smooth(np.linspace(0, 1, m))[:, None]
+                u = smoothstep(np.linspace(0, 1, m))[:, None]
                 hand[lo:hi, sl] = (1 - u) * p0 + u * p1
     return hand
 
