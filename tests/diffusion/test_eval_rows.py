@@ -34,10 +34,12 @@ def _gt(index: int, kind: str):
     return sequence_from_motion(motion, entry, "test", "corpus")
 
 
-def test_pipeline_rows_say_what_they_wait_for():
-    assert "issue 14" in E.unavailable("C+RNet") and "issue 14" in E.unavailable("C+R+FNet")
+def test_rows_say_what_they_cannot_sample():
+    assert "unknown stage" in E.unavailable("C+R+GNet")
     with pytest.raises(ValueError, match="cannot be sampled"):
-        E.sample_windows("C+R+FNet", None, [0], 0)
+        E.sample_windows("C+R+GNet", None, [0], 0)
+    with pytest.raises(ValueError, match="no evaluation stage"):
+        E.use_models(grip="somewhere")
 
 
 def test_coarse_windows_meet_their_conditions_in_the_world(tiny_models):

@@ -12,7 +12,8 @@ from hoigen.usertext import for_console
 
 
 def _run_table(kind: str, data: Path, split: str, generator: str | None, limit: int | None,
-               seed: int, out: Path | None, force: bool, model: Path | None = None) -> None:
+               seed: int, out: Path | None, force: bool, model: Path | None = None,
+               more_models: dict | None = None) -> None:
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -46,6 +47,10 @@ def _run_table(kind: str, data: Path, split: str, generator: str | None, limit: 
         from hoigen.interaction.evaluation import TABLE_MODELS, use_models
 
         use_models(**{TABLE_MODELS[kind]: model})
+    if more_models:
+        from hoigen.interaction.evaluation import use_models
+
+        use_models(**more_models)
     if out is not None:  # refuse before the work, not after
         from hoigen.metrics.windows import INTERACTION_COLUMNS, NAVIGATION_COLUMNS
 
@@ -83,12 +88,17 @@ def register(app: typer.Typer) -> None:
         seed: int = seed_option("Seed of the re-runs' free choices."),
         out: Path | None = typer.Option(None, "--out", help="Folder for interaction.json/.md and the plots."),
         force: bool = typer.Option(False, "--force", help="Overwrite the files in --out."),
-        model: Path | None = typer.Option(None, "--model", help="CoarseNet checkpoint folder for the CNet row "
-                                                                "(default: the shipped one)."),
+        model: Path | None = typer.Option(None, "--model", help="CoarseNet checkpoint folder for the CNet, "
+                                                                "C+RNet and C+R+FNet rows (default: the shipped one)."),
+        refine_model: Path | None = typer.Option(None, "--refine-model", help="RefineNet checkpoint folder for "
+                                                                              "the C+RNet and C+R+FNet rows."),
+        finger_model: Path | None = typer.Option(None, "--finger-model", help="FingerNet checkpoint folder for "
+                                                                              "the C+R+FNet row."),
     ) -> None:
         """The paper's interaction table (T_xy ... O_obj, plus unheld-object frames and floor /
         support depth) on the corpus's held-out interaction windows."""
-        _run_table("interaction", data, split, generator, limit, seed, out, force, model)
+        _run_table("interaction", data, split, generator, limit, seed, out, force, model,
+                   {"refine": refine_model, "finger": finger_model})
 
     @eval_app.command("navigation")
     def eval_navigation(

@@ -555,13 +555,17 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     allf = np.arange(n)
     s_lo, s_hi = max(a - SHIFT_EASE_FRAMES, 1), min(b + SHIFT_EASE_FRAMES, n)
     ws_floor = np.where(allf < a, smoothstep((allf - s_lo) / max(a - s_lo, 1)), 1.0)  # eased in, then kept
+    if a < SHIFT_EASE_FRAMES:  # held from (nearly) the first frame, which is given: the move eases in after it
+        ws_floor = ws_floor * smoothstep(allf / SHIFT_EASE_FRAMES)
     ws = np.where(allf >= b, smoothstep((s_hi - 1 - allf) / max(s_hi - 1 - b, 1)), ws_floor)  # ... and eased out
     wants = grasp.wrists_world(obj_t[lo:hi], obj_R[lo:hi])
+    if a == 0:  # already holding at the given first frame: the wrists move from its hold to the grasp
+        wants = _from_first_hold(body, clip, grasp, obj_t, obj_R, lo, hi, wants)
     trans = np.array(clip.trans, float)
     held = (f >= a) & (f < b)
     ro, ph = clip.root_orient[lo:hi], clip.pose_hand[lo:hi]
     zmin = MIN_PELVIS_OF_STATURE * body.height_m
-    trans[:, 2] = _at_least(trans[:, 2], zmin)  # the models' deepest crouches, raised to a squat
+    trans[1:, 2] = _at_least(trans[1:, 2], zmin)  # the models' deepest crouches, raised to a squat
     shift = np.zeros((n, 3))
     lean = np.zeros(n)  # radians of trunk bend added where the pelvis can go no lower
     worst = 0.0
@@ -598,6 +602,27 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     pb[lo:hi] = pose
     out = dataclasses.replace(clip, trans=trans, pose_body=pb, objects=dict(clip.objects), phases=list(clip.phases))
     return out, worst
+
+
+def _from_first_hold(body, clip: Clip, grasp, obj_t, obj_R, lo: int, hi: int, wants: dict) -> dict:
+    """Wrist targets (as grasp.wrists_world's, frames lo..hi) for a clip whose first frame already
+    holds the object with another hold: in the object frame each wrist moves from where it is
+    at frame 0 to the grasp's pose over HAND_BLEND_FRAMES (smoothstep), so no hand jumps."""
+    from hoigen.procedural.posture import clip_fk
+
+    joints, G = clip_fk(body, clip.frame(0))
+    u = smoothstep(np.clip((np.arange(lo, hi)) / HAND_BLEND_FRAMES, 0.0, 1.0))
+    out = {}
+    for h in grasp.hands:
+        j = WRIST[h.side]
+        R0 = np.asarray(obj_R[0], float)
+        t_obj = R0.T @ (joints[0, j] - np.asarray(obj_t[0], float))  # frame 0's wrist, object frame
+        R_obj = R0.T @ G[0, j]
+        pos = (1 - u)[:, None] * t_obj + u[:, None] * h.wrist_t
+        rot = slerp_matrices(np.broadcast_to(R_obj, (len(u), 3, 3)), np.broadcast_to(h.wrist_R, (len(u), 3, 3)), u)
+        Ro, to = np.asarray(obj_R[lo:hi], float), np.asarray(obj_t[lo:hi], float)
+        out[h.side] = (to + np.einsum("fij,fj->fi", Ro, pos), Ro @ rot)
+    return out
 
 
 def finger_track(models: Models | None, body, clip: Clip, grasp, obj_t, obj_R, span, mesh, seed: int,
@@ -696,19 +721,35 @@ def interact(models: Models, body, state: Clip, name: str, mesh, grasp, start_t,
     tick("grasp")
     clip, t, R = sample_refine(models, body, state, script, mesh, emb, seed, span, grasp, (t, R))
     tick("refine")
-    t, R = object_path(t, R, span, start, goal, mesh, prior_z=script.obj_t[:, 2])
-    clip = stand_up(calm(body, despike(smooth_rotations(smooth_path(clip)))), span[1])
-    clip, miss = attach_hands(body, clip, grasp, t, R, span)
-    feet = planted(body, clip)  # where the feet rest once the pelvis has moved for the hands
-    clip = plant_feet(body, clip, feet)
+    clip, t, R, miss, feet = post_process(body, clip, t, R, span, start, goal, grasp, mesh, script.obj_t[:, 2])
     tick("post")
-    clip.pose_hand = finger_track(models, body, clip, grasp, t, R, span, mesh, seed, learned=stages == "full")
-    # The last pass bridges what IK and the finger track left (a knee or free arm flipping); the
-    # feet are planted again on what it made, so none ends below the floor.
-    clip = plant_feet(body, despike(clip, _settled(clip.num_frames, grasp.sides, span)), feet)
+    clip = with_fingers(models, body, clip, grasp, t, R, span, mesh, seed, stages == "full", feet)
     tick("finger")
     _label(clip, grasp, span, name, t, R, script)
     return InteractionMotion(clip, {s: span for s in grasp.sides}, grasp.style, grasp, miss, seconds)
+
+
+def post_process(body, clip: Clip, t, R, span, start, goal, grasp, mesh, prior_z=None):
+    """Step 5 on RefineNet's clip and object path (t, R): the object's final path (object_path),
+    the body smoothed and stood up after the release, the hands attached to the grasp, the feet
+    planted. Returns (clip, object t, object R, the worst wrist error left in contact, the
+    planted-feet labels)."""
+    t, R = object_path(t, R, span, start, goal, mesh, prior_z=prior_z)
+    clip = stand_up(calm(body, despike(smooth_rotations(smooth_path(clip)))), span[1])
+    clip, miss = attach_hands(body, clip, grasp, t, R, span)
+    feet = planted(body, clip)  # where the feet rest once the pelvis has moved for the hands
+    return plant_feet(body, clip, feet), t, R, miss, feet
+
+
+def with_fingers(models: Models | None, body, clip: Clip, grasp, t, R, span, mesh, seed: int, learned: bool,
+                 feet: np.ndarray) -> Clip:
+    """Step 6: a copy of the post-processed `clip` with its finger track (finger_track: by
+    FingerNet when `learned`), despiked and its feet (`feet`, post_process's) planted again."""
+    clip = dataclasses.replace(clip, objects=dict(clip.objects), phases=list(clip.phases))
+    clip.pose_hand = finger_track(models, body, clip, grasp, t, R, span, mesh, seed, learned=learned)
+    # The last pass bridges what IK and the finger track left (a knee or free arm flipping); the
+    # feet are planted again on what it made, so none ends below the floor.
+    return plant_feet(body, despike(clip, _settled(clip.num_frames, grasp.sides, span)), feet)
 
 
 def _settled(n: int, sides, span) -> np.ndarray:

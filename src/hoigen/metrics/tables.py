@@ -112,9 +112,9 @@ class ProceduralRows(RowMaker):
 
 class ModelRows(RowMaker):
     """A motion-model row (CNet, C+RNet, C+R+FNet, the navigation model). The interaction
-    package provides `hoigen.interaction.evaluation.sample_windows(stage, gt, starts, seed)`
-    returning one Sequence of WINDOW_FRAMES frames per start, sampled from that window's
-    conditions (first frame, object start and end pose, waypoints every 30 frames, text)."""
+    package provides `hoigen.interaction.evaluation.sample_windows(stage, gt, starts, seed,
+    motion=, entry=)` returning one Sequence of WINDOW_FRAMES frames per start, sampled from that
+    window's conditions (first frame, object start and end pose, waypoints every 30 frames, text)."""
 
     PROVIDER = "hoigen.interaction.evaluation"
 
@@ -142,7 +142,7 @@ class ModelRows(RowMaker):
         sampler = self._sampler()
         if isinstance(sampler, str):
             raise HoigenError(f"row {self.stage} is not available: {sampler}.")
-        seqs = sampler(self.stage, gt, starts, seed)
+        seqs = sampler(self.stage, gt, starts, seed, motion=motion, entry=entry)
         return Evaluated([(s, np.arange(WINDOW_FRAMES)) for s in seqs])
 
 
