@@ -9,8 +9,10 @@ test windows' conditions are met by DDIM-50 samples — with the known entries h
 sampler's default: exact by construction, the check is that decoding keeps them) and with
 inpainting off (the conditions only as network inputs: what the model learned):
 - coarse: pelvis xy error at the waypoint frames 29/59/89/119 (T_xy) and final object position
-  error; MPJPE of the 22 joints against the test window (cm); foot slide per contact frame,
-  lowest foot height and joint acceleration against the test windows' own.
+  error; MPJPE of the 22 joints against the test window (cm); whether it interacts: each
+  wrist's position in the object frame against the test window's over its contact frames
+  (wrist_in_object_cm) and the hand-contact labels' precision / recall / F1; foot slide per
+  contact frame, lowest foot height and joint acceleration against the test windows' own.
 - refine: wrist-object error (object points in each wrist's frame, contact frames, cm) and the
   object's drift while no hand holds it.
 - nav: pelvis xy and facing error at the waypoints, foot figures as for coarse.
@@ -92,6 +94,29 @@ def _waypoint_error(x, raw, xy: slice, frames) -> float:
     return float(np.linalg.norm(x[:, frames, xy] - raw[:, frames, xy], axis=-1).mean() * CM)
 
 
+def _coarse_interaction(x, raw) -> dict:
+    """wrist_in_object_cm: mean distance between each sampled and true wrist position in the
+    object frame over the true contact frames of that hand; contact precision / recall / F1 of
+    the sampled hand labels (> 0.5) against the true ones, over all hands and frames."""
+    from hoigen.conventions import WRIST
+
+    lay = "interaction"
+    jp, op, orr, c = (block(lay, k) for k in ("joint_positions", "object_position", "object_rotation", "contacts"))
+
+    def wrist_in_object(a):
+        J = a[..., jp].reshape(*a.shape[:2], 22, 3)
+        R = a[..., orr].reshape(*a.shape[:2], 3, 3)
+        return np.stack([np.einsum("blji,blj->bli", R, J[:, :, WRIST[s]] - a[..., op]) for s in ("left", "right")], 2)
+
+    held = raw[..., c.start:c.start + 2] > 0.5
+    pred = x[..., c.start:c.start + 2] > 0.5
+    err = np.linalg.norm(wrist_in_object(x) - wrist_in_object(raw), axis=-1)
+    tp = float((pred & held).sum())
+    prec, rec = tp / max(pred.sum(), 1), tp / max(held.sum(), 1)
+    return {"wrist_in_object_cm": float(err[held].mean() * CM) if held.any() else float("nan"),
+            "contact_precision": prec, "contact_recall": rec, "contact_f1": 2 * prec * rec / max(prec + rec, 1e-9)}
+
+
 def evaluate(name, model, ds, n, body) -> dict:
     idx = list(range(min(n, len(ds))))
     raw, text, geo, fc, b = _conditions_of(model, ds, idx)
@@ -109,6 +134,10 @@ def evaluate(name, model, ds, n, body) -> dict:
             r["object_final_cm"] = float(np.linalg.norm(x[:, -1, op] - raw[:, -1, op], axis=-1).mean() * CM)
             jp = block(lay, "joint_positions")
             r["mpjpe_cm"] = float(np.linalg.norm((x[..., jp] - raw[..., jp]).reshape(*x.shape[:2], 22, 3), axis=-1).mean() * CM)
+        if name == "coarse":
+            # Does it interact: each wrist's position in the object frame against the test
+            # window's over its contact frames, and the predicted hand-contact labels.
+            r.update(_coarse_interaction(x, raw))
         if name == "refine":
             pts = b["object_points"]
             kp = wrist_object_points(torch.tensor(x), pts.double()) - wrist_object_points(torch.tensor(raw), pts.double())

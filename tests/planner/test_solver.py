@@ -317,3 +317,52 @@ def test_a_monitor_turned_to_its_chair_keeps_clear_of_a_box_on_the_same_desk():
                        make_backend("offline"), with_paths=False)
     monitor, box = (footprint(scene, result.scene_map, n) for n in ("monitor", "file_box"))
     assert monitor.distance(box) >= 0.05
+
+
+BEDROOM = [
+    # A 1.6 x 2.1 m bed, its head against the wall at y = 5 and its left side against x = 0: only
+    # its right side (x = 1.8) and its foot (y = 2.9) have floor in front of them.
+    {"name": "bed", "category": "bed", "position": [1.0, 3.95, 0], "yaw": 180, "static": True},
+    {"name": "desk", "category": "desk", "position": [4.5, 4.65, 0], "yaw": 180, "static": True},
+    {"name": "box", "category": "small_box", "position": [4.2, 4.65, 0.75], "yaw": 180},
+    {"name": "monitor", "category": "monitor", "position": [4.9, 4.65, 0.75], "yaw": 180},
+]
+
+
+def _to_free_edge_m(scene, smap, name):
+    """How far the object's centre is from the bed's right side or its foot, the free edges."""
+    xy = smap.poses[name].xy
+    return min(1.8 - xy[0], xy[1] - 2.9)
+
+
+def test_on_a_large_top_puts_the_object_within_reach_of_a_free_edge(tmp_path):
+    from hoigen.planner.solver import REACH_ONTO_M
+
+    scene = make_scene(tmp_path, BEDROOM, room=(6.0, 5.0), human=(3.0, 1.0))
+    smap = solve_scene_map(scene, program([on("box", "bed")]))
+    # The bed's centre is 0.8 m from its right side and 1.05 m from its foot: out of reach.
+    assert _to_free_edge_m(scene, smap, "box") <= REACH_ONTO_M + 1e-6
+    assert smap.poses["box"].xy[0] > 1.0  # toward the free right side, not the wall side
+    assert layout_errors(scene, smap.poses, objects=["box"]) == []
+    # A small top is in reach everywhere: the object still goes to its middle.
+    smap = solve_scene_map(scene, program([on("box", "desk")]))
+    assert np.linalg.norm(smap.poses["box"].xy - [4.5, 4.65]) < 0.35  # the desk's middle, beside the monitor
+
+
+def test_a_box_turns_to_be_put_down_by_the_side_it_was_picked_up_by(tmp_path):
+    scene = make_scene(tmp_path, BEDROOM, room=(6.0, 5.0), human=(3.0, 1.0))
+    smap = solve_scene_map(scene, program([on("box", "bed")]))
+    # Picked up from the desk's front (its -y face toward the room), put down from the bed's
+    # right side (facing -x): turned a quarter turn so that face looks at the person there.
+    # The desk's front and left edges are as near to the box; the front faces the person.
+    start_front = math.radians(180)
+    turn = math.degrees(wrap(smap.poses["box"].yaw_rad - start_front))
+    assert turn == pytest.approx(90.0, abs=1e-6)  # the face toward world -y now toward +x
+    assert any("turned" in n and "box" in n for n in smap.notes)
+    # A monitor keeps its yaw: its screen has a front.
+    smap = solve_scene_map(scene, program([on("monitor", "bed")]))
+    assert math.degrees(wrap(smap.poses["monitor"].yaw_rad - start_front)) == pytest.approx(0.0, abs=1e-6)
+
+
+def wrap(a):
+    return (a + math.pi) % (2 * math.pi) - math.pi

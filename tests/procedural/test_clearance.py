@@ -143,3 +143,28 @@ def test_a_turn_within_the_walk_that_would_swing_into_a_box_keeps_closer_to_its_
     assert _capsule_depth(body, naive, world) > 0.03  # the naive way fails
     assert _capsule_depth(body, kept, world) <= 0.02
     assert np.allclose(kept.trans[-1, :2], [-2.0, 0.0], atol=0.03)
+
+
+def test_a_put_down_no_side_can_reach_does_not_make_the_pick_up_worse(body, tmp_path):
+    """A box near the end of a desk against the wall, to go to the middle of a bed that no side
+    reaches without the legs in the bed (the put-down stand is as deep for every side): the
+    pick-up is still made from a side where the body stands clear of the desk (outside its
+    footprint), not from the first side tried of those tied."""
+    from shapely.geometry import Point
+
+    from hoigen.procedural.sequence import choose_approach
+
+    scene = parse_scene({
+        "name": "bedroom", "room": {"size": [5.0, 4.5]}, "human": {"position": [3.0, 0.9], "yaw": 0},
+        "objects": [{"name": "bed", "category": "bed", "position": [1.0, 3.4, 0.0], "yaw": 180},
+                    {"name": "desk", "category": "desk", "position": [3.7, 4.15, 0.0], "yaw": 180},
+                    {"name": "box", "category": "small_box", "position": [3.4, 4.15, 0.75], "yaw": 180}]}, tmp_path)
+    geo = {n: object_geometry(scene, n) for n in ("bed", "desk", "box")}
+    furniture = Furniture(tuple(Obstacle.of(geo[n], np.asarray(scene.object(n).position, float),
+                                            scene.object(n).yaw_rad) for n in ("bed", "desk")))
+    pi = np.pi
+    approach = choose_approach(body, ObjectInfo.from_geometry(geo["box"]), np.array([3.4, 4.15, 0.75]), pi,
+                               np.array([1.0, 3.385, 0.58]), pi, np.array([3.0, 0.9]),
+                               room=scene.room.outline(), furniture=furniture, rng=np.random.default_rng(0))
+    desk = geo["desk"].footprint(np.array([3.7, 4.15, 0.0]), pi)
+    assert not desk.contains(Point(*approach.stand_xy)), approach.stand_xy

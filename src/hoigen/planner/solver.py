@@ -58,6 +58,19 @@ PENETRATION_VOLUME_M3 = 1e-6  # layout check: 1 cm³ of intersection ...
 PENETRATION_DEPTH_M = 0.01  # ... or 1 cm deep (fallback when a boolean is impossible)
 FACING_ITERATIONS = 4
 SAME_SUPPORT_CLEARANCE_M = 0.05  # free gap between things on one top, where the top has room
+# Within reach on a large top (a bed, a long table): a person stands this far out from a free
+# edge of it (a body's radius of floor clear of walls and furniture there) and puts an object's
+# centre at most REACH_ONTO_M in from that edge; a spot deeper in only where none is free.
+STAND_PROBE_M = 0.30
+STAND_FREE_RADIUS_M = 0.15
+REACH_ONTO_M = 0.40
+EDGE_SAMPLE_M = 0.05
+# Kinds whose front means nothing (a box is put down by whichever side is handy); a monitor,
+# a chair or a kind the catalog does not know keeps its yaw.
+TURNABLE_CATEGORIES = frozenset({"large_box", "small_box", "plastic_box", "trash_can", "floor_lamp",
+                                 "clothes_stand", "tripod"})
+EDGE_TIE_M = 0.05  # free edges this much further than the nearest are as near
+LOW_OBSTACLE_M = 0.30  # lower things (a mat, a rug) do not keep a person from an edge
 
 
 @dataclass(frozen=True)
@@ -587,14 +600,23 @@ class _Solver:
                 f"'{name}' ({w:.2f} x {d:.2f} m) does not fit on top of '{support}' "
                 f"({tw:.2f} x {td:.2f} m); put it on a larger support or next to '{support}'."
             )
+        user_preferred = preferred is not None
         if preferred is None:
             on_it = (
                 abs(self.start[name].z - z_top) <= RESTING_TOLERANCE_M
                 and top.contains(Point(self.start[name].xy))
             )
             preferred = self.start[name].xy if on_it else np.array(top.centroid.coords[0])
+            user_preferred = on_it  # staying where it is needs no reach
         cands = _sample_region(region, self.rng(name), preferred)
-        order = np.argsort(np.linalg.norm(cands - preferred, axis=1), kind="stable")
+        far = np.zeros(len(cands), dtype=bool)
+        edge, normals = np.zeros((0, 2)), np.zeros((0, 2))
+        if not user_preferred:
+            edge, normals = self.free_edge(name, support, top)
+            far = ~self.within_reach(name, edge, cands)
+        free_yaw = (name not in self.facing and not user_preferred
+                    and getattr(body.geometry, "category", None) in TURNABLE_CATEGORIES)
+        order = np.lexsort((np.linalg.norm(cands - preferred, axis=1), far))
         cands = cands[order]
         obstacles = self.obstacles(name)
         taken = self.neighbours(name)
@@ -602,22 +624,92 @@ class _Solver:
         # First with room to spare between things on the same top, then touching if need be.
         for clearance in (SAME_SUPPORT_CLEARANCE_M, 0.0) if taken else (0.0,):
             for xy in cands:
-                cyaw = self.facing_yaw(name, xy, yaw)
-                poly = np.array([body.footprint_at(xy, cyaw)])
-                if not inside_top.contains(poly[0]) or not self.inside_room(poly)[0]:
-                    continue
-                if self.crowded(name, poly, clearance)[0]:
-                    continue
-                if self.blocked(name, poly, z_top, obstacles)[0]:
-                    continue
-                if taken and not clearance:
-                    self.notes.append(self._crowded_note(name, support, taken))
-                return make_pose(xy, z_top, cyaw)
+                yaws = [self.facing_yaw(name, xy, yaw)]
+                turn = self.reach_turn(name, edge, normals, xy) if free_yaw else 0.0
+                if turn:  # turned so that it is put down by the side it was picked up by, if it fits
+                    yaws.insert(0, wrap_angle(yaw + turn))
+                for cyaw in yaws:
+                    poly = np.array([body.footprint_at(xy, cyaw)])
+                    if not inside_top.contains(poly[0]) or not self.inside_room(poly)[0]:
+                        continue
+                    if self.crowded(name, poly, clearance)[0]:
+                        continue
+                    if self.blocked(name, poly, z_top, obstacles)[0]:
+                        continue
+                    if taken and not clearance:
+                        self.notes.append(self._crowded_note(name, support, taken))
+                    if cyaw != yaws[-1]:
+                        self.notes.append(f"{name}: turned {math.degrees(turn):+.0f}° so that the side it is "
+                                          f"picked up by faces the free edge of {support}.")
+                    return make_pose(xy, z_top, cyaw)
         what = f"it is taken by {_join(taken)}" if taken else "nothing free is large enough"
         raise PlanError(
             f"There is no free spot for '{name}' on top of '{support}': {what}; put '{name}' "
             "somewhere else or move those first."
         )
+
+    def free_edge(self, name: str, support: str, top: Polygon) -> tuple[np.ndarray, np.ndarray]:
+        """Points (E, 2) along the edge of `support`'s top `top`, every EDGE_SAMPLE_M, in front of
+        which (STAND_PROBE_M out) a person has STAND_FREE_RADIUS_M of floor inside the room and
+        clear of every object but `name` taller than LOW_OBSTACLE_M (at its pose now), and their
+        outward normals (E, 2)."""
+        ring = np.asarray(shapely.geometry.polygon.orient(top, 1.0).exterior.coords, float)
+        points, normals = [], []
+        for a, b in zip(ring[:-1], ring[1:]):
+            length = float(np.linalg.norm(b - a))
+            if length < 1e-9:
+                continue
+            k = max(int(math.ceil(length / EDGE_SAMPLE_M)), 1)
+            u = (np.arange(k) + 0.5) / k
+            points.append(a + u[:, None] * (b - a))
+            d = (b - a) / length
+            normals.append(np.broadcast_to(np.array([d[1], -d[0]]), (k, 2)))  # outward for a CCW ring
+        if not points:
+            return np.zeros((0, 2)), np.zeros((0, 2))
+        edge, out = np.concatenate(points), np.concatenate(normals)
+        feet = shapely.buffer(shapely.points(edge + STAND_PROBE_M * out), STAND_FREE_RADIUS_M, quad_segs=4)
+        free = shapely.contains(self.room_check, feet)
+        for other in self.names:
+            if other in (name, support) or not free.any():
+                continue
+            ob, op = self.bodies[other], self.poses[other]
+            if ob.z_range(op)[1] < LOW_OBSTACLE_M:
+                continue
+            free &= ~shapely.intersects(feet, ob.footprint_at(op.xy, op.yaw_rad))
+        return edge[free], out[free]
+
+    def within_reach(self, name: str, edge: np.ndarray, centres: np.ndarray) -> np.ndarray:
+        """(K,) whether `name`'s centre at each of `centres` (K, 2) is within REACH_ONTO_M of a
+        free edge point `edge` (E, 2) (free_edge); all True when no edge is free (the top is
+        walled in: reach is not what decides then)."""
+        if len(edge) == 0:
+            return np.ones(len(centres), dtype=bool)
+        d = np.linalg.norm(np.asarray(centres, float)[:, None] - edge[None], axis=-1).min(axis=1)
+        return d <= REACH_ONTO_M
+
+    def reach_turn(self, name: str, edge: np.ndarray, normals: np.ndarray, xy: np.ndarray) -> float:
+        """The quarter turns (radians) that keep the side of `name` a person picks it up by facing
+        them at `xy`: it starts on a support top, reached from that top's free edge nearest to
+        it (of those about as near, the one facing where the person starts) and within
+        REACH_ONTO_M, and is put down from the free edge `edge` nearest to xy; 0 when it starts
+        on the floor, further from a free edge or either edge is unknown."""
+        start_on = standing_on(self.bodies, self.start, name)
+        if start_on is None or len(edge) == 0:
+            return 0.0
+        sb, sp = self.bodies[start_on], self.start[start_on]
+        e0, n0 = self.free_edge(name, start_on, sb.support_at(sp)[1])
+        if len(e0) == 0:
+            return 0.0
+        # The nearest free edge; of edges about as near, the one facing where the person starts.
+        d0 = np.linalg.norm(e0 - self.start[name].xy, axis=1)
+        if d0.min() > REACH_ONTO_M:  # out in the middle of its top: which side it is taken by is not known
+            return 0.0
+        near = np.flatnonzero(d0 <= d0.min() + EDGE_TIE_M)
+        toward = human_start(self.scene)[:2] - self.start[name].xy
+        n_start = n0[near[int(np.argmax(n0[near] @ toward))]]
+        n_goal = normals[int(np.argmin(np.linalg.norm(edge - np.asarray(xy, float), axis=1)))]
+        turn = math.atan2(n_goal[1], n_goal[0]) - math.atan2(n_start[1], n_start[0])
+        return wrap_angle(round(turn / (math.pi / 2)) * (math.pi / 2))
 
     def _crowded_note(self, name: str, support: str, others: Sequence[str]) -> str:
         return (f"{name}: '{support}' has no room to keep {SAME_SUPPORT_CLEARANCE_M * 100:.0f} cm "

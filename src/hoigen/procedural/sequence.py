@@ -567,7 +567,7 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
     provider = provider or make_grasp_provider("rule")
     # The same clearance standing_pose keeps (less a centimetre of its search step).
     radius = BODY_RADIUS_OF_STATURE * body.height_m - 0.01
-    best, best_score, last_err = None, -np.inf, None
+    best, best_score, last_err = None, (-np.inf, -np.inf), None
     posture = None
     # The furniture plus the object itself, at the pick-up and at the goal (the same for every side).
     around0 = furniture_with(furniture, obj, start_t, start_yaw)
@@ -599,8 +599,11 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
             score = min(score, -max(arms - ARM_CLEARANCE_M, 0.0) * 10.0)
         if score >= 0.0:
             return g, st0
-        if score > best_score:
-            best, best_score = (g, st0), score
+        # Ties (the put-down stand as deep for every side) go to the side whose other stand is
+        # clearer: the pick-up need not be made worse for a put-down that no side improves.
+        key = (round(score, 6), -(max(st0.depth_m - CLEARANCE_MARGIN_M, 0.0) + max(st1.depth_m - CLEARANCE_MARGIN_M, 0.0)))
+        if key > best_score:
+            best, best_score = (g, st0), key
     if best is None:
         raise NoGraspError(str(last_err) if last_err else "no grasp found")
     return best
