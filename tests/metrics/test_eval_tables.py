@@ -65,3 +65,26 @@ def test_eval_interaction_rejects_an_unknown_row_and_a_folder_that_is_not_a_corp
     assert run(["eval", "interaction", "--data", str(tmp_path), "--generator", "ground-truth"]) == 2
     assert "hoigen data synth" in capsys.readouterr().err
     assert run(["eval", "navigation", "--data", str(tmp_path / "missing")]) == 2
+
+
+@pytest.fixture(scope="module")
+def small_corpus(tmp_path_factory):
+    from hoigen.data.synth import synth_corpus
+
+    out = tmp_path_factory.mktemp("corpus")
+    synth_corpus(out, 16, seed=0)
+    return out
+
+
+def test_the_table_is_the_same_with_worker_processes(small_corpus):
+    """The ground-truth and procedural rows of the held-out walks, made in one process and in
+    two: the same figures (each sequence is measured alone, wherever it runs)."""
+    from hoigen.metrics.tables import evaluate_table
+
+    rows = ("ground-truth", "procedural")
+    one = evaluate_table(small_corpus, "navigation", splits=("test", "train"), rows=rows, limit=2)
+    two = evaluate_table(small_corpus, "navigation", splits=("test", "train"), rows=rows, limit=2, workers=2)
+    assert one.sequences == two.sequences and sum(len(v) for v in one.sequences.values()) >= 2
+    assert one.splits == two.splits
+    windows = [r["windows"] for name, s in one.splits.items() if one.sequences[name] for r in s.values()]
+    assert windows and min(windows) > 0

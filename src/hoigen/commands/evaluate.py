@@ -13,7 +13,7 @@ from hoigen.usertext import for_console
 
 def _run_table(kind: str, data: Path, split: str, generator: str | None, limit: int | None,
                seed: int, out: Path | None, force: bool, model: Path | None = None,
-               more_models: dict | None = None) -> None:
+               more_models: dict | None = None, workers: int = 1) -> None:
     from rich.progress import (
         BarColumn,
         MofNCompleteColumn,
@@ -62,7 +62,7 @@ def _run_table(kind: str, data: Path, split: str, generator: str | None, limit: 
         task = bar.add_task("eval", total=None)
         result = evaluate_table(data, kind, splits=splits,
                                 rows=rows or (INTERACTION_ROWS if kind == "interaction" else NAVIGATION_ROWS),
-                                limit=limit, seed=seed,
+                                limit=limit, seed=seed, workers=workers,
                                 progress=lambda d, n, _id: bar.update(task, completed=d, total=n))
     console.print(markdown(result), markup=False, highlight=False, soft_wrap=True)
     console.print(f"{sum(len(v) for v in result.sequences.values())} held-out sequences in {result.seconds:.1f} s",
@@ -94,11 +94,12 @@ def register(app: typer.Typer) -> None:
                                                                               "the C+RNet and C+R+FNet rows."),
         finger_model: Path | None = typer.Option(None, "--finger-model", help="FingerNet checkpoint folder for "
                                                                               "the C+R+FNet row."),
+        workers: int = typer.Option(1, "--workers", min=1, help="Processes, one held-out sequence each at a time."),
     ) -> None:
         """The paper's interaction table (T_xy ... O_obj, plus unheld-object frames and floor /
         support depth) on the corpus's held-out interaction windows."""
         _run_table("interaction", data, split, generator, limit, seed, out, force, model,
-                   {"refine": refine_model, "finger": finger_model})
+                   {"refine": refine_model, "finger": finger_model}, workers)
 
     @eval_app.command("navigation")
     def eval_navigation(
@@ -113,6 +114,7 @@ def register(app: typer.Typer) -> None:
         force: bool = typer.Option(False, "--force", help="Overwrite the files in --out."),
         model: Path | None = typer.Option(None, "--model", help="Navigation checkpoint folder (default: the "
                                                                 "shipped one)."),
+        workers: int = typer.Option(1, "--workers", min=1, help="Processes, one held-out sequence each at a time."),
     ) -> None:
         """The paper's navigation table (T_xy, H_feet, FS, MPJPE) on the corpus's held-out walks."""
-        _run_table("navigation", data, split, generator, limit, seed, out, force, model)
+        _run_table("navigation", data, split, generator, limit, seed, out, force, model, workers=workers)

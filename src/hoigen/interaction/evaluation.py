@@ -254,7 +254,8 @@ def _pipeline(gt: Sequence, starts, seed: int, motion=None, entry=None) -> dict[
     from hoigen.clip import Clip
     from hoigen.data import features as F
     from hoigen.interaction.motion import calm, clip_sequence, despike, plant_feet, planted, smooth_path, smooth_rotations
-    from hoigen.interaction.pipeline import Models, _decode, post_process, sample_refine, with_fingers
+    from hoigen.data.bps import SurfaceIndex, basis_points
+    from hoigen.interaction.pipeline import Models, _decode, post_process, refine_conditions, with_fingers
 
     got = _coarse_samples(gt, starts, seed)
     if "pipeline" in got:
@@ -274,15 +275,22 @@ def _pipeline(gt: Sequence, starts, seed: int, motion=None, entry=None) -> dict[
         decoded.append(_decode(x[k], w.frame, first))
         spans.append(window_span(decoded[-1][3], sides, decoded[-1][1]))
     grasp = _sequence_grasp(body, gt, info, decoded, spans, style, sides)
+    # RefineNet on every window of the sequence at once (one batch, as CoarseNet's).
+    n = WINDOW_FRAMES
+    index, basis = SurfaceIndex(mesh), basis_points()
+    firsts = [whole.frame(min(w.start, whole.num_frames - 1)) for w in ws]
+    scripts = [_window_script(firsts[k], w, gt, spans[k], n) for k, w in enumerate(ws)]
+    conds = [refine_conditions(models.refine, body, firsts[k], (sc.obj_t[0], sc.obj_R[0]), sc, 0,
+                               spans[k] if spans[k] is not None else (n, n), grasp, decoded[k][1:3], mesh, index, basis)
+             for k, sc in enumerate(scripts)]
+    xr = models.refine.sample(np.stack([c[0] for c in conds]), text=np.repeat(got["text"][None], len(ws), 0),
+                              geometry=(np.stack([c[1][0] for c in conds]), np.stack([c[1][1] for c in conds])),
+                              scheduler=SAMPLER[0], steps=SAMPLER[1], seed=seed + 100)
     out: dict[str, list[Sequence]] = {"C+RNet": [], "C+R+FNet": []}
     for k, w in enumerate(ws):
-        n = WINDOW_FRAMES
-        first = whole.frame(min(w.start, whole.num_frames - 1))
-        span = spans[k]
-        script = _window_script(first, w, gt, span, n)
+        first, span, script = firsts[k], spans[k], scripts[k]
         start, goal = (script.obj_t[0], script.obj_R[0]), (script.obj_t[-1], script.obj_R[-1])
-        clip, t, R = sample_refine(models, body, first, script, mesh, got["text"], seed + k,
-                                   span if span is not None else (n, n), grasp, decoded[k][1:3])
+        clip, t, R, _ = _decode(xr[k], conds[k][2], first)
         if span is None:  # no contact: the object stays, the body is smoothed and its feet planted
             t, R = np.repeat(start[0][None], n, 0), np.repeat(start[1][None], n, 0)
             clip = calm(body, despike(smooth_rotations(smooth_path(clip))))

@@ -374,6 +374,35 @@ def refine_known_extra(known, frame, span_local, grasp, free_obj, lay="refine"):
     return known
 
 
+def _still(script: Script, span) -> tuple[np.ndarray, np.ndarray]:
+    """The object held still outside contact: (t (n, 3), R (n, 3, 3)) at its start before the
+    span, at its goal from its start on."""
+    f = np.arange(script.frames)
+    before = f < span[0]
+    return (np.where(before[:, None], script.obj_t[0], script.obj_t[-1]),
+            np.where(before[:, None, None], script.obj_R[0], script.obj_R[-1]))
+
+
+def refine_conditions(model, body, first: Clip, first_obj, script: Script, k: int, span, grasp, coarse_obj, mesh,
+                      index, basis):
+    """(known, geometry, frame) of RefineNet's window k of the script, starting at `first` with the
+    object at `first_obj` (t, R): CoarseNet's conditions (the object at the window's end from
+    CoarseNet's path `coarse_obj` (t, R) while held, still where not, its goal at the last
+    window) plus the contact span, the grasp's wrists while held and the object still outside."""
+    a = k * STEP
+    e = a + STEP
+    still_t, still_R = _still(script, span)
+    end_t, end_R = coarse_obj
+    last = (script.obj_t[-1], script.obj_R[-1]) if k == script.windows - 1 else (end_t[e], end_R[e])
+    if not span[0] <= e < span[1]:
+        last = (still_t[e], still_R[e])
+    known, geometry, frame = _window_conditions(model, body, first, first_obj, mesh, last,
+                                                script.pelvis_xy[a:a + WINDOW_FRAMES], index, basis)
+    refine_known_extra(known, frame, (span[0] - a, span[1] - a), grasp,
+                       (still_t[a:a + WINDOW_FRAMES], still_R[a:a + WINDOW_FRAMES]))
+    return known, geometry, frame
+
+
 def sample_refine(models: Models, body, state: Clip, script: Script, mesh, text_emb, seed: int, span, grasp,
                   coarse_obj):
     """RefineNet over the script's windows with the contact span, the grasp and the object still
@@ -381,24 +410,12 @@ def sample_refine(models: Models, body, state: Clip, script: Script, mesh, text_
     from hoigen.data.bps import SurfaceIndex, basis_points
 
     index, basis = SurfaceIndex(mesh), basis_points()
-    n = script.frames
-    f = np.arange(n)
-    still_t = np.where((f < span[0])[:, None], script.obj_t[0], script.obj_t[-1])
-    still_R = np.where((f < span[0])[:, None, None], script.obj_R[0], script.obj_R[-1])
-    end_t, end_R = coarse_obj
     here = state.frame(-1)
     clips, ts, Rs = [here], [script.obj_t[:1]], [script.obj_R[:1]]
     for k in range(script.windows):
-        a = k * STEP
-        e = a + STEP
         first = clips[-1].frame(-1)
-        last = (script.obj_t[-1], script.obj_R[-1]) if k == script.windows - 1 else (end_t[e], end_R[e])
-        if not span[0] <= e < span[1]:
-            last = (still_t[e], still_R[e])
-        known, geometry, frame = _window_conditions(models.refine, body, first, (ts[-1][-1], Rs[-1][-1]), mesh, last,
-                                                    script.pelvis_xy[a:a + WINDOW_FRAMES], index, basis)
-        refine_known_extra(known, frame, (span[0] - a, span[1] - a), grasp,
-                           (still_t[a:a + WINDOW_FRAMES], still_R[a:a + WINDOW_FRAMES]))
+        known, geometry, frame = refine_conditions(models.refine, body, first, (ts[-1][-1], Rs[-1][-1]), script, k,
+                                                   span, grasp, coarse_obj, mesh, index, basis)
         x = models.refine.sample(known, text=text_emb, geometry=geometry, steps=models.steps, seed=seed + 100 + k)[0]
         clip, t, R, _ = _decode(x, frame, first)
         clips.append(clip)

@@ -213,29 +213,66 @@ def _supports(motion, entry) -> tuple:
                  for o in scene.objects if o.name != entry.get("object"))
 
 
-def evaluate_table(corpus: str | Path, kind: str, splits: tuple[str, ...] = DEFAULT_SPLITS,
-                   rows: tuple[str, ...] | None = None, limit: int | None = None, seed: int = 0,
-                   progress: Callable[[int, int, str], None] | None = None) -> TableResult:
-    """The interaction (kind "interaction") or navigation (kind "locomotion" sequences) table of
-    a corpus's held-out splits: every window (120 frames, stride 30) of at most `limit`
-    sequences per split, one row per row maker in `rows`."""
-    from hoigen.data.sequence import (
-        SPLITS,
-        _split_lookup,
-        read_index,
-        sequence_from_motion,
-    )
+def _sequence_figures(corpus: str, kind: str, split: str, entry: dict, rows: tuple[str, ...], seed: int) -> dict:
+    """{row label: [window figures]} of one held-out sequence for the rows that can be made."""
+    from hoigen.data.sequence import sequence_from_motion
     from hoigen.data.windows import window_starts
     from hoigen.io.motion import load_motion
+
+    makers = [ROW_MAKERS.make(name) for name in rows]
+    motion = load_motion(Path(corpus) / entry["file"])
+    gt = sequence_from_motion(motion, entry, split, source="corpus")
+    supports = _supports(motion, entry) if kind == "interaction" else ()
+    ref = sequence_tracks(gt, supports=supports)
+    starts = window_starts(gt.num_frames)
+    cache: dict[int, Tracks] = {id(gt): ref}
+    shared: dict = {}
+    out: dict[str, list[dict]] = {}
+    for m in makers:
+        if m.unavailable():
+            continue
+        ev = m.evaluate(motion, entry, gt, starts, seed, shared)
+        figs = out.setdefault(m.label, [])
+        for s, (seq, idx) in zip(starts, ev.windows):
+            if id(seq) not in cache:
+                cache[id(seq)] = sequence_tracks(seq, supports=supports)
+            ref_idx, mask = window_index(s, gt.num_frames)
+            figs.append(window_figures(cache[id(seq)], idx, ref, ref_idx, mask, with_reference=not m.ground_truth))
+    return out
+
+
+def _init_worker(folders: dict) -> None:
+    import torch
+
+    torch.set_num_threads(1)
+    if folders:
+        from hoigen.interaction.evaluation import use_models
+
+        use_models(**folders)
+
+
+def _work(job: tuple) -> dict:
+    return _sequence_figures(*job)
+
+
+def evaluate_table(corpus: str | Path, kind: str, splits: tuple[str, ...] = DEFAULT_SPLITS,
+                   rows: tuple[str, ...] | None = None, limit: int | None = None, seed: int = 0,
+                   progress: Callable[[int, int, str], None] | None = None, workers: int = 1) -> TableResult:
+    """The interaction (kind "interaction") or navigation (kind "locomotion" sequences) table of
+    a corpus's held-out splits: every window (120 frames, stride 30) of at most `limit`
+    sequences per split, one row per row maker in `rows`. workers > 1: that many processes,
+    one held-out sequence each at a time (one torch thread each); the same figures."""
+    from hoigen.data.sequence import SPLITS, _split_lookup, read_index
 
     t0 = time.perf_counter()
     seq_kind = {"interaction": "interaction", "navigation": "locomotion"}[kind]
     columns = INTERACTION_COLUMNS if kind == "interaction" else NAVIGATION_COLUMNS
-    rows = rows or (INTERACTION_ROWS if kind == "interaction" else NAVIGATION_ROWS)
+    rows = tuple(rows or (INTERACTION_ROWS if kind == "interaction" else NAVIGATION_ROWS))
     for s in splits:
         if s not in SPLITS:
             raise HoigenError(f"unknown split {s!r}; choose from {', '.join(SPLITS)}.")
     makers = {name: ROW_MAKERS.make(name) for name in rows}
+    missing = {m.label: m.unavailable() for m in makers.values()}
     index = read_index(corpus)
     lookup = _split_lookup(index)
     result = TableResult(kind, columns, PAPER_INTERACTION_ROWS if kind == "interaction" else PAPER_NAVIGATION_ROWS)
@@ -247,32 +284,38 @@ def evaluate_table(corpus: str | Path, kind: str, splits: tuple[str, ...] = DEFA
     if total == 0:
         raise HoigenError(f"{corpus} has no {seq_kind} sequences in the split(s) {', '.join(splits)}; make a larger "
                           "corpus (`hoigen data synth --sequences 200`) or pass other --split names.")
+    jobs = [(str(corpus), kind, split, entry, rows, int(seed)) for split, entries in todo for entry in entries] \
+        if any(not r for r in missing.values()) else []
+    per_job: list[dict] = []
     done = 0
-    for split, entries in todo:
-        per_row: dict[str, list[dict]] = {m.label: [] for m in makers.values()}
-        missing = {m.label: m.unavailable() for m in makers.values()}
-        result.sequences[split] = [e["id"] for e in entries]
-        for entry in entries if any(not r for r in missing.values()) else []:
-            motion = load_motion(Path(corpus) / entry["file"])
-            gt = sequence_from_motion(motion, entry, split, source="corpus")
-            supports = _supports(motion, entry) if kind == "interaction" else ()
-            ref = sequence_tracks(gt, supports=supports)
-            starts = window_starts(gt.num_frames)
-            cache: dict[int, Tracks] = {id(gt): ref}
-            shared: dict = {}
-            for m in makers.values():
-                if missing[m.label]:
-                    continue
-                ev = m.evaluate(motion, entry, gt, starts, seed, shared)
-                for s, (seq, idx) in zip(starts, ev.windows):
-                    if id(seq) not in cache:
-                        cache[id(seq)] = sequence_tracks(seq, supports=supports)
-                    ref_idx, mask = window_index(s, gt.num_frames)
-                    fig = window_figures(cache[id(seq)], idx, ref, ref_idx, mask, with_reference=not m.ground_truth)
-                    per_row[m.label].append(fig)
+    if workers > 1 and len(jobs) > 1:
+        import multiprocessing as mp
+        from concurrent.futures import ProcessPoolExecutor
+
+        from hoigen.interaction import evaluation as model_rows
+
+        # spawn: a forked torch (its thread pool already started here) can hang in the child.
+        with ProcessPoolExecutor(max_workers=workers, mp_context=mp.get_context("spawn"), initializer=_init_worker,
+                                 initargs=(dict(model_rows._folders),)) as pool:
+            for job, figs in zip(jobs, pool.map(_work, jobs, chunksize=1)):
+                per_job.append(figs)
+                done += 1
+                if progress:
+                    progress(done, total, job[3]["id"])
+    else:
+        for job in jobs:
+            per_job.append(_work(job))
             done += 1
             if progress:
-                progress(done, total, entry["id"])
+                progress(done, total, job[3]["id"])
+    k = 0
+    for split, entries in todo:
+        result.sequences[split] = [e["id"] for e in entries]
+        per_row: dict[str, list[dict]] = {m.label: [] for m in makers.values()}
+        for _ in entries if jobs else []:
+            for label, figs in per_job[k].items():
+                per_row[label].extend(figs)
+            k += 1
         result.splits[split] = {}
         for m in makers.values():
             label = m.label
