@@ -228,7 +228,7 @@ def _sequence_grasp(body, gt: Sequence, info, decoded, spans, style: str, sides)
     return _optimized(body, grasp, make_grasp_provider("optimized"), request, starts)
 
 
-def _window_script(first_clip, w, gt: Sequence, span, n: int):
+def _window_script(w, span, n: int):
     """A one-window Script of the conditions only: the pelvis xy at frame 0 and the waypoint
     frames (linear between them), the object at its start until the last frame, its end pose
     there; the span as the contact (lift and carry inside it, for the phase names)."""
@@ -252,9 +252,8 @@ def _pipeline(gt: Sequence, starts, seed: int, motion=None, entry=None) -> dict[
     """{"C+RNet": [...], "C+R+FNet": [...]}: the interaction module on each window (module doc)."""
     from hoigen.body.skeleton import default_body
     from hoigen.clip import Clip
-    from hoigen.data import features as F
-    from hoigen.interaction.motion import calm, clip_sequence, despike, plant_feet, planted, smooth_path, smooth_rotations
     from hoigen.data.bps import SurfaceIndex, basis_points
+    from hoigen.interaction.motion import calm, clip_sequence, despike, plant_feet, planted, smooth_path, smooth_rotations
     from hoigen.interaction.pipeline import Models, _decode, post_process, refine_conditions, with_fingers
 
     got = _coarse_samples(gt, starts, seed)
@@ -269,17 +268,14 @@ def _pipeline(gt: Sequence, starts, seed: int, motion=None, entry=None) -> dict[
                  np.asarray(gt.pose_hand, float), np.asarray(gt.contacts, float))
     style = (entry or {}).get("grasp") or ("two_hand" if len(gt.hands) == 2 else "one_hand")
     sides = tuple((entry or {}).get("hands") or gt.hands or ("right",))
-    decoded, spans = [], []
-    for k, w in enumerate(ws):
-        first = whole.frame(min(w.start, whole.num_frames - 1))
-        decoded.append(_decode(x[k], w.frame, first))
-        spans.append(window_span(decoded[-1][3], sides, decoded[-1][1]))
+    firsts = [whole.frame(min(w.start, whole.num_frames - 1)) for w in ws]  # each window's given first pose
+    decoded = [_decode(x[k], w.frame, firsts[k]) for k, w in enumerate(ws)]
+    spans = [window_span(labels, sides, t) for _, t, _, labels in decoded]
     grasp = _sequence_grasp(body, gt, info, decoded, spans, style, sides)
     # RefineNet on every window of the sequence at once (one batch, as CoarseNet's).
     n = WINDOW_FRAMES
     index, basis = SurfaceIndex(mesh), basis_points()
-    firsts = [whole.frame(min(w.start, whole.num_frames - 1)) for w in ws]
-    scripts = [_window_script(firsts[k], w, gt, spans[k], n) for k, w in enumerate(ws)]
+    scripts = [_window_script(w, spans[k], n) for k, w in enumerate(ws)]
     conds = [refine_conditions(models.refine, body, firsts[k], (sc.obj_t[0], sc.obj_R[0]), sc, 0,
                                spans[k] if spans[k] is not None else (n, n), grasp, decoded[k][1:3], mesh, index, basis)
              for k, sc in enumerate(scripts)]
@@ -310,7 +306,6 @@ def _pipeline(gt: Sequence, starts, seed: int, motion=None, entry=None) -> dict[
             keep = {f: getattr(gt, f) for f in ("object_name", "object_category", "kind", "split", "fps", "hands",
                                                 "betas", "body")}
             out[stage].append(dataclasses.replace(seq, source=f"{stage} ({SAMPLER[0]} {SAMPLER[1]})", **keep))
-    del F
     got["pipeline"] = out
     return out
 
