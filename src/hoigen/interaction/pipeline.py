@@ -572,7 +572,7 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     allf = np.arange(n)
     s_lo, s_hi = max(a - SHIFT_EASE_FRAMES, 1), min(b + SHIFT_EASE_FRAMES, n)
     ws_floor = np.where(allf < a, smoothstep((allf - s_lo) / max(a - s_lo, 1)), 1.0)  # eased in, then kept
-    if a < SHIFT_EASE_FRAMES:  # held from (nearly) the first frame, which is given: the move eases in after it
+    if a == 0:  # held from the first frame, which is given: the move eases in after it
         ws_floor = ws_floor * smoothstep(allf / SHIFT_EASE_FRAMES)
     ws = np.where(allf >= b, smoothstep((s_hi - 1 - allf) / max(s_hi - 1 - b, 1)), ws_floor)  # ... and eased out
     wants = grasp.wrists_world(obj_t[lo:hi], obj_R[lo:hi])
@@ -582,7 +582,7 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     held = (f >= a) & (f < b)
     ro, ph = clip.root_orient[lo:hi], clip.pose_hand[lo:hi]
     zmin = MIN_PELVIS_OF_STATURE * body.height_m
-    trans[1:, 2] = _at_least(trans[1:, 2], zmin)  # the models' deepest crouches, raised to a squat
+    trans[:, 2] = _at_least(trans[:, 2], zmin)  # the models' deepest crouches, raised to a squat
     shift = np.zeros((n, 3))
     lean = np.zeros(n)  # radians of trunk bend added where the pelvis can go no lower
     worst = 0.0
