@@ -22,6 +22,7 @@ from hoigen.geometry.rotations import (
     heading_yaw_from_root,
     matrix_to_axis_angle,
     matrix_to_rotation_6d,
+    nearest_rotation,
     rotation_6d_to_matrix,
 )
 
@@ -123,10 +124,7 @@ def decode_interaction(x, name: str = "decoded", pose_hand=None) -> Sequence:
     joints = b["joint_positions"].reshape(T, NUM_FEATURE_JOINTS, 3)
     root_orient, pose_body = local_from_global(_unsix(b["joint_rotations_6d"], NUM_FEATURE_JOINTS))
     obj_R = b["object_rotation"].reshape(T, 3, 3)
-    u, _, vt = np.linalg.svd(obj_R)
-    d = np.sign(np.linalg.det(u @ vt))  # -1 where the nearest orthogonal matrix is a reflection
-    u[..., :, -1] *= d[..., None]
-    obj_R = u @ vt  # exact for a stored rotation, the nearest rotation for a predicted matrix
+    obj_R = nearest_rotation(obj_R)  # exact for a stored rotation, the nearest rotation for a predicted matrix
     return Sequence(name=name, trans=joints[:, 0].copy(), root_orient=root_orient, pose_body=pose_body,
                     pose_hand=np.zeros((T, 90)) if pose_hand is None else np.asarray(pose_hand, np.float64),
                     joints=joints, contacts=b["contacts"].copy(), object_trans=b["object_position"].copy(),

@@ -394,3 +394,13 @@ def random_rotations(n: int, seed: int | np.random.Generator | None = None) -> n
     """
     rng = np.random.default_rng(seed)
     return quaternion_to_matrix(_normalize(rng.standard_normal((n, 4))))
+
+
+def nearest_rotation(matrix: np.ndarray) -> np.ndarray:
+    """The rotation (..., 3, 3) nearest to each (..., 3, 3) matrix (SVD; a reflection is turned
+    into the nearest proper rotation): exact for a rotation, the projection of a predicted or
+    averaged one."""
+    u, _, vt = np.linalg.svd(np.asarray(matrix, float))
+    d = np.sign(np.linalg.det(u @ vt))
+    u[..., :, -1] *= d[..., None]
+    return u @ vt

@@ -194,8 +194,9 @@ def _object_info(gt: Sequence, motion, entry):
 
 def _mean_pose(poses: list) -> tuple[np.ndarray, np.ndarray]:
     """The average of wrist poses [(R, t), ...]: mean position, rotation projected from the mean matrix."""
-    u, _, vt = np.linalg.svd(np.mean([R for R, _ in poses], 0))
-    return u @ vt, np.mean([t for _, t in poses], 0)
+    from hoigen.geometry.rotations import nearest_rotation
+
+    return nearest_rotation(np.mean([R for R, _ in poses], 0)), np.mean([t for _, t in poses], 0)
 
 
 def _sequence_grasp(body, gt: Sequence, info, decoded, spans, style: str, sides):

@@ -34,7 +34,7 @@ import numpy as np
 from hoigen.clip import Clip, concat
 from hoigen.conventions import FPS, SHOULDER, WINDOW_FRAMES, WRIST, hand_slice
 from hoigen.geometry.interpolation import slerp_matrices, smoothstep
-from hoigen.geometry.rotations import axis_angle_to_matrix, heading_yaw_from_root, rot_z
+from hoigen.geometry.rotations import axis_angle_to_matrix, heading_yaw_from_root, nearest_rotation, rot_z
 from hoigen.interaction.motion import (
     MIN_FOOT_RUN,
     SIDES,
@@ -339,9 +339,7 @@ def mean_wrists(body, clip: Clip, obj_t, obj_R, span, sides) -> dict:
         j = WRIST[side]
         RoT = np.swapaxes(obj_R[a:b], -1, -2)
         t = np.einsum("tij,tj->ti", RoT, joints[a:b, j] - obj_t[a:b]).mean(0)
-        M = (RoT @ G[a:b, j]).mean(0)
-        u, _, vt = np.linalg.svd(M)
-        out[side] = (u @ vt, t)
+        out[side] = (nearest_rotation((RoT @ G[a:b, j]).mean(0)), t)
     return out
 
 

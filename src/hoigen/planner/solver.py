@@ -616,6 +616,7 @@ class _Solver:
             far = ~self.within_reach(name, edge, cands)
         free_yaw = (name not in self.facing and not user_preferred
                     and getattr(body.geometry, "category", None) in TURNABLE_CATEGORIES)
+        n_start = self.pick_side(name) if free_yaw and len(edge) else None
         order = np.lexsort((np.linalg.norm(cands - preferred, axis=1), far))
         cands = cands[order]
         obstacles = self.obstacles(name)
@@ -625,7 +626,7 @@ class _Solver:
         for clearance in (SAME_SUPPORT_CLEARANCE_M, 0.0) if taken else (0.0,):
             for xy in cands:
                 yaws = [self.facing_yaw(name, xy, yaw)]
-                turn = self.reach_turn(name, edge, normals, xy) if free_yaw else 0.0
+                turn = self.reach_turn(n_start, edge, normals, xy)
                 if turn:  # turned so that it is put down by the side it was picked up by, if it fits
                     yaws.insert(0, wrap_angle(yaw + turn))
                 for cyaw in yaws:
@@ -687,26 +688,32 @@ class _Solver:
         d = np.linalg.norm(np.asarray(centres, float)[:, None] - edge[None], axis=-1).min(axis=1)
         return d <= REACH_ONTO_M
 
-    def reach_turn(self, name: str, edge: np.ndarray, normals: np.ndarray, xy: np.ndarray) -> float:
-        """The quarter turns (radians) that keep the side of `name` a person picks it up by facing
-        them at `xy`: it starts on a support top, reached from that top's free edge nearest to
-        it (of those about as near, the one facing where the person starts) and within
-        REACH_ONTO_M, and is put down from the free edge `edge` nearest to xy; 0 when it starts
-        on the floor, further from a free edge or either edge is unknown."""
+    def pick_side(self, name: str) -> np.ndarray | None:
+        """The outward normal (2,) of the free edge `name` is picked up from: it starts on a
+        support top, within REACH_ONTO_M of that top's free edge nearest to it (of those about as
+        near, the one facing where the person starts); None when it starts on the floor or
+        further in."""
         start_on = standing_on(self.bodies, self.start, name)
-        if start_on is None or len(edge) == 0:
-            return 0.0
+        if start_on is None:
+            return None
         sb, sp = self.bodies[start_on], self.start[start_on]
         e0, n0 = self.free_edge(name, start_on, sb.support_at(sp)[1])
         if len(e0) == 0:
-            return 0.0
-        # The nearest free edge; of edges about as near, the one facing where the person starts.
+            return None
         d0 = np.linalg.norm(e0 - self.start[name].xy, axis=1)
         if d0.min() > REACH_ONTO_M:  # out in the middle of its top: which side it is taken by is not known
-            return 0.0
+            return None
         near = np.flatnonzero(d0 <= d0.min() + EDGE_TIE_M)
         toward = human_start(self.scene)[:2] - self.start[name].xy
-        n_start = n0[near[int(np.argmax(n0[near] @ toward))]]
+        return n0[near[int(np.argmax(n0[near] @ toward))]]
+
+    @staticmethod
+    def reach_turn(n_start: np.ndarray | None, edge: np.ndarray, normals: np.ndarray, xy: np.ndarray) -> float:
+        """The quarter turns (radians) that keep the side an object was picked up by (pick_side's
+        normal `n_start`) facing the person putting it down at `xy` from the free edge `edge`
+        (normals `normals`) nearest to it; 0 when either side is unknown."""
+        if n_start is None or len(edge) == 0:
+            return 0.0
         n_goal = normals[int(np.argmin(np.linalg.norm(edge - np.asarray(xy, float), axis=1)))]
         turn = math.atan2(n_goal[1], n_goal[0]) - math.atan2(n_start[1], n_start[0])
         return wrap_angle(round(turn / (math.pi / 2)) * (math.pi / 2))
