@@ -206,12 +206,11 @@ def _sequence_grasp(body, gt: Sequence, info, decoded, spans, style: str, sides)
     import math
 
     from hoigen.grasp.provider import GraspRequest, make_grasp_provider
-    from hoigen.geometry.rotations import heading_yaw_from_root
     from hoigen.interaction.pipeline import _optimized, mean_wrists
     from hoigen.procedural.sequence import toward_local
 
     R0 = np.asarray(gt.object_rot[0], float)
-    yaw = float(heading_yaw_from_root(R0)) if abs(R0[2, 2]) > 0.5 else math.atan2(R0[1, 0], R0[0, 0])
+    yaw = math.atan2(R0[1, 0], R0[0, 0])  # an upright object's yaw
     toward = toward_local(gt.object_trans[0], yaw, gt.trans[0, :2])
     request = GraspRequest(info.mesh, info.size, info.category, toward, object_z_m=float(gt.object_trans[0, 2]),
                            support_z_m=info.support_z_m, sdf=info.sdf, style=style,
