@@ -55,27 +55,28 @@ def interpolate_known(known: torch.Tensor, known_mask: torch.Tensor) -> torch.Te
     frames, held before the first and after the last, 0 in a column with none. A waypoint every
     30 frames becomes a path through them and a first and last object pose a straight move:
     a dense form of the same condition that a small, briefly trained network follows at once."""
-    B, L, D = known.shape
-    m = known_mask > 0.5
-    t = torch.arange(L, device=known.device).view(1, L, 1).expand(B, L, D)
-    prev = torch.cummax(torch.where(m, t, torch.full_like(t, -1)), 1).values
-    nxt = torch.flip(torch.cummin(torch.flip(torch.where(m, t, torch.full_like(t, L)), [1]), 1).values, [1])
+    _B, L, _D = known.shape
+    # computed time-last (B, D, L): torch's cummax is ~3x faster along a contiguous last axis
+    m = (known_mask > 0.5).transpose(1, 2)
+    t = torch.arange(L, device=known.device, dtype=torch.int32)
+    prev = torch.cummax(torch.where(m, t, -1), -1).values  # the last known frame at or before t, -1: none
+    nxt = (L - 1) - torch.cummax(torch.where(m, (L - 1) - t, -1).flip(-1), -1).values.flip(-1)  # L: none
     has_prev, has_next = prev >= 0, nxt < L
-    v_prev = torch.gather(known, 1, prev.clamp(min=0))
-    v_next = torch.gather(known, 1, nxt.clamp(max=L - 1))
-    span = (nxt - prev).clamp(min=1).to(known.dtype)
-    w = ((t - prev).to(known.dtype) / span).where(has_prev & has_next, torch.zeros_like(known))
+    values = known.transpose(1, 2).contiguous()
+    v_prev = torch.gather(values, -1, prev.clamp(min=0).long())
+    v_next = torch.gather(values, -1, nxt.clamp(max=L - 1).long())
+    w = (t - prev).to(known.dtype) / (nxt - prev).clamp(min=1).to(known.dtype)
     both = v_prev + w * (v_next - v_prev)
-    out = torch.where(has_prev & has_next, both, torch.where(has_prev, v_prev, torch.where(has_next, v_next,
-                                                                                              torch.zeros_like(known))))
-    return out
+    out = torch.where(has_prev & has_next, both, torch.where(has_prev, v_prev, torch.where(has_next, v_next, 0.0)))
+    return out.transpose(1, 2)
 
 
 class Denoiser(nn.Module):
     """x0-predicting transformer encoder.
 
     forward(x_t (B, L, D), t (B,) int, known (B, L, D), known_mask (B, L, D) in {0, 1},
-    frame_cond (B, L, F) | None, geometry (B, G) | None, text (B, E) | None) -> x0 (B, L, D).
+    frame_cond (B, L, F) | None, geometry (B, G) | None, text (B, E) | None,
+    prior: known_prior(known, known_mask) if the caller has it) -> x0 (B, L, D).
 
     Each frame token is a projection of [x_t, known · mask (or interpolate_known(known, mask) with
     config.known_interpolation), mask, frame_cond] plus a learned
@@ -109,12 +110,20 @@ class Denoiser(nn.Module):
             c = c + self.geometry(geometry)
         return c
 
-    def forward(self, x_t, t, known, known_mask, frame_cond=None, geometry=None, text=None):
+    def known_prior(self, known, known_mask) -> torch.Tensor | None:
+        """interpolate_known(known, known_mask) where this denoiser reads it, else None: a sampler
+        computes it once for all its steps and passes it to forward as `prior`."""
+        c = self.config
+        return interpolate_known(known, known_mask) if c.known_interpolation or c.residual_on_known else None
+
+    def forward(self, x_t, t, known, known_mask, frame_cond=None, geometry=None, text=None, prior=None):
         _B, L, D = x_t.shape
         if L > self.config.frames or D != self.config.x_dim:
             raise ValueError(f"the denoiser takes up to {self.config.frames} frames of {self.config.x_dim} columns, "
                              f"got {L} x {D}")
-        given = interpolate_known(known, known_mask) if self.config.known_interpolation else known * known_mask
+        if prior is None:
+            prior = self.known_prior(known, known_mask)
+        given = prior if self.config.known_interpolation else known * known_mask
         parts = [x_t, given, known_mask]
         if self.config.frame_cond_dim:
             parts.append(frame_cond)
@@ -124,5 +133,5 @@ class Denoiser(nn.Module):
         h = self.encoder(h)
         out = self.out(h[:, 1:])
         if self.config.residual_on_known:  # the conditions' interpolation is the prior; the net adds the rest
-            out = out + interpolate_known(known, known_mask)
+            out = out + prior
         return out

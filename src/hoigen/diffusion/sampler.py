@@ -77,6 +77,8 @@ def sample(model, cond: Conditions, scheduler: str = "ddim", steps: int = 50, se
     m, known = cond.known_mask, cond.known
     x = randn()
     kw = cond.model_kwargs()
+    if hasattr(model, "known_prior"):  # the same for every step: computed once
+        kw["prior"] = model.known_prior(known, m)
     B = x.shape[0]
     was_training = model.training
     model.eval()
