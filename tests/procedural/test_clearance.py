@@ -168,3 +168,64 @@ def test_a_put_down_no_side_can_reach_does_not_make_the_pick_up_worse(body, tmp_
                                room=scene.room.outline(), furniture=furniture, rng=np.random.default_rng(0))
     desk = geo["desk"].footprint(np.array([3.7, 4.15, 0.0]), pi)
     assert not desk.contains(Point(*approach.stand_xy)), approach.stand_xy
+
+
+def test_a_chair_pulled_up_where_the_straight_stand_is_is_stood_beside(body, tmp_path):
+    """A chair pushed in at the table just right of where the person would stand straight behind
+    the grasp of a box in the table's middle: every stand straight back reaches into the chair
+    (the naive way fails), so the person faces the box from up to 30 degrees to the side, with
+    the body clear of the chair (trimesh's signed distance, not the stand search's own depth)."""
+    from hoigen.grasp.provider import GraspRequest, make_grasp_provider
+    from hoigen.procedural.clearance import CLEARANCE_MARGIN_M
+    from hoigen.procedural.interaction import DEFAULT_POSTURE, _stand_around, stand_for_grasp
+
+    scene = parse_scene({"name": "pulled-up chair", "room": {"size": [5.0, 5.0]},
+                         "human": {"position": [2.5, 0.6], "yaw": 0},
+                         "objects": [{"name": "table", "category": "large_table", "position": [2.5, 2.5, 0.0], "yaw": 0},
+                                     {"name": "chair", "category": "wood_chair", "position": [2.75, 1.8, 0.0], "yaw": 0},
+                                     {"name": "box", "category": "small_box", "position": [2.5, 2.5, 0.75], "yaw": 0}]},
+                        tmp_path)
+    geo = {n: object_geometry(scene, n) for n in ("table", "chair", "box")}
+    obj = ObjectInfo.from_geometry(geo["box"])
+    box_t = np.array([2.5, 2.5, 0.75])
+    furniture = Furniture(tuple(Obstacle.of(geo[n], np.asarray(scene.object(n).position, float), 0.0)
+                                for n in ("table", "chair"))).plus("box", obj.mesh, obj.sdf, box_t, 0.0)
+    grasp = make_grasp_provider("rule").grasp(body, GraspRequest(obj.mesh, obj.size, obj.category, np.array([0.0, -1.0]),
+                                                                 object_z_m=0.75, support_z_m=obj.support_z_m, sdf=obj.sdf))
+    straight, _ = _stand_around(grasp, body, box_t, 0.0, None, furniture, DEFAULT_POSTURE, 0.0)
+    assert straight.depth_m > 0.02, straight.depth_m
+    stand = stand_for_grasp(grasp, body, box_t, 0.0, None, furniture, DEFAULT_POSTURE)
+    assert stand.depth_m <= CLEARANCE_MARGIN_M
+    swing = np.degrees(stand.yaw - grasp.facing_rad)
+    assert min(abs(abs(swing) - 15.0), abs(abs(swing) - 30.0)) < 1e-6, swing
+    assert stand.xy[0] < 2.5  # away from the chair, which is to the right
+    still = standing_state(body, stand.xy, stand.yaw)
+    assert _capsule_depth(body, still, geo["chair"].posed_mesh(np.array([2.75, 1.8, 0.0]), 0.0)) <= 0.02
+
+
+def test_an_object_put_up_onto_a_high_shelf_goes_up_first_then_over(body, tmp_path):
+    """A box from a table onto the top of a 1.2 m bookcase: it rises to the top's height before
+    it moves over it (moving over first would push it and the forearms into the bookcase's
+    front), and lands exactly; the arms stay out of the bookcase (trimesh's signed distance)."""
+    scene = parse_scene({"name": "high shelf", "room": {"size": [5.0, 5.0]}, "human": {"position": [2.5, 0.6], "yaw": 0},
+                         "objects": [{"name": "shelf", "category": "shelf", "position": [2.5, 4.6, 0.0], "yaw": 180},
+                                     {"name": "box", "category": "small_box", "position": [2.5, 2.0, 0.0], "yaw": 0}]},
+                        tmp_path)
+    geo = {n: object_geometry(scene, n) for n in ("shelf", "box")}
+    shelf_t = np.array([2.5, 4.6, 0.0])
+    furniture = Furniture((Obstacle.of(geo["shelf"], shelf_t, np.pi),))
+    goal = np.array([2.5, 4.6, 1.2])
+    res = interaction_sequence(body, standing_state(body, np.array([2.5, 1.2]), 0.0), ObjectInfo.from_geometry(geo["box"]),
+                               np.array([2.5, 2.0, 0.0]), 0.0, goal, 0.0, rng=np.random.default_rng(0),
+                               furniture=furniture, room=scene.room.outline())
+    phase = next(p for p in res.clip.phases if p["name"] == "put_down")
+    t = res.clip.objects["box"][0][phase["start"]:phase["end"]]
+    xy = np.linalg.norm(t[:, :2] - goal[:2], axis=1) / max(np.linalg.norm(t[0, :2] - goal[:2]), 1e-9)
+    z = (t[:, 2] - t[0, 2]) / (goal[2] - t[0, 2])
+    assert goal[2] > t[0, 2] + 0.2  # it is carried lower than the top
+    half_way = int(np.argmax(xy <= 0.5))
+    assert z[half_way] >= 0.9, (half_way, z[half_way])
+    assert np.linalg.norm(t[-1] - goal) < 1e-6
+    arms_and_body = tuple(range(20, 55))  # the wrists and fingers hold the box at the top
+    depth = _capsule_depth(body, res.clip, geo["shelf"].posed_mesh(shelf_t, np.pi), skip_joints=arms_and_body)
+    assert depth <= 0.02, depth

@@ -251,24 +251,53 @@ def standing_pose(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: flo
     return st.xy, st.yaw, st.bend
 
 
+# When every stand straight behind the grasp reaches into furniture (a chair pulled up to the
+# table where the object lies), the person may face the object from a little to either side.
+STAND_SWING_DEG = (15.0, -15.0, 30.0, -30.0)
+
+
 def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: float, keep_out=None,
                     furniture=None, posture: str = DEFAULT_POSTURE) -> Stand:
     """The Stand of standing_pose, kept clear of `furniture` (procedural.clearance.Furniture,
     the scene's other objects as they stand now): when the body bent in `posture` would reach
     into it, the person stands further back (leaning across rather than into a table), trying
-    the other postures too; the clearest stand if none is clear."""
+    the other postures too, then facing the object from up to 30 degrees to either side of the
+    grasp's heading (STAND_SWING_DEG); the clearest stand if none is clear."""
+    best, fallback = _stand_around(grasp, body, obj_t, obj_yaw, keep_out, furniture, posture, 0.0)
+    if best is None or best.depth_m <= CLEARANCE_MARGIN_M:
+        return best or fallback
+    for swing in STAND_SWING_DEG:
+        st, _ = _stand_around(grasp, body, obj_t, obj_yaw, keep_out, furniture, posture, np.radians(swing))
+        if st is not None and st.depth_m <= CLEARANCE_MARGIN_M:
+            return st
+        if st is not None and st.depth_m < best.depth_m - 1e-4:
+            best = st
+    return best
+
+
+def _stand_around(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: float, keep_out, furniture,
+                  posture: str, swing_rad: float) -> tuple[Stand | None, Stand]:
+    """(the first clear stand, or else the clearest; None without furniture or when no posture
+    reaches; a stand that ignores the furniture) for the person facing the grasp's heading turned
+    by swing_rad. Without furniture the first is returned as soon as a posture reaches."""
     obj_t = np.asarray(obj_t, float)
-    facing = facing_vector(grasp.facing_rad)
+    facing = facing_vector(grasp.facing_rad + swing_rad)
     left = np.array([-facing[1], facing[0]])
     mid = np.mean([h.wrist_t for h in grasp.hands], axis=0)
-    hands = [(h.side, float((h.wrist_t[:2] - mid[:2]) @ left) - grasp.lateral_m, float(obj_t[2] + h.wrist_t[2]))
-             for h in grasp.hands]
+    # lateral_m is to the left of the grasp's own heading; a turned body keeps that pelvis point
+    lateral = facing_vector(grasp.facing_rad + np.pi / 2) * grasp.lateral_m if swing_rad else left * grasp.lateral_m
+    if swing_rad:  # a turned body has one wrist ahead of the other
+        hands = [(h.side, float((h.wrist_t[:2] - mid[:2] - lateral) @ left), float(obj_t[2] + h.wrist_t[2]),
+                  float((h.wrist_t[:2] - mid[:2] - lateral) @ facing)) for h in grasp.hands]
+    else:
+        hands = [(h.side, float((h.wrist_t[:2] - mid[:2]) @ left) - grasp.lateral_m, float(obj_t[2] + h.wrist_t[2]))
+                 for h in grasp.hands]
     low = obj_t[2] + min(float(h.wrist_t[2]) for h in grasp.hands) < KNEE_HEIGHT_OF_STATURE * body.height_m
     R = rot_z(float(obj_yaw))[:2, :2]
-    yaw = float(obj_yaw + grasp.facing_rad)
+    yaw = float(obj_yaw + grasp.facing_rad + swing_rad)
 
     def world(distance: float) -> np.ndarray:
-        return obj_t[:2] + R @ (mid[:2] - facing * distance + left * grasp.lateral_m)
+        return obj_t[:2] + R @ (mid[:2] - facing * distance + lateral)
 
     outside = 0.0
     # With the furniture known in 3D, the body may come closer than the flat keep-out allows
@@ -292,7 +321,7 @@ def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: f
         if not ok:
             continue
         if not furniture:
-            return Stand(world(d0), yaw, b0, name, -np.inf)
+            return Stand(world(d0), yaw, b0, name, -np.inf), fallback
         backs = np.arange(0.0, STAND_BACK_MAX_M + 1e-9, STAND_BACK_STEP_M)
         cands = [_stand_search(body, hands, grasp.near_face_m, low, max(outside, d0) + back, name) for back in backs]
         keep = [c for c in cands if c[2]]
@@ -301,11 +330,11 @@ def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: f
         clear = np.flatnonzero(depth <= CLEARANCE_MARGIN_M)
         if len(clear):
             k = int(clear[0])
-            return Stand(xys[k], yaw, keep[k][1], name, float(depth[k]))
+            return Stand(xys[k], yaw, keep[k][1], name, float(depth[k])), fallback
         i = int(np.argmin(depth))
         if best is None or depth[i] < best.depth_m - 1e-4:
             best = Stand(xys[i], yaw, keep[i][1], name, float(depth[i]))
-    return best or fallback
+    return best, fallback
 
 
 def arms_depth(body: BodyModel, grasp: Grasp, stand: Stand, furniture, obj_t: np.ndarray, obj_yaw: float) -> float:
@@ -378,29 +407,30 @@ def stand_distance(body: BodyModel, hands: list[tuple[str, float, float]], near_
     return _stand_search(body, hands, near_face_m, low, min_distance_m, posture)[:2]
 
 
-def _stand_search(body: BodyModel, hands: list[tuple[str, float, float]], near_face_m: float,
+def _stand_search(body: BodyModel, hands: list[tuple], near_face_m: float,
                   low: bool, min_distance_m: float = 0.0, posture: str = DEFAULT_POSTURE
                   ) -> tuple[float, float, bool]:
     """(distance from the pelvis to the wrists along the heading, planned bend) for wrists at
-    (side, lateral offset to the pelvis' left, world height). The least bend (at least the
-    natural one for the height) at which the wrists are within reach while the knees (`low`
-    objects) or the belly stay clear of the object's near face; the wrists then sit at a
-    comfortable reach. min_distance_m: stand at least this far back (something is in the way).
+    (side, lateral offset to the pelvis' left, world height[, how far ahead of the wrists'
+    midpoint]). The least bend (at least the natural one for the height) at which the wrists are
+    within reach while the knees (`low` objects) or the belly stay clear of the object's near
+    face; the wrists then sit at a comfortable reach. min_distance_m: stand at least this far back (something is in the way).
     The third value says whether the wrists are within reach at all (else the nearest miss)."""
     tab = reach_table(body, posture)
-    s_min = _bend_for_height(body, min(z for _, _, z in hands))
+    s_min = _bend_for_height(body, min(h[2] for h in hands))
     best = None
     for i, s in enumerate(BEND_CANDIDATES):
         if s < s_min - 1e-9:
             continue
         d_max, d_comf = np.inf, np.inf
-        for side, lat, z in hands:
+        for side, lat, z, *ahead in hands:
             k = SIDES.index(side)
+            fwd = ahead[0] if ahead else 0.0  # the wrist this far ahead of the wrists' midpoint
             rest = (lat - tab.lateral[k, i]) ** 2 + (z - tab.height[i]) ** 2
             r_max = (MAX_REACH_OF_ARM * tab.arm_length) ** 2 - rest
             r_comf = (COMFORT_REACH_OF_ARM * tab.arm_length) ** 2 - rest
-            d_max = min(d_max, tab.forward[i] + np.sqrt(max(r_max, 0.0)) if r_max > 0 else -np.inf)
-            d_comf = min(d_comf, tab.forward[i] + np.sqrt(max(r_comf, 0.0)))
+            d_max = min(d_max, tab.forward[i] + np.sqrt(max(r_max, 0.0)) - fwd if r_max > 0 else -np.inf)
+            d_comf = min(d_comf, tab.forward[i] + np.sqrt(max(r_comf, 0.0)) - fwd)
         clear = (tab.knee_forward[i] + KNEE_CLEARANCE_M) if low else BELLY_CLEARANCE_OF_STATURE * body.height_m
         need = max(near_face_m + clear, MIN_STAND_DISTANCE_OF_STATURE * body.height_m, min_distance_m)
         if d_max >= need:
@@ -1073,7 +1103,8 @@ class Manipulation:
                        phases=[{"name": "carry", "start": 0, "end": walk_clip.num_frames}])
 
     def put_down(self, start: Clip, goal_t: np.ndarray, goal_R: np.ndarray) -> Clip:
-        """Bring the object from the carry pose to exactly the goal pose (over first, then down),
+        """Bring the object from the carry pose to exactly the goal pose (over first, then down;
+        up first, then over onto something higher than it is carried),
         bending as needed with the feet planted; the last frame is the release."""
         body = self.body
         s0 = start.frame(-1)
@@ -1091,8 +1122,10 @@ class Manipulation:
         n = _frames(PUT_DOWN_S[0] + PUT_DOWN_S[1] * bend, self.speed)
         T = n + 1
         u = np.linspace(0.0, 1.0, T)
-        w_xy = minimum_jerk(np.clip(u / 0.75, 0.0, 1.0))
-        w_z = minimum_jerk(np.clip((u - 0.2) / 0.8, 0.0, 1.0))
+        lead, follow = minimum_jerk(np.clip(u / 0.75, 0.0, 1.0)), minimum_jerk(np.clip((u - 0.2) / 0.8, 0.0, 1.0))
+        # Down onto a table: over first, then down. Up onto a high shelf: up first, then over
+        # (moving over first would push the object and forearms into the shelf's front).
+        w_xy, w_z = (follow, lead) if goal_t[2] > t_now[2] else (lead, follow)
         w = minimum_jerk(u)
         from hoigen.geometry.interpolation import slerp_matrices
 

@@ -55,7 +55,8 @@ ARM_CLEARANCE_M = 0.02  # arms reaching deeper than this into the object or furn
 # After a pick-up this close (metres) in front of furniture, the person backs off RETREAT_M first.
 RETREAT_NEAR_M = 0.08
 RETREAT_M = 0.3
-CARRY_CLEARANCE_M = 0.02  # a carrying walk whose body or object goes deeper into furniture is re-made
+CARRY_CLEARANCE_M = 0.015  # a carrying walk whose body or object goes deeper into furniture is re-made (the
+# bound of `hoigen eval motion` is 2 cm, measured more finely: a margin below it)
 CARRY_CHECK_EVERY = 2  # frames
 # A walk that goes into furniture is re-made keeping closer to its path (locomotion.walk's
 # room_scale: tighter turns and corners; 0: turning on the spot before walking straight off).
