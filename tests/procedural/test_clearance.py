@@ -199,6 +199,8 @@ def test_a_chair_pulled_up_where_the_straight_stand_is_is_stood_beside(body, tmp
     swing = np.degrees(stand.yaw - grasp.facing_rad)
     assert min(abs(abs(swing) - 15.0), abs(abs(swing) - 30.0)) < 1e-6, swing
     assert stand.xy[0] < 2.5  # away from the chair, which is to the right
+    fixed = stand_for_grasp(grasp, body, box_t, 0.0, None, furniture, DEFAULT_POSTURE, swing=False)
+    assert np.allclose(fixed.xy, straight.xy) and fixed.yaw == straight.yaw  # what the diffusion generator asks
     still = standing_state(body, stand.xy, stand.yaw)
     assert _capsule_depth(body, still, geo["chair"].posed_mesh(np.array([2.75, 1.8, 0.0]), 0.0)) <= 0.02
 

@@ -37,7 +37,9 @@ class DiffusionGenerator:
         self.check_options(stages=stages, models=models)
         self.scene, self.body, self.seed = scene, body, int(seed)
         self.stages, self.steps = stages, int(steps)
-        self.procedural = ProceduralGenerator(scene, body, seed, grasp_provider="rule")
+        # Straight stands only: the shipped models learned from a corpus made before stands could
+        # face the object from the side, and their carry breaks the speed bounds from such a stand.
+        self.procedural = ProceduralGenerator(scene, body, seed, grasp_provider="rule", stand_swing=False)
         self.provider = make_grasp_provider("optimized") if grasp_provider == "optimized" else None
         self.grasp_provider = grasp_provider
         self.folders = {k: str(v) for k, v in (models or {}).items()}

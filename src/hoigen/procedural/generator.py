@@ -29,8 +29,9 @@ class ProceduralGenerator:
 
     name = "procedural"
 
-    def __init__(self, scene, body, seed: int = 0, grasp_provider: str = "rule"):
+    def __init__(self, scene, body, seed: int = 0, grasp_provider: str = "rule", stand_swing: bool = True):
         self.scene = scene
+        self.stand_swing = stand_swing  # stands blocked straight behind a grasp may face the object from the side
         self.body = body
         self.rng = np.random.default_rng(seed)
         self.provider = make_grasp_provider(grasp_provider)
@@ -48,7 +49,7 @@ class ProceduralGenerator:
         return choose_approach(self.body, ObjectInfo.from_geometry(task.geometry), task.start_t, task.start_yaw,
                                task.goal_t, task.goal_yaw, from_xy, start_keep_out=task.keep_out,
                                goal_keep_out=task.keep_out, room=task.room, provider=self.provider,
-                               furniture=furniture_of(task), rng=self.rng)
+                               furniture=furniture_of(task), rng=self.rng, swing=self.stand_swing)
 
     def navigate(self, state: Clip, task, approach: Approach) -> Clip:
         """The walk to the approach's standing point, re-planned around the scene as it is now

@@ -257,14 +257,15 @@ STAND_SWING_DEG = (15.0, -15.0, 30.0, -30.0)
 
 
 def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: float, keep_out=None,
-                    furniture=None, posture: str = DEFAULT_POSTURE) -> Stand:
+                    furniture=None, posture: str = DEFAULT_POSTURE, swing: bool = True) -> Stand:
     """The Stand of standing_pose, kept clear of `furniture` (procedural.clearance.Furniture,
     the scene's other objects as they stand now): when the body bent in `posture` would reach
     into it, the person stands further back (leaning across rather than into a table), trying
     the other postures too, then facing the object from up to 30 degrees to either side of the
-    grasp's heading (STAND_SWING_DEG); the clearest stand if none is clear."""
+    grasp's heading (STAND_SWING_DEG; swing=False: straight behind it only); the clearest stand
+    if none is clear."""
     best, fallback = _stand_around(grasp, body, obj_t, obj_yaw, keep_out, furniture, posture, 0.0)
-    if best is None or best.depth_m <= CLEARANCE_MARGIN_M:
+    if best is None or best.depth_m <= CLEARANCE_MARGIN_M or not swing:
         return best or fallback
     for swing in STAND_SWING_DEG:
         st, _ = _stand_around(grasp, body, obj_t, obj_yaw, keep_out, furniture, posture, np.radians(swing))

@@ -245,15 +245,17 @@ def join_parts(named: list[tuple[str, Clip]]) -> tuple[Clip, dict[str, tuple[int
 def choose_approach(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, goal_t, goal_yaw: float,
                     from_xy: np.ndarray, variation: GraspVariation | None = None, *, start_keep_out=None,
                     goal_keep_out=None, room=None, provider: GraspProvider | None = None,
-                    furniture: Furniture | None = None, rng: np.random.Generator | None = None) -> Approach:
+                    furniture: Furniture | None = None, rng: np.random.Generator | None = None,
+                    swing: bool = True) -> Approach:
     """The grasp choice: which side of the object to stand at (facing the person coming from
     `from_xy`, (2,) world, if both standing points are free), with which grasp, and how to bend
     for it (a posture drawn by `rng` for the hands' height; the likeliest without one), the
-    body kept out of `furniture` (the scene's other objects as they stand now)."""
+    body kept out of `furniture` (the scene's other objects as they stand now). swing: a stand
+    blocked straight behind the grasp may face the object from the side (stand_for_grasp)."""
     toward = toward_local(np.asarray(start_t, float), start_yaw, from_xy)
     grasp, stand = choose_grasp(body, obj, np.asarray(start_t, float), start_yaw, np.asarray(goal_t, float),
                                 goal_yaw, toward, variation or GraspVariation(), start_keep_out, goal_keep_out,
-                                room, provider=provider, furniture=furniture, rng=rng)
+                                room, provider=provider, furniture=furniture, rng=rng, swing=swing)
     return Approach(grasp, stand.xy, stand.yaw, stand.posture)
 
 
@@ -558,7 +560,7 @@ def _clearance(xy: np.ndarray, keep_out, room, radius: float) -> float:
 def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, goal_t, goal_yaw: float,
                  toward: np.ndarray, variation: GraspVariation, start_keep_out=None, goal_keep_out=None,
                  room=None, provider: GraspProvider | None = None, furniture: Furniture | None = None,
-                 rng: np.random.Generator | None = None) -> tuple[Grasp, Stand]:
+                 rng: np.random.Generator | None = None, swing: bool = True) -> tuple[Grasp, Stand]:
     """The grasp (and the pick-up Stand) to use: sides are tried starting from the one
     facing `toward` (object frame), turning by quarter turns, until both standing points (pick-up
     and put-down) are clear of the keep-out zones, inside the room, and the body bent there stays
@@ -587,10 +589,10 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
             continue
         if posture is None:  # drawn once, so that the draw does not depend on the side tried
             posture = _posture_for(body, g, obj, float(start_t[2]), rng)
-        st0 = stand_for_grasp(g, body, start_t, start_yaw, start_keep_out, around0, posture)
+        st0 = stand_for_grasp(g, body, start_t, start_yaw, start_keep_out, around0, posture, swing)
         if start_keep_out is None and goal_keep_out is None and room is None and not furniture:
             return g, st0
-        st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, around1, posture)
+        st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, around1, posture, swing)
         # With the furniture known in 3D its stand depths decide; the flat keep-out only without it.
         k0, k1 = (None, None) if furniture is not None else (start_keep_out, goal_keep_out)
         score = min(_clearance(st0.xy, k0, room, radius), _clearance(st1.xy, k1, room, radius),
