@@ -37,9 +37,15 @@ class Conditions:
         return Conditions(**{f.name: None if getattr(self, f.name) is None else getattr(self, f.name).to(device)
                              for f in dataclasses.fields(self)})
 
-    def model_kwargs(self) -> dict:
-        return {"known": self.known, "known_mask": self.known_mask, "frame_cond": self.frame_cond,
-                "geometry": self.geometry, "text": self.text}
+    def model_kwargs(self, model=None) -> dict:
+        """The denoiser's keyword arguments; with `model` (a Denoiser or its DDP wrapper), also
+        its known_prior of these conditions, so that a caller computes it once."""
+        kw = {"known": self.known, "known_mask": self.known_mask, "frame_cond": self.frame_cond,
+              "geometry": self.geometry, "text": self.text}
+        core = getattr(model, "module", model)
+        if hasattr(core, "known_prior"):
+            kw["prior"] = core.known_prior(self.known, self.known_mask)
+        return kw
 
 
 def target_guidance(frames, columns, values) -> Guidance:
@@ -76,9 +82,7 @@ def sample(model, cond: Conditions, scheduler: str = "ddim", steps: int = 50, se
     randn = lambda: torch.randn(cond.shape, generator=gen, dtype=cond.known.dtype).to(device)
     m, known = cond.known_mask, cond.known
     x = randn()
-    kw = cond.model_kwargs()
-    if hasattr(model, "known_prior"):  # the same for every step: computed once
-        kw["prior"] = model.known_prior(known, m)
+    kw = cond.model_kwargs(model)  # the known prior is the same for every step: computed once
     B = x.shape[0]
     was_training = model.training
     model.eval()

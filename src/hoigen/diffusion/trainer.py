@@ -140,11 +140,7 @@ def diffusion_step_loss(net, model_spec, batch: dict, stats, t: torch.Tensor, no
     cond = model_spec.conditions(batch, stats)
     x0 = batch["x"]
     x_t = schedule.add_noise(x0, noise, t)
-    kw = cond.model_kwargs()
-    core = getattr(net, "module", net)  # a DDP wrapper's module
-    if hasattr(core, "known_prior"):
-        kw["prior"] = core.known_prior(cond.known, cond.known_mask)
-    pred = net(x_t, t, **kw)
+    pred = net(x_t, t, **cond.model_kwargs(net))
     loss = l1_loss(pred, x0)
     if velocity_weight:
         loss = loss + velocity_weight * l1_loss(pred.diff(dim=1), x0.diff(dim=1))

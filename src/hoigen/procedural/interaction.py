@@ -285,14 +285,17 @@ def _stand_around(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: flo
     facing = facing_vector(grasp.facing_rad + swing_rad)
     left = np.array([-facing[1], facing[0]])
     mid = np.mean([h.wrist_t for h in grasp.hands], axis=0)
-    # lateral_m is to the left of the grasp's own heading; a turned body keeps that pelvis point
-    lateral = facing_vector(grasp.facing_rad + np.pi / 2) * grasp.lateral_m if swing_rad else left * grasp.lateral_m
-    if swing_rad:  # a turned body has one wrist ahead of the other
+    # Each wrist as (side, lateral offset to the pelvis' left, height, how far ahead of the wrists'
+    # midpoint). lateral_m is to the left of the grasp's own heading: a turned body keeps that
+    # pelvis point and has one wrist ahead of the other.
+    if swing_rad:
+        lateral = facing_vector(grasp.facing_rad + np.pi / 2) * grasp.lateral_m
         hands = [(h.side, float((h.wrist_t[:2] - mid[:2] - lateral) @ left), float(obj_t[2] + h.wrist_t[2]),
                   float((h.wrist_t[:2] - mid[:2] - lateral) @ facing)) for h in grasp.hands]
     else:
-        hands = [(h.side, float((h.wrist_t[:2] - mid[:2]) @ left) - grasp.lateral_m, float(obj_t[2] + h.wrist_t[2]))
-                 for h in grasp.hands]
+        lateral = left * grasp.lateral_m
+        hands = [(h.side, float((h.wrist_t[:2] - mid[:2]) @ left) - grasp.lateral_m, float(obj_t[2] + h.wrist_t[2]),
+                  0.0) for h in grasp.hands]
     low = obj_t[2] + min(float(h.wrist_t[2]) for h in grasp.hands) < KNEE_HEIGHT_OF_STATURE * body.height_m
     R = rot_z(float(obj_yaw))[:2, :2]
     yaw = float(obj_yaw + grasp.facing_rad + swing_rad)
@@ -402,18 +405,12 @@ def _build_reach_table(body: BodyModel, posture: str) -> ReachTable:
                       knee, arm)
 
 
-def stand_distance(body: BodyModel, hands: list[tuple[str, float, float]], near_face_m: float,
-                   low: bool, min_distance_m: float = 0.0, posture: str = DEFAULT_POSTURE) -> tuple[float, float]:
-    """(distance, bend) of _stand_search: where to stand and how far to bend for the wrists."""
-    return _stand_search(body, hands, near_face_m, low, min_distance_m, posture)[:2]
-
-
-def _stand_search(body: BodyModel, hands: list[tuple], near_face_m: float,
+def _stand_search(body: BodyModel, hands: list[tuple[str, float, float, float]], near_face_m: float,
                   low: bool, min_distance_m: float = 0.0, posture: str = DEFAULT_POSTURE
                   ) -> tuple[float, float, bool]:
     """(distance from the pelvis to the wrists along the heading, planned bend) for wrists at
-    (side, lateral offset to the pelvis' left, world height[, how far ahead of the wrists'
-    midpoint]). The least bend (at least the natural one for the height) at which the wrists are
+    (side, lateral offset to the pelvis' left, world height, how far ahead of the wrists'
+    midpoint). The least bend (at least the natural one for the height) at which the wrists are
     within reach while the knees (`low` objects) or the belly stay clear of the object's near
     face; the wrists then sit at a comfortable reach. min_distance_m: stand at least this far back (something is in the way).
     The third value says whether the wrists are within reach at all (else the nearest miss)."""
@@ -424,9 +421,8 @@ def _stand_search(body: BodyModel, hands: list[tuple], near_face_m: float,
         if s < s_min - 1e-9:
             continue
         d_max, d_comf = np.inf, np.inf
-        for side, lat, z, *ahead in hands:
+        for side, lat, z, fwd in hands:
             k = SIDES.index(side)
-            fwd = ahead[0] if ahead else 0.0  # the wrist this far ahead of the wrists' midpoint
             rest = (lat - tab.lateral[k, i]) ** 2 + (z - tab.height[i]) ** 2
             r_max = (MAX_REACH_OF_ARM * tab.arm_length) ** 2 - rest
             r_comf = (COMFORT_REACH_OF_ARM * tab.arm_length) ** 2 - rest
