@@ -177,16 +177,71 @@ def test_planned_waypoints_behind_the_person_are_dropped():
     assert [tuple(map(float, p)) for p in ahead] == [(0.0, 1.0), (0.0, 2.0)]  # (0, -1) is behind
 
 
-def test_a_lead_in_arriving_from_in_front_swings_wide_on_the_near_side(body):
-    stand, yaw = np.array([0.0, 3.0]), np.pi  # facing -y: the object is south of the stand
-    here = np.array([0.4, 0.0])  # coming from the south, in front of the standing point
-    pts = with_lead_in(body, here, None, stand, yaw)
+def test_planned_waypoints_are_all_ahead_of_a_person_off_the_path():
+    """A carry path's bend beside the person (who stands off it, where the pick-up left them)
+    is still walked through: only a person on the path has passed the points behind them."""
+    pts = [np.array([0.0, 1.0]), np.array([1.5, 1.5])]
+    ahead = _ahead_of(np.array([0.8, 0.0]), pts, np.array([3.0, 1.0]))  # 0.9 m off the path
+    assert [tuple(map(float, p)) for p in ahead] == [(0.0, 1.0), (1.5, 1.5)]
+
+
+def _arrive(body, monkeypatch=None):
+    """Walk from 3 m south of a standing point facing north to it, having to end facing south
+    (the object is south of the stand): the walk arrives from in front of it."""
+    from hoigen.procedural.sequence import walk_to
+
+    stand, yaw = np.array([0.0, 3.0]), np.pi  # facing -y
+    start = standing_state(body, [0.4, 0.0], 0.0)  # facing +y, toward the stand
+    pts = with_lead_in(body, start.trans[0, :2], None, stand, yaw)
+    return pts, walk_to(body, start, pts, stand, yaw, 1.1, 0), start
+
+
+def test_a_lead_in_arriving_from_in_front_curves_round_at_walking_pace(body):
+    """The walk swings round on the person's side into the lead-in on an arc it walks without
+    turning on the spot, and arrives facing the standing heading."""
+    stand, yaw = np.array([0.0, 3.0]), np.pi
     lead_in = stand - facing_vector(yaw) * LEAD_IN_M
+    pts, clip, start = _arrive(body)
     np.testing.assert_allclose(pts[-1], lead_in)
-    assert len(pts) == 2 and pts[0][0] > lead_in[0] + 0.3  # the wide point is on the person's side
+    # An arc on the person's side (+x), beyond the lead-in, at least LEAD_IN_TURN_RADIUS_M round.
+    from hoigen.procedural.sequence import LEAD_IN_TURN_RADIUS_M
+
+    arc = pts[:-1]
+    assert len(arc) >= 3 and (arc[:, 0] > lead_in[0] - 1e-9).all() and arc[:, 1].max() > lead_in[1] + 0.3
+    assert arc[:, 0].max() > 2 * LEAD_IN_TURN_RADIUS_M - 0.05
+    assert_quality(body, clip, start)
+    assert spot_turn_fraction(clip) < 0.03
+    assert abs(wrap_angle(final_yaw(clip) - yaw)) < np.radians(5.0)
+    assert np.linalg.norm(clip.trans[-1, :2] - stand) < 0.1
+    # The swing ends nearer the person than it starts: taken for a path the person is on, it was
+    # all dropped as passed (the walk then arrived facing the wrong way and turned on the spot).
+    assert len(_ahead_of(start.trans[0, :2], list(pts), stand)) == len(pts)
     # Arriving from behind the standing point: just the lead-in.
     straight_in = with_lead_in(body, np.array([0.0, 6.0]), None, stand, yaw)
     np.testing.assert_allclose(straight_in, lead_in[None])
+
+
+def test_a_short_move_with_a_half_turn_turns_within_its_steps(body, monkeypatch):
+    """0.8 m to the side and 160 degrees round: side steps that turn as they go, with no turn on
+    the spot after them; folding only 100 degrees into the steps (as before) adds a turn on the
+    spot and takes longer, turning on the spot for more frames."""
+    from hoigen.procedural import locomotion
+
+    start = standing_state(body, [0.0, 0.0], 0.0)
+
+    def move():
+        return walk(body, start, np.array([[0.0, 0.0], [0.8, 0.0]]), end_yaw_rad=np.radians(160.0), rng=1)
+
+    clip = move()
+    assert_quality(body, clip, start)
+    assert not any(p["name"] == "turn_in_place" for p in clip.phases)
+    assert abs(wrap_angle(final_yaw(clip) - np.radians(160.0))) < np.radians(5.0)
+    assert np.linalg.norm(clip.trans[-1, :2] - [0.8, 0.0]) < 0.1
+    monkeypatch.setattr(locomotion, "SHUFFLE_MAX_TURN_RAD", np.radians(100.0))
+    before = move()
+    assert any(p["name"] == "turn_in_place" for p in before.phases)
+    assert clip.num_frames < 0.8 * before.num_frames
+    assert spot_turn_fraction(clip) * clip.num_frames < spot_turn_fraction(before) * before.num_frames
 
 
 def test_an_end_facing_off_the_arrival_is_turned_into_over_the_last_steps(body):

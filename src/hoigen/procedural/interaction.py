@@ -43,7 +43,7 @@ from hoigen.geometry.rotations import (
 )
 from hoigen.grasp.provider import GraspRequest
 from hoigen.grasp.types import Grasp, HandGrasp
-from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, body_depth, swing_leg_points
+from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, Furniture, body_depth, swing_leg_points
 from hoigen.procedural.fingers import (
     HAND_REACH_M,
     close_fingers,
@@ -166,8 +166,11 @@ IK_ITERS = 60
 IK_MAX_STEP_RAD = 0.2  # an arm joint turning more than this in one frame (6 rad/s) is a jump
 IK_CHUNK_FRAMES = 3
 REACH_OK_M = 0.004  # a reach whose IK ends further than this from the target is not taken
-PRE_GRASP_OFFSET_M = 0.14  # the hand comes in along the surface normal from this far out
+# The hand comes in along the surface normal from this far out (the first that keeps the arm out
+# of the object and the furniture on the way) ...
+PRE_GRASP_OFFSETS_M = (0.14, 0.20, 0.26)
 RELEASE_OFFSET_M = 0.10  # ... and leaves along it this far, then draws back toward the body
+CLEAR_CHECK_EVERY = 3  # frames
 RETRACT_FORWARD_OF_STATURE = 0.12  # wrists this far in front of the shoulders before the arms relax
 
 # --- carrying ----------------------------------------------------------------------------------
@@ -474,6 +477,85 @@ def _place_hand(body: BodyModel, side: str, R: np.ndarray, point: np.ndarray, no
     return HandGrasp(side, R, t, pose, normal_out, pen, gap)
 
 
+# A hand placed where its forearm would pass through the object (a hand on a table's apron under
+# its top, the forearm rising through the top's edge) is not taken: the forearm, taken straight on
+# from the hand's axis, stays this close to the object's surface at most.
+FOREARM_CLEARANCE_M = 0.02  # (as ARM_CLEARANCE_M: a forearm beside a face the palm is on may touch it)
+FOREARM_SAMPLES = 16  # (1.6 cm apart: a 4 cm tabletop is not stepped over)
+# Arm IK that puts an arm into the object is tried again from the arms raised this much of the
+# way from the pose before the reach to straight out to the sides (the rest pose's arms).
+ARMS_OUT_INIT_FRACTIONS = (0.5, 1.0)
+FOREARM_AXIS_RADIUS_M = 0.01
+
+
+def forearm_depth(body: BodyModel, side: str, wrist_R: np.ndarray, wrist_t: np.ndarray, sdf: MeshSDF) -> float:
+    """How deep (metres, > 0 inside) the forearm of a hand at (wrist_R, wrist_t) (object frame,
+    z up) reaches into the object of `sdf`, the deepest of the ways arm IK may lay it: straight on
+    from the hand (wrist unbent; its capsule), or, with the wrist bent, straight up to an elbow
+    above the wrist or half way between (its axis, FOREARM_AXIS_RADIUS_M thick: a forearm beside
+    a face the palm is on leans away from it, one under a tabletop goes through it); sampled from
+    the wrist to the elbow."""
+    length, radius = _forearm(body, side)
+    fingers = wrist_R[:, 0] if side == "left" else -wrist_R[:, 0]  # (wrist_rotation's frame)
+    up = np.array([0.0, 0.0, 1.0])
+    dirs = np.stack([-fingers, up, _unit(up - fingers)])
+    w = np.linspace(0.0, 1.0, FOREARM_SAMPLES + 1)[1:]
+    pts = np.asarray(wrist_t, float)[None, None] + dirs[:, None] * length * w[None, :, None]
+    r = np.array([radius, FOREARM_AXIS_RADIUS_M, FOREARM_AXIS_RADIUS_M])[:, None]
+    return float(np.max(r - sdf(pts.reshape(-1, 3)).reshape(3, -1)))
+
+
+# The upper body of a person holding an object is up and back from the hands, the head of one
+# stooping over them above them: a grasp where a line from between the hands to there, having
+# left the object, goes into it again (a chair's seat reached from behind its backrest, the head
+# coming over the backrest) is not taken: checked on objects with a part above their own top.
+UPPER_BODY_BACK_OF_STATURE = 0.2
+UPPER_BODY_UP_OF_STATURE = 0.27
+UPPER_BODY_SAMPLES = 64  # (1 cm apart: a thin backrest is not stepped over)
+UPPER_BODY_CLEARANCE_M = 0.003
+UPPER_BODY_BUNDLE_M = 0.06
+
+
+def upper_body_blocked(body: BodyModel, mid: np.ndarray, facing3: np.ndarray, sdf: MeshSDF) -> bool:
+    """Whether the object of `sdf` (object frame) stands between hands whose wrists' midpoint is
+    `mid` (3,) and the upper body of a person facing `facing3` (3,) who holds it there."""
+    H = body.height_m
+    up = np.array([0.0, 0.0, 1.0])
+    mid = np.asarray(mid, float)
+    w = np.linspace(0.0, 1.0, UPPER_BODY_SAMPLES)[:, None]
+    left = np.cross(up, facing3)
+    # Toward the chest (up and back) and toward the head of a person stooping over the hands (up);
+    # each a bundle of lines as wide as a head, so that a slatted backrest is not seen through.
+    for end in (mid - facing3 * UPPER_BODY_BACK_OF_STATURE * H + up * UPPER_BODY_UP_OF_STATURE * H,
+                mid + up * UPPER_BODY_UP_OF_STATURE * H):
+        line = mid[None] * (1.0 - w) + end[None] * w
+        # (none below: a line starting under a tabletop the hands hold goes up into it)
+        for off in [np.zeros(3)] + [o * UPPER_BODY_BUNDLE_M for o in (left, -left, up)]:
+            d = sdf(line + off[None])
+            out = np.flatnonzero(d > 0.0)
+            if len(out) and (d[out[0]:] < -UPPER_BODY_CLEARANCE_M).any():
+                return True
+    return False
+
+
+def _forearm(body: BodyModel, side: str) -> tuple[float, float]:
+    """(length, capsule radius) of a forearm of `body`."""
+    def build():
+        off = body.rest_offsets.detach().cpu().double().numpy()
+        wrist = WRIST[side]
+        elbow = JOINT_INDEX[f"{side}_elbow"]
+        caps = body.capsules
+        radius = caps.radius.detach().cpu().double().numpy()[caps.joint.detach().cpu().numpy() == elbow]
+        return float(np.linalg.norm(off[wrist])), float(radius.max()) if len(radius) else 0.04
+    return body.derived(f"forearm:{side}", build)
+
+
+def _wrist_at(body: BodyModel, side: str, R: np.ndarray, point: np.ndarray, normal_out: np.ndarray,
+              where: str = "centre") -> np.ndarray:
+    """The wrist (3,) of a hand with rotation R whose palm (_place_hand's `where`) touches `point`."""
+    return point - R @ palm_contact_point(hand_model(body, side), where) + normal_out * PALM_CLEARANCE_M
+
+
 def _bend_for_height(body: BodyModel, hand_z_world: float) -> float:
     """The least knee/trunk bend s in [0, 1] that looks natural for hands at this height."""
     top = NO_BEND_HAND_HEIGHT_OF_STATURE * body.height_m
@@ -541,6 +623,9 @@ def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_f
     if support_z is not None and support_z > 0.15:
         z_list.insert(0 if support_z < 0.97 * h else 1, support_z - BELOW_TOP_M)
     z_list += [0.6 * h, 0.5 * h, 0.75 * h, 0.35 * h, 0.9 * h, h - BELOW_TOP_M]
+    # Something stands above the object's own top (a chair's backrest above its seat): the upper
+    # body may meet it (an open bin's near wall, between the hands and the body, does not count).
+    raised_part = support_z is not None and support_z < 0.97 * h
     for _, _, a, sgn in options:
         b = 1 - a
         depth = float(size[b])
@@ -574,13 +659,20 @@ def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_f
                     hits[s_a] = hit
                 if len(hits) < 2:
                     continue
-                hands = []
+                placing = []
                 for s_a, (p, n) in hits.items():
                     e_a2 = np.zeros(2)
                     e_a2[a] = s_a
                     hand_side = "left" if float(e_a2 @ left2) > 0 else "right"
-                    R = wrist_rotation(hand_side, -n, finger_dir)
-                    hands.append(_place_hand(body, hand_side, R, p, n, mesh, sdf))
+                    placing.append((hand_side, wrist_rotation(hand_side, -n, finger_dir), p, n))
+                # Where the arms and the upper body would go rules a place out before the hands are
+                # placed (the wrists as the palm first touches; placing moves them by millimetres).
+                wrists = [(sd, R, _wrist_at(body, sd, R, p, n)) for sd, R, p, n in placing]
+                if any(forearm_depth(body, sd, R, t, sdf) > FOREARM_CLEARANCE_M for sd, R, t in wrists) or \
+                        (raised_part and upper_body_blocked(body, np.mean([t for _, _, t in wrists], axis=0),
+                                                            facing3, sdf)):
+                    continue
+                hands = [_place_hand(body, sd, R, p, n, mesh, sdf) for sd, R, p, n in placing]
                 if any(hg.gap_m > MAX_PLACEMENT_GAP_M or hg.penetration_m > MAX_PLACEMENT_PENETRATION_M
                        for hg in hands):
                     continue
@@ -650,6 +742,8 @@ def _plan_pole_grasp(body, mesh, size, toward, object_z, side, sdf) -> Grasp:
             continue
         n = _unit(n_h)
         R = wrist_rotation_thumb(side, -n, up)
+        if forearm_depth(body, side, R, _wrist_at(body, side, R, p, n, "knuckles"), sdf) > FOREARM_CLEARANCE_M:
+            continue
         hg = _place_hand(body, side, R, p, n, mesh, sdf, "knuckles")
         if hg.gap_m > MAX_PLACEMENT_GAP_M or hg.penetration_m > MAX_PLACEMENT_PENETRATION_M:
             continue
@@ -668,6 +762,7 @@ _UPPER_ARMS = tuple(j for s in ("left", "right") for j in (JOINT_INDEX[f"{s}_sho
 # The joints whose capsules make up the arms below the shoulders (upper arms, forearms, hands).
 _ARM_CHAIN = tuple(sorted({j for s in SIDES for j in ARM_JOINTS[s][1:]}
                           | {j for s in SIDES for chain in FINGER_CHAINS[s].values() for j in chain}))
+_NOT_ARM_CHAIN = tuple(j for j in range(NUM_JOINTS) if j not in _ARM_CHAIN)
 
 
 @dataclass
@@ -884,9 +979,10 @@ class Manipulation:
         # Reaching comes first; among the bends that reach, those that would put the trunk or legs
         # into the furniture are not taken (unless all do: then the least deep).
         reach_ok = reach <= MAX_REACH_OF_ARM * arm
-        around = self.furniture.plus(self.name, self.mesh, self.sdf, obj_pose[0], float(yaw_from_matrix(obj_pose[1]))) \
-            if self.furniture else None
-        depth = body_depth(body, around, joints, G, skip_joints=_ARM_CHAIN) if around \
+        # (the arms are kept out of the object itself even in an empty room, below)
+        around = (self.furniture or Furniture()).plus(self.name, self.mesh, self.sdf, obj_pose[0],
+                                                      float(yaw_from_matrix(obj_pose[1])))
+        depth = body_depth(body, around, joints, G, skip_joints=_ARM_CHAIN) if self.furniture \
             else np.full(len(cands), -np.inf)
         good = reach_ok & (depth <= CLEARANCE_MARGIN_M)
         if good.any():
@@ -915,7 +1011,41 @@ class Manipulation:
             return self._search_bend(targets_list, stance, arm_init, hand_pose, obj_pose)
         good = np.flatnonzero(worst < REACH_OK_M)
         i = int(good[0]) if len(good) else int(np.argmin(worst))
-        return float(cands[i]), [s[i] for s in sols]
+        chosen = [s[i] for s in sols]
+        if worst[i] < REACH_OK_M:
+            chosen = self._arms_out_of(around, tr[i], ro[i], pb[i], hand_pose, targets_list, chosen)
+        return float(cands[i]), chosen
+
+    def _arms_out_of(self, around, tr, ro, pb, hand_pose, targets_list, sols: list[np.ndarray]) -> list[np.ndarray]:
+        """Arm solutions (63,) per target set that keep the upper arms and forearms out of
+        `around` (the furniture and the object): `sols` if they do, else the IK solved again from
+        arms raised part or all of the way to the side (elbows out: IK started from hanging arms
+        may fold an elbow in between the body and a wide box), the clearest that still reaches."""
+        body = self.body
+        not_arms = tuple(j for j in range(NUM_JOINTS) if j not in _UPPER_ARMS)
+
+        def depth(cands: list[np.ndarray]) -> float:
+            joints, G = body.fk(np.repeat(tr[None], len(cands), 0), np.repeat(ro[None], len(cands), 0),
+                                np.stack(cands), None)
+            return float(body_depth(body, around, joints, G, skip_joints=not_arms).max())
+
+        best = depth(sols)
+        for w in ARMS_OUT_INIT_FRACTIONS:
+            if best <= CLEARANCE_MARGIN_M:
+                break
+            init = _splice(pb[None], _slerp_pose(pb, np.zeros_like(pb), np.array([w]), self.arm_ids), self.arm_ids)
+            alt = []
+            for tg in targets_list:
+                sol, err = solve_arms(body, tr[None], ro[None], init, hand_pose[None],
+                                      {sd: (p[None], R[None]) for sd, (p, R) in tg.items()})
+                if err[0] >= REACH_OK_M:
+                    break
+                alt.append(sol[0])
+            if len(alt) == len(targets_list):
+                d = depth(alt)
+                if d < best - 1e-4:
+                    best, sols = d, alt
+        return sols
 
     def _bend_profile(self, stance: Stance, targets: dict[str, tuple[np.ndarray, np.ndarray]], s_from: float,
                       s_to: float) -> np.ndarray:
@@ -952,14 +1082,54 @@ class Manipulation:
 
     # --- blocks -------------------------------------------------------------------------------
 
+    def _around(self):
+        """The furniture and the object itself at its current pose (clearance.Furniture)."""
+        return (self.furniture or Furniture()).plus(self.name, self.mesh, self.sdf, self.obj_t,
+                                                    float(yaw_from_matrix(self.obj_R)))
+
+    def _clearest(self, make, offsets, skip: slice) -> Clip:
+        """make(offset) for each offset in turn until the arms (hands included, less the frames
+        `skip` of the clip where they touch the object) stay out of the furniture and the object;
+        the clip kept is the one whose body goes least deep. The block's state (bend, stance,
+        posture) is that of the clip kept."""
+        state = (self.bend, self.stance, self.posture)
+        around = self._around()
+        tried = []
+        for off in offsets:
+            self.bend, self.stance, self.posture = state
+            clip = make(off)
+            keep = np.ones(clip.num_frames, bool)
+            keep[skip] = False
+            f = np.flatnonzero(keep)[::CLEAR_CHECK_EVERY]
+            joints, G = self.body.fk(clip.trans[f], clip.root_orient[f], clip.pose_body[f], clip.pose_hand[f])
+            arms = float(body_depth(self.body, around, joints, G, skip_joints=_NOT_ARM_CHAIN).max(initial=-np.inf))
+            tried.append((arms, joints, G, clip, (self.bend, self.stance, self.posture)))
+            if arms <= CLEARANCE_MARGIN_M:
+                break
+        if len(tried) == 1:
+            keep = tried[0]
+        else:  # another offset may bend the trunk differently: the whole body decides
+            def whole(t):
+                rest = float(body_depth(self.body, around, t[1], t[2], skip_joints=_ARM_CHAIN).max(initial=-np.inf))
+                return max(t[0], rest)
+
+            keep = min(tried, key=whole)
+        self.bend, self.stance, self.posture = keep[4]
+        return keep[3]
+
     def reach(self, start: Clip) -> Clip:
         """Bend (if the hands go low), bring the hands to the object from outside along the
-        surface normals, closing the fingers; the last frame is the grasp (hands in contact)."""
+        surface normals, closing the fingers; the last frame is the grasp (hands in contact).
+        A hand that would sweep through the object or the furniture on its way comes in from
+        further out (PRE_GRASP_OFFSETS_M)."""
+        return self._clearest(lambda off: self._reach(start, off), PRE_GRASP_OFFSETS_M, slice(-1, None))
+
+    def _reach(self, start: Clip, pre_offset_m: float) -> Clip:
         body = self.body
         s0 = start.frame(-1)
         self.stance = Stance.of(body, s0)
         grasp_tg = self.grasp.wrists_world(self.obj_t, self.obj_R)
-        pre_tg = {s: (p + self.obj_R @ self.grasp.hand(s).normal * PRE_GRASP_OFFSET_M, R)
+        pre_tg = {s: (p + self.obj_R @ self.grasp.hand(s).normal * pre_offset_m, R)
                   for s, (p, R) in grasp_tg.items()}
         hand_grasp = self._hand_poses(s0.pose_hand[0])
         bend, (pre_arm, grasp_arm) = self._search_bend([pre_tg, grasp_tg], self.stance, s0.pose_body[0],

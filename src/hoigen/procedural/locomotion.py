@@ -94,7 +94,7 @@ MAX_TURN_PER_STEP_RAD = np.radians(30.0)  # heading change between consecutive w
 MAX_FOOT_SPLAY_RAD = np.radians(50.0)  # yaw between the two feet while walking
 CUSP_TURN_RAD = np.radians(110.0)  # the path turns this much within CUSP_WINDOW_M: stop and turn
 CUSP_WINDOW_M = 0.6
-MAX_TURN_PER_PAIR_RAD = np.radians(60.0)  # turning in place: yaw change per pair of steps
+MAX_TURN_PER_PAIR_RAD = np.radians(75.0)  # turning in place: yaw change per pair of steps
 TURN_BEFORE_WALK_RAD = np.radians(40.0)  # a path starting further off the facing starts with a turn
 # A walk that had to sink the pelvis further than this below standing to reach its footprints is
 # redone with end facings stepped into only up to SAFE_END_YAW_IN_STEPS_RAD (a turn on the spot).
@@ -119,7 +119,7 @@ RETREAT_M = 0.3
 RETREAT_TURN_RAD = np.radians(45.0)
 SHUFFLE_MAX_M = 1.3  # a short move (body of REFERENCE_HEIGHT_M) ...
 SHUFFLE_MIN_ANGLE_RAD = np.radians(60.0)  # ... this far off the facing is side-stepped / back-stepped
-SHUFFLE_MAX_TURN_RAD = np.radians(100.0)  # yaw change folded into side / back steps
+SHUFFLE_MAX_TURN_RAD = np.radians(180.0)  # yaw change folded into side / back steps
 SIDE_STEP_MAX_M = 0.30
 BACK_STEP_MAX_M = 0.35
 MIN_MOVE_M = 0.03  # paths shorter than this are not walked
@@ -127,7 +127,7 @@ MIN_TURN_RAD = np.radians(2.0)
 # Timing (seconds).
 PRE_S = 0.20  # weight shift before the first step
 POST_S = 0.35  # settling after the last step
-TURN_SWING_S, TURN_DS_S = 0.36, 0.12
+TURN_SWING_S, TURN_DS_S = 0.30, 0.09
 SHUFFLE_SWING_S, SHUFFLE_DS_S = 0.40, 0.14
 RELAX_S = 0.8  # upper body / pelvis height blend from the start pose to the walking pose
 MIN_SWING_FRAMES, MIN_DS_FRAMES = 6, 2
@@ -475,12 +475,12 @@ def _shuffle_steps(body, gait: GaitParams, feet, start_xy, end_xy, yaw_from: flo
     f, lat = float(D @ fwd), float(D @ left)
     lateral = abs(lat) >= abs(f)
     max_step = (SIDE_STEP_MAX_M if lateral else BACK_STEP_MAX_M) * gait.scale
-    n = max(1, int(np.ceil(np.linalg.norm(D) / max_step)))
+    delta = float(wrap_angle(yaw_to - yaw_from))
+    n = max(1, int(np.ceil(np.linalg.norm(D) / max_step)), int(np.ceil(abs(delta) / MAX_TURN_PER_PAIR_RAD)))
     if lateral:
         lead = "left" if lat > 0 else "right"
     else:
         lead = first_side or "right"
-    delta = float(wrap_angle(yaw_to - yaw_from))
     kind = "side_step" if lateral else ("back_step" if f < 0 else "step")
     steps = []
     for i in range(1, n + 1):

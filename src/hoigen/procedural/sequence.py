@@ -42,13 +42,16 @@ CARRY_SPEED_OF_WALK = 0.8
 STEP_AWAY_M = 0.3
 # Approach waypoints this close to the standing point are dropped (they would make a hook).
 APPROACH_JOIN_M = 0.4
+PATH_ON_M = 0.5  # a person this close to a planned path is on it (the points behind are passed)
 # The walk toward the object stops short of nothing: a standing point this close is not walked to.
 MIN_WALK_M = 0.03
 MIN_TURN_RAD = np.radians(3.0)
 LEAD_IN_M = 0.5  # the last stretch of the approach, walked straight at the object
-# A walk arriving more than this off the standing heading swings wide by LEAD_IN_SIDE_M into
-# its lead-in (a path doubling back would stop and turn on the spot).
+# A walk arriving more than this off the standing heading curves round into its lead-in on an arc
+# of LEAD_IN_TURN_RADIUS_M, walked at walking pace (a path doubling back would stop and turn on
+# the spot), or where there is no room for the arc swings LEAD_IN_SIDE_M wide of it.
 LEAD_IN_MAX_TURN_RAD = np.radians(100.0)
+LEAD_IN_TURN_RADIUS_M = 0.55
 LEAD_IN_SIDE_M = 0.7
 BODY_CLEARANCE_OF_STATURE = 0.08  # a standing point this close to furniture or walls is in the way
 ARM_CLEARANCE_M = 0.02  # arms reaching deeper than this into the object or furniture rule a side out
@@ -125,13 +128,12 @@ def toward_local(obj_t: np.ndarray, obj_yaw: float, from_xy: np.ndarray) -> np.n
 
 def walk_to(body: BodyModel, start: Clip, waypoints, target_xy: np.ndarray, target_yaw: float,
             speed_mps: float, rng, **kw) -> Clip:
-    """Walk from start's last frame through `waypoints` (N, 2) (or none) to `target_xy` facing
-    `target_yaw`; a one-frame clip of the start when already there."""
+    """Walk from start's last frame through `waypoints` (N, 2) (or none; with_lead_in's) to
+    `target_xy` facing `target_yaw`; a one-frame clip of the start when already there."""
     s0 = start.frame(-1)
     here = s0.trans[0, :2]
     pts = [] if waypoints is None else [np.asarray(p, float) for p in np.asarray(waypoints, float)]
     pts = [p for p in pts if np.linalg.norm(p - target_xy) > APPROACH_JOIN_M]
-    pts = _ahead_of(here, pts, np.asarray(target_xy, float))
     path = np.array(pts + [np.asarray(target_xy, float)])
     yaw_now = float(heading_yaw_from_root(_root_R(s0)))
     if np.linalg.norm(target_xy - here) < MIN_WALK_M and len(pts) == 0 and \
@@ -145,7 +147,8 @@ def walk_to(body: BodyModel, start: Clip, waypoints, target_xy: np.ndarray, targ
 def _ahead_of(here: np.ndarray, pts: list[np.ndarray], target_xy: np.ndarray) -> list[np.ndarray]:
     """The waypoints (each (2,)) still ahead of a person at `here` (2,) on the polyline `pts` +
     `target_xy`: those before the segment nearest to `here` are dropped (a planned path may start
-    where the person was meant to be, not where they are; walking back to its start is a detour)."""
+    where the person was meant to be, not where they are; walking back to its start is a detour).
+    A person further than PATH_ON_M from every segment has all of them ahead."""
     if not pts:
         return pts
     poly = np.array(pts + [target_xy])
@@ -153,7 +156,10 @@ def _ahead_of(here: np.ndarray, pts: list[np.ndarray], target_xy: np.ndarray) ->
     ab = b - a
     u = np.clip(np.sum((here - a) * ab, axis=1) / np.maximum(np.sum(ab * ab, axis=1), 1e-12), 0.0, 1.0)
     dist = np.linalg.norm(a + u[:, None] * ab - here, axis=1)
-    return pts[int(np.argmin(dist)) + 1:] if len(pts) > 1 or u[0] > 0.0 else pts
+    k = int(np.argmin(dist))
+    if dist[k] > PATH_ON_M:  # not on the path: it is all ahead
+        return pts
+    return pts[k + 1:] if len(pts) > 1 or u[0] > 0.0 else pts
 
 
 def _root_R(c: Clip) -> np.ndarray:
@@ -346,11 +352,13 @@ def _every(clip: Clip) -> Clip:
 
 def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndarray, stand_yaw: float,
                  keep_out=None, room=None) -> np.ndarray | None:
-    """Waypoints (N, 2) (or None) ending with a lead-in point LEAD_IN_M behind the standing pose
-    (xy (2,), scene yaw), so the walk arrives along the standing heading instead of turning on the
-    spot there; unchanged when the walk is short or the lead-in point is not clear of `keep_out`
-    and inside `room`."""
+    """The planned waypoints still ahead of `here` (N, 2) (or None), ending with a lead-in point
+    LEAD_IN_M behind the standing pose (xy (2,), scene yaw), so the walk arrives along the
+    standing heading instead of turning on the spot there; without it when the walk is short or
+    the lead-in point is not clear of `keep_out` and inside `room`."""
     pts = [] if waypoints is None else [np.asarray(p, float) for p in np.asarray(waypoints, float)]
+    # (pruned before the lead-in is added: a swing into the lead-in ends nearer than it starts)
+    pts = _ahead_of(np.asarray(here, float), pts, np.asarray(stand_xy, float))
     scale = body.height_m / REFERENCE_HEIGHT_M
     fwd = facing_vector(stand_yaw)
     lead_in = np.asarray(stand_xy, float) - fwd * LEAD_IN_M * scale
@@ -364,15 +372,56 @@ def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndar
     incoming = lead_in - prev
     if np.linalg.norm(incoming) > 1e-6 and float(incoming @ fwd) < np.cos(LEAD_IN_MAX_TURN_RAD) * \
             np.linalg.norm(incoming):
-        # Arriving from in front of the standing point: swing wide on the near side, so the walk
-        # curves round into the lead-in instead of doubling back on itself.
-        left = np.array([-fwd[1], fwd[0]])
-        near = 1.0 if float((prev - stand_xy) @ left) >= 0.0 else -1.0
-        wide = lead_in + near * left * LEAD_IN_SIDE_M * scale
-        if _clearance(wide, keep_out, room, radius) < 0.0:  # the far side would make a loop
-            return np.array(pts) if pts else None
-        lead = [wide, lead_in]
+        # Arriving from in front of the standing point: curve round into the lead-in the shorter
+        # way, on an arc a person walks without slowing down (a tighter loop is walked in
+        # shuffling little steps, which is turning on the spot), rather than doubling back.
+        arc = arrival_arc(prev, stand_xy, stand_yaw, LEAD_IN_M * scale, LEAD_IN_TURN_RADIUS_M * scale)
+        if arc is None or any(_clearance(p, keep_out, room, radius) < 0.0 for p in arc):
+            # No room for the arc: the old tight swing (a slower turn, but no loop the other way).
+            left = np.array([-fwd[1], fwd[0]])
+            near = 1.0 if float((prev - stand_xy) @ left) >= 0.0 else -1.0
+            wide = lead_in + near * left * LEAD_IN_SIDE_M * scale
+            if _clearance(wide, keep_out, room, radius) < 0.0:  # the far side would make a loop
+                return np.array(pts) if pts else None
+            arc = [wide]
+        lead = list(arc) + [lead_in]
     return np.array(pts + lead)
+
+
+def arrival_arc(prev: np.ndarray, stand_xy: np.ndarray, stand_yaw: float, lead_in_m: float, radius_m: float
+                ) -> list[np.ndarray] | None:
+    """Waypoints (each (2,)) from `prev` into the lead-in point lead_in_m behind a standing pose
+    (xy, scene yaw), arriving along the standing heading: the shorter of the two ways (turning
+    left or right) made of a straight line from prev tangent to a circle of `radius_m` through the
+    lead-in point, then that circle's arc (sampled every 30 degrees, the lead-in point itself not
+    included). None if prev is inside both circles or the arc would turn more than 3/4 of a turn."""
+    prev = np.asarray(prev, float)
+    fwd = facing_vector(stand_yaw)
+    left = np.array([-fwd[1], fwd[0]])
+    end = np.asarray(stand_xy, float) - fwd * lead_in_m
+    best = None
+    for sense in (1.0, -1.0):  # +1: the circle on the left, turning counter-clockwise
+        c = end + sense * left * radius_m
+        v = prev - c
+        d = float(np.linalg.norm(v))
+        if d <= radius_m * (1.0 + 1e-6):
+            continue
+        beta, alpha = float(np.arctan2(v[1], v[0])), float(np.arccos(radius_m / d))
+        phi_end = float(np.arctan2(*(end - c)[::-1]))
+        for phi in (beta + alpha, beta - alpha):
+            t = c + radius_m * np.array([np.cos(phi), np.sin(phi)])
+            vel = sense * np.array([-np.sin(phi), np.cos(phi)])  # the arc's heading at t
+            if float((t - prev) @ vel) <= 0.0:
+                continue
+            sweep = float((sense * (phi_end - phi)) % (2.0 * np.pi))
+            length = float(np.linalg.norm(t - prev)) + radius_m * sweep
+            if best is None or length < best[0]:
+                best = (length, c, phi, sweep, sense)
+    if best is None or best[3] > 1.5 * np.pi:
+        return None
+    _, c, phi, sweep, sense = best
+    n = int(np.ceil(sweep / np.radians(30.0)))
+    return [c + radius_m * np.array([np.cos(a), np.sin(a)]) for a in phi + sense * sweep * np.arange(n) / max(n, 1)]
 
 
 def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, start_t, start_yaw: float,

@@ -1,0 +1,125 @@
+"""The arms and upper body keep out of the object they reach for, on objects built so that the
+naive way fails: a table whose apron under the top is the first place to hold (the forearm rises
+through the top's edge), a chair reached from behind its backrest (the head comes over it), and
+a wide box on the floor (IK started from hanging arms folds the elbows in between the body and
+the box). Depths are checked with trimesh's own signed distance, not with the generator's SDF."""
+
+import numpy as np
+import pytest
+import trimesh
+
+from hoigen.body.skeleton import default_body
+from hoigen.conventions import JOINT_INDEX
+from hoigen.geometry.rotations import rot_z
+from hoigen.procedural import interaction as I
+from hoigen.procedural.interaction import Manipulation, plan_grasp, stand_for_grasp
+from hoigen.procedural.posture import clip_fk, standing_state
+from hoigen.scene.catalog import CATEGORIES, catalog_mesh
+from hoigen.scene.mesh import MeshSDF
+
+
+@pytest.fixture(scope="module")
+def body():
+    return default_body()
+
+
+def _mesh(category: str, size=None) -> trimesh.Trimesh:
+    return catalog_mesh(category, size)
+
+
+def _inside(mesh: trimesh.Trimesh, pts: np.ndarray) -> np.ndarray:
+    """Signed distance (> 0 inside) of points to a mesh, by trimesh."""
+    return trimesh.proximity.signed_distance(mesh, np.asarray(pts, float).reshape(-1, 3))
+
+
+def test_forearm_depth_has_the_known_answer(body):
+    slab = trimesh.creation.box((1.0, 1.0, 0.10))
+    slab.apply_translation((0.0, 0.0, 0.75))  # a thick top 0.70 - 0.80 m
+    sdf = MeshSDF(slab)
+    R = I.wrist_rotation("right", np.array([0.0, 1.0, 0.0]), np.array([1.0, 0.0, -0.3]))
+    length, radius = I._forearm(body, "right")
+    under = I.forearm_depth(body, "right", R, np.array([0.3, 0.40, 0.6]), sdf)  # wrist under the top
+    # The elbow above the wrist is through the top: a sample of the axis is >= 2.5 cm inside it.
+    assert under > I.FOREARM_AXIS_RADIUS_M + 0.025 - 1e-9 and under > I.FOREARM_CLEARANCE_M
+    beside = I.forearm_depth(body, "right", R, np.array([0.3, 0.55, 0.6]), sdf)  # 5 cm outside it
+    assert beside < 0.0
+    far = I.forearm_depth(body, "right", R, np.array([0.3, 0.40, 0.70 - length - radius - 0.01]), sdf)
+    assert far < 0.0  # too low for the forearm to reach the top
+
+
+def test_a_table_is_held_where_the_forearms_clear_its_top(body):
+    """The first height tried on a table (its apron, 15 cm below the top) puts the forearm
+    through the top's edge; the grasp taken holds the top's edge instead."""
+    mesh = _mesh("large_table")
+    top = float(mesh.bounds[1, 2])
+    g = plan_grasp(body, mesh, CATEGORIES["large_table"].default_size, "large_table", np.array([1.0, 0.0]),
+                   support_z_m=top)
+    up = np.linspace(0.05, 0.27, 12)
+    for h in g.hands:
+        above = h.wrist_t[None] + up[:, None] * np.array([0.0, 0.0, 1.0])
+        assert (_inside(mesh, above) < 0.0).all()  # nothing of the table above the wrist
+    # The naive first choice, had it been taken: a wrist under the top.
+    from hoigen.procedural.interaction import BELOW_TOP_OF_HEIGHT
+
+    assert top - BELOW_TOP_OF_HEIGHT * top < top - 0.1 and g.hands[0].wrist_t[2] > top - 0.1
+
+
+def test_a_chair_reached_from_behind_its_backrest_is_not_held_by_its_seat(body):
+    mesh = _mesh("wood_chair")
+    sdf = MeshSDF(mesh)
+    seat = CATEGORIES["wood_chair"].support_top.height_m
+    back = float(mesh.bounds[0, 1])  # the backrest is at -y
+    toward = np.array([0.0, -1.0])  # the person comes from behind the backrest
+    g = plan_grasp(body, mesh, CATEGORIES["wood_chair"].default_size, "wood_chair", toward, support_z_m=seat)
+    mid = np.mean([h.wrist_t for h in g.hands], axis=0)
+    facing3 = np.array([0.0, 1.0, 0.0])
+    assert not I.upper_body_blocked(body, mid, facing3, sdf)
+    # Between the hands and the head of a person stooping over them there is nothing of the chair.
+    H = body.height_m
+    for end in (mid + np.array([0.0, 0.0, 0.27 * H]), mid + np.array([0.0, -0.2 * H, 0.27 * H])):
+        line = mid[None] + np.linspace(0.0, 1.0, 80)[:, None] * (end - mid)[None]
+        d = _inside(mesh, line)
+        first_out = int(np.argmax(d < 0.0))
+        assert (d[first_out:] < 0.003).all()
+    # The seat's sides just in front of the backrest, the naive grasp, are flagged.
+    assert I.upper_body_blocked(body, np.array([0.0, back + 0.08, seat + 0.04]), facing3, sdf)
+    # A bin's hands on its outer faces are not: the line from inside it leaves through the top.
+    bin_mesh = _mesh("trash_can")
+    gb = plan_grasp(body, bin_mesh, CATEGORIES["trash_can"].default_size, "trash_can", toward)
+    assert gb.style == "two_hand" and len(gb.hands) == 2
+
+
+def test_arms_reaching_for_a_wide_box_keep_the_elbows_out_of_it(monkeypatch):
+    """The body and box of corpus sequence 1 of seed 0, half squatting to it: IK started from the
+    hanging arms folds the elbows in between the body and the box (9 cm deep)."""
+    body = default_body(height_m=1.745, leg_ratio=0.530, arm_ratio=0.3187, hand_scale=0.929)
+    size = np.array([0.5997, 0.5065, 0.4981])
+    mesh = _mesh("large_box", size)
+    g = plan_grasp(body, mesh, size, "large_box", np.array([-1.0, 0.0]), height_frac=0.45, finger_pitch_deg=38.0)
+    obj_t = np.array([0.0, 0.0, 0.0])
+    st = stand_for_grasp(g, body, obj_t, 0.0, posture="half_squat")
+    start = standing_state(body, st.xy, st.yaw)
+
+    def arm_depth(clip) -> float:
+        joints, G = clip_fk(body, clip)
+        s, e = body.capsules.world(joints, G)
+        arms = np.isin(body.capsules.joint.numpy(), [JOINT_INDEX[f"{sd}_{j}"] for sd in ("left", "right")
+                                                    for j in ("shoulder", "elbow")])
+        w = np.linspace(0.0, 1.0, 7)[:, None]
+        r = np.repeat(body.capsules.radius.numpy()[arms].astype(float), len(w))
+        worst = -np.inf
+        for t in range(0, clip.num_frames - 1, 2):  # the last frame is the grasp
+            pts = (s[t, arms][:, None] + (e[t, arms] - s[t, arms])[:, None] * w[None]).reshape(-1, 3)
+            worst = max(worst, float((_inside(mesh, pts) + r).max()))
+        return worst
+
+    def reach():
+        m = Manipulation(body, "box", mesh, g, obj_t.copy(), rot_z(0.0), posture=st.posture, sdf=MeshSDF(mesh))
+        return m.reach(start)
+
+    good = reach()
+    assert arm_depth(good) < 0.01
+    monkeypatch.setattr(Manipulation, "_arms_out_of", lambda self, around, tr, ro, pb, hp, tl, sols: sols)
+    monkeypatch.setattr(I, "PRE_GRASP_OFFSETS_M", I.PRE_GRASP_OFFSETS_M[:1])
+    naive = reach()
+    assert arm_depth(naive) > 0.02  # the bound of `hoigen eval motion`
