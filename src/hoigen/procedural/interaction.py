@@ -355,8 +355,7 @@ def arms_depth(body: BodyModel, grasp: Grasp, stand: Stand, furniture, obj_t: np
     hand = np.zeros((1, 90))
     sol, _ = solve_arms(body, tr, ro, pb, hand, {sd: (p[None], R[None]) for sd, (p, R) in tg.items()})
     joints, G = body.fk(tr, ro, sol, None)
-    not_arms = tuple(j for j in range(NUM_JOINTS) if j not in _UPPER_ARMS)
-    return float(body_depth(body, furniture, joints, G, skip_joints=not_arms)[0])
+    return float(body_depth(body, furniture, joints, G, skip_joints=_NOT_UPPER_ARMS)[0])
 
 
 def stand_depths(body: BodyModel, furniture, xys: np.ndarray, yaw: float, bends: np.ndarray,
@@ -526,15 +525,17 @@ def upper_body_blocked(body: BodyModel, mid: np.ndarray, facing3: np.ndarray, sd
     left = np.cross(up, facing3)
     # Toward the chest (up and back) and toward the head of a person stooping over the hands (up);
     # each a bundle of lines as wide as a head, so that a slatted backrest is not seen through.
-    for end in (mid - facing3 * UPPER_BODY_BACK_OF_STATURE * H + up * UPPER_BODY_UP_OF_STATURE * H,
-                mid + up * UPPER_BODY_UP_OF_STATURE * H):
-        line = mid[None] * (1.0 - w) + end[None] * w
-        # (none below: a line starting under a tabletop the hands hold goes up into it)
-        for off in [np.zeros(3)] + [o * UPPER_BODY_BUNDLE_M for o in (left, -left, up)]:
-            d = sdf(line + off[None])
-            out = np.flatnonzero(d > 0.0)
-            if len(out) and (d[out[0]:] < -UPPER_BODY_CLEARANCE_M).any():
-                return True
+    ends = np.stack([mid - facing3 * UPPER_BODY_BACK_OF_STATURE * H + up * UPPER_BODY_UP_OF_STATURE * H,
+                     mid + up * UPPER_BODY_UP_OF_STATURE * H])
+    # (none below: a line starting under a tabletop the hands hold goes up into it)
+    offsets = np.stack([np.zeros(3), left, -left, up]) * UPPER_BODY_BUNDLE_M
+    lines = mid[None, None] * (1.0 - w) + ends[:, None] * w  # (2, S, 3)
+    pts = lines[:, None] + offsets[None, :, None]  # (2, 4, S, 3)
+    d = sdf(pts.reshape(-1, 3)).reshape(-1, UPPER_BODY_SAMPLES)
+    for row in d:
+        out = np.flatnonzero(row > 0.0)
+        if len(out) and (row[out[0]:] < -UPPER_BODY_CLEARANCE_M).any():
+            return True
     return False
 
 
@@ -763,6 +764,7 @@ _UPPER_ARMS = tuple(j for s in ("left", "right") for j in (JOINT_INDEX[f"{s}_sho
 _ARM_CHAIN = tuple(sorted({j for s in SIDES for j in ARM_JOINTS[s][1:]}
                           | {j for s in SIDES for chain in FINGER_CHAINS[s].values() for j in chain}))
 _NOT_ARM_CHAIN = tuple(j for j in range(NUM_JOINTS) if j not in _ARM_CHAIN)
+_NOT_UPPER_ARMS = tuple(j for j in range(NUM_JOINTS) if j not in _UPPER_ARMS)
 
 
 @dataclass
@@ -934,14 +936,6 @@ class Manipulation:
     def arm_ids(self) -> list[int]:
         return arm_joints(self.grasp.sides)
 
-    def _hand_poses(self, rest_hand: np.ndarray) -> np.ndarray:
-        """pose_hand (90,) with the grasping hands in their grasp pose."""
-        out = np.asarray(rest_hand, float).copy()
-        for h in self.grasp.hands:
-            hs = hand_slice(h.side)
-            out[hs] = h.pose
-        return out
-
     def _fingers(self, start_hand: np.ndarray, T: int, grasp_frame: int | None, release_frame: int | None,
                  closed_from_start: bool = False) -> np.ndarray:
         out = np.repeat(np.asarray(start_hand, float)[None], T, axis=0)
@@ -979,9 +973,7 @@ class Manipulation:
         # Reaching comes first; among the bends that reach, those that would put the trunk or legs
         # into the furniture are not taken (unless all do: then the least deep).
         reach_ok = reach <= MAX_REACH_OF_ARM * arm
-        # (the arms are kept out of the object itself even in an empty room, below)
-        around = (self.furniture or Furniture()).plus(self.name, self.mesh, self.sdf, obj_pose[0],
-                                                      float(yaw_from_matrix(obj_pose[1])))
+        around = self._around(*obj_pose)  # (the arms are kept out of the object even in an empty room)
         depth = body_depth(body, around, joints, G, skip_joints=_ARM_CHAIN) if self.furniture \
             else np.full(len(cands), -np.inf)
         good = reach_ok & (depth <= CLEARANCE_MARGIN_M)
@@ -1022,12 +1014,11 @@ class Manipulation:
         arms raised part or all of the way to the side (elbows out: IK started from hanging arms
         may fold an elbow in between the body and a wide box), the clearest that still reaches."""
         body = self.body
-        not_arms = tuple(j for j in range(NUM_JOINTS) if j not in _UPPER_ARMS)
 
         def depth(cands: list[np.ndarray]) -> float:
             joints, G = body.fk(np.repeat(tr[None], len(cands), 0), np.repeat(ro[None], len(cands), 0),
                                 np.stack(cands), None)
-            return float(body_depth(body, around, joints, G, skip_joints=not_arms).max())
+            return float(body_depth(body, around, joints, G, skip_joints=_NOT_UPPER_ARMS).max())
 
         best = depth(sols)
         for w in ARMS_OUT_INIT_FRACTIONS:
@@ -1082,10 +1073,13 @@ class Manipulation:
 
     # --- blocks -------------------------------------------------------------------------------
 
-    def _around(self):
-        """The furniture and the object itself at its current pose (clearance.Furniture)."""
-        return (self.furniture or Furniture()).plus(self.name, self.mesh, self.sdf, self.obj_t,
-                                                    float(yaw_from_matrix(self.obj_R)))
+    def _around(self, obj_t: np.ndarray | None = None, obj_R: np.ndarray | None = None):
+        """The furniture and the object itself (clearance.Furniture) at (obj_t, obj_R), by default
+        its current pose."""
+        obj_t = self.obj_t if obj_t is None else obj_t
+        obj_R = self.obj_R if obj_R is None else obj_R
+        return (self.furniture or Furniture()).plus(self.name, self.mesh, self.sdf, obj_t,
+                                                    float(yaw_from_matrix(obj_R)))
 
     def _clearest(self, make, offsets, skip: slice) -> Clip:
         """make(offset) for each offset in turn until the arms (hands included, less the frames
@@ -1131,7 +1125,6 @@ class Manipulation:
         grasp_tg = self.grasp.wrists_world(self.obj_t, self.obj_R)
         pre_tg = {s: (p + self.obj_R @ self.grasp.hand(s).normal * pre_offset_m, R)
                   for s, (p, R) in grasp_tg.items()}
-        hand_grasp = self._hand_poses(s0.pose_hand[0])
         bend, (pre_arm, grasp_arm) = self._search_bend([pre_tg, grasp_tg], self.stance, s0.pose_body[0],
                                                        s0.pose_hand[0], (self.obj_t, self.obj_R))
         n1 = _frames(REACH_S[0] + REACH_S[1] * bend, self.speed)
@@ -1157,7 +1150,6 @@ class Manipulation:
         for s in self.grasp.sides:
             contacts[-1, SIDES.index(s)] = 1.0
         self.bend = bend
-        del hand_grasp
         return Clip(tr, ro, pb, hands, contacts, {self.name: (np.repeat(self.obj_t[None], T, 0),
                                                               np.repeat(self.obj_R[None], T, 0))},
                     [{"name": "reach", "start": 0, "end": T - 1}, {"name": "grasp", "start": T - 1, "end": T}])
