@@ -68,3 +68,20 @@ def test_finger_track_rests_closes_holds_and_opens(body):
     b = blend_hand(rest, grasp, 5)
     np.testing.assert_allclose(b[0], rest)
     np.testing.assert_allclose(b[-1], grasp)
+
+
+def test_fingers_round_a_pole_touch_it_with_their_tips(body):
+    """Each finger curls all its joints at once and its outer joints go on after the base touches,
+    so the distal phalanges end on a 3 cm pole; closing joint by joint from the knuckle stopped a
+    straight finger across it with the tips 1-2 cm off."""
+    pole = trimesh.creation.cylinder(radius=0.015, height=1.0)
+    side = "left"
+    R = wrist_rotation_thumb(side, np.array([0.0, 1.0, 0.0]), np.array([0.0, 0.0, 1.0]))
+    t, sdf = _palm_on(body, side, R, np.array([0.0, -0.015, 0.0]), np.array([0.0, -1.0, 0.0]), pole, "knuckles")
+    pose = close_fingers(body, side, R, t, pole, sdf=sdf)
+    model = hand_model(body, side)
+    pts = hand_points_from_angles(model, (pose.reshape(15, 3) * model.axes).sum(-1), R, t)
+    d = sdf(pts)
+    for f in range(4):  # every finger but the thumb: its distal phalanx touches, nothing enters
+        assert d[model.point_joint == 1 + 3 * f + 2].min() < 0.003
+    assert d.min() > -0.002

@@ -40,82 +40,98 @@ def close_fingers(body: BodyModel, side: str, wrist_R: np.ndarray, wrist_t: np.n
     """Grasp pose (45,) axis-angle of one hand closed onto `mesh`.
 
     wrist_R (3, 3), wrist_t (3,): the wrist's global rotation and position in the mesh's frame.
-    Finger by finger and joint by joint from the knuckle out, the joint's flexion angle is swept
-    from slightly open toward the closed reference pose until the phalanx (or one beyond it)
-    comes within `margin_m` of the surface; a phalanx that never touches stays at its rest
-    (relaxed) angle, so a finger beyond the object's edge does not make a fist in the air.
+    Each finger curls with all its joints at once, from slightly open toward the closed reference
+    pose, until one of its phalanges comes within `margin_m` of the surface. That phalanx's joint
+    and those nearer the palm stop there; the joints beyond it go on curling until another
+    phalanx touches (a finger wraps round a pole instead of reaching straight across it and stopping
+    there). A finger that touches nothing stays at its rest (relaxed) pose, so a finger beyond the
+    object's edge does not make a fist in the air; one already inside when open takes the least
+    penetrating curl.
     """
     model = hand_model(body, side)
     sdf = sdf or MeshSDF(mesh, centre=wrist_t, radius_m=HAND_REACH_M)
-    n_fingers = len(FINGER_NAMES)
+    n_fingers, K = len(FINGER_NAMES), JOINTS_PER_FINGER
     rest_angles = np.linalg.norm(model.rest_pose.reshape(15, 3), axis=1)
-    angles = np.zeros(15)
-    lo = -np.radians([THUMB_HYPEREXTENSION_DEG if f == "thumb" else FINGER_HYPEREXTENSION_DEG
-                      for f in FINGER_NAMES])
-    for k in range(JOINTS_PER_FINGER):
-        joints_k = np.array([3 * f + k for f in range(n_fingers)])
-        # Points that move when joint k turns: the phalanx of joint k and those beyond it.
-        moved = np.zeros((n_fingers, len(model.point_joint)), bool)
+    closed = np.asarray(model.closed_rad, float)
+    angles = -np.radians(np.repeat([THUMB_HYPEREXTENSION_DEG if f == "thumb" else FINGER_HYPEREXTENSION_DEG
+                                    for f in FINGER_NAMES], K))
+    # Each finger's search points and the phalanx (0 .. K-1) each one rides on.
+    idx_f = [np.flatnonzero(model.search & (model.point_joint >= 1 + K * f) & (model.point_joint < 1 + K * (f + 1)))
+             for f in range(n_fingers)]
+    phalanx_f = [model.point_joint[i] - 1 - K * f for f, i in enumerate(idx_f)]
+    first = np.zeros(n_fingers, int)  # the first joint of each finger still curling
+    done = np.zeros(n_fingers, bool)
+
+    def curled(start: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Angles (5, C, 15): finger f's joints from first[f] on at start + s[f] (closed - start)."""
+        a = np.broadcast_to(start, (n_fingers, s.shape[1], 15)).copy()
         for f in range(n_fingers):
-            moved[f] = model.search & np.isin(model.point_joint,
-                                              [1 + 3 * f + kk for kk in range(k, JOINTS_PER_FINGER)])
+            j = np.arange(K * f + first[f], K * (f + 1))
+            a[f][:, j] = start[j] + s[f][:, None] * (closed[j] - start[j])
+        return a
 
-        idx_f = [np.flatnonzero(moved[f]) for f in range(n_fingers)]
-
-        def clearance(cand: np.ndarray) -> np.ndarray:
-            """Min signed distance (5, C) of each finger's moved points at candidate angles (5, C)."""
-            C = cand.shape[1]
-            a = np.broadcast_to(angles, (n_fingers, C, 15)).copy()
-            for f in range(n_fingers):
-                a[f, :, joints_k[f]] = cand[f]
-            G, P = hand_frames(model, a, wrist_R, wrist_t)  # (5, C, 16, ...)
-            pts = []
-            for f in range(n_fingers):
-                pj = model.point_joint[idx_f[f]]
-                pts.append((P[f][:, pj] + (G[f][:, pj] @ model.points[idx_f[f]][..., None])[..., 0]).reshape(-1, 3))
-            d = sdf(np.concatenate(pts))
-            out = np.empty((n_fingers, C))
-            o = 0
-            for f in range(n_fingers):
-                n = C * len(idx_f[f])
-                out[f] = d[o:o + n].reshape(C, -1).min(axis=1)
-                o += n
-            return out
-
-        hi = model.closed_rad[joints_k]
-        cand = lo[:, None] + (hi - lo)[:, None] * np.linspace(0.0, 1.0, FINGER_SEARCH_STEPS)[None]
-        clear = clearance(cand)
-        touching = clear <= margin_m
+    def clearance(start: np.ndarray, s: np.ndarray) -> np.ndarray:
+        """Min signed distance (5, C, K) of each finger's phalanges at curls s (5, C)."""
+        C = s.shape[1]
+        G, P = hand_frames(model, curled(start, s), wrist_R, wrist_t)  # (5, C, 16, ...)
+        pts = []
         for f in range(n_fingers):
-            j = joints_k[f]
+            pj = model.point_joint[idx_f[f]]
+            pts.append((P[f][:, pj] + (G[f][:, pj] @ model.points[idx_f[f]][..., None])[..., 0]).reshape(-1, 3))
+        d = sdf(np.concatenate(pts))
+        out = np.full((n_fingers, C, K), np.inf)
+        o = 0
+        for f in range(n_fingers):
+            df = d[o:o + C * len(idx_f[f])].reshape(C, -1)
+            o += C * len(idx_f[f])
+            for k in range(K):
+                on = phalanx_f[f] == k
+                if on.any():
+                    out[f, :, k] = df[:, on].min(axis=1)
+        return out
+
+    grid = np.linspace(0.0, 1.0, FINGER_SEARCH_STEPS)
+    for stage in range(K):
+        if done.all():
+            break
+        start = angles.copy()
+        clear = clearance(start, np.broadcast_to(grid, (n_fingers, len(grid))))
+        touching = clear.min(axis=2) <= margin_m  # (5, S)
+        lo_s, hi_s = np.zeros(n_fingers), np.ones(n_fingers)
+        active = np.zeros(n_fingers, bool)
+        for f in np.flatnonzero(~done):
+            j = np.arange(K * f + first[f], K * (f + 1))
             if not touching[f].any():
-                angles[j] = rest_angles[j]
+                # Nothing to touch: a finger that touched nothing relaxes; the free end of one
+                # already stopped on the object stays as it was when its base touched.
+                if stage == 0:
+                    angles[j] = rest_angles[j]
+                done[f] = True
             elif touching[f, 0]:
-                # Already touching when open: flex as far as the phalanx stays outside the
-                # surface; if it is inside even then, take the least penetrating angle.
-                free = clear[f] >= -margin_m
-                if free[0]:
-                    i = len(free) - 1 if free.all() else int(np.argmin(free)) - 1
-                    angles[j] = cand[f, i]
-                else:
-                    angles[j] = cand[f, np.argmax(clear[f])]
+                if stage == 0:
+                    # Inside even when open: the least penetrating curl.
+                    angles[j] = curled(start, np.full((n_fingers, 1), grid[np.argmax(clear[f].min(axis=1))]))[f, 0, j]
+                done[f] = True
             else:
                 i = int(np.argmax(touching[f]))
-                angles[j] = cand[f, i - 1]
-        # Bisection between the last free and first touching candidate, all fingers at once.
-        lo_b = np.array([angles[j] for j in joints_k])
-        hi_b = np.array([cand[f, min(int(np.argmax(touching[f])), FINGER_SEARCH_STEPS - 1)]
-                         for f in range(n_fingers)])
-        active = np.array([touching[f].any() and not touching[f, 0] for f in range(n_fingers)])
-        if active.any():
-            for _ in range(FINGER_BISECTION_STEPS):
-                mid = 0.5 * (lo_b + hi_b)
-                c = clearance(mid[:, None])[:, 0]
-                ok = c > margin_m
-                lo_b = np.where(active & ok, mid, lo_b)
-                hi_b = np.where(active & ~ok, mid, hi_b)
-            for f in np.flatnonzero(active):
-                angles[joints_k[f]] = lo_b[f]
+                lo_s[f], hi_s[f] = grid[i - 1], grid[i]
+                active[f] = True
+        if not active.any():
+            break
+        # Bisection between the last free and the first touching curl, all fingers at once.
+        for _ in range(FINGER_BISECTION_STEPS):
+            mid = 0.5 * (lo_s + hi_s)
+            ok = clearance(start, mid[:, None])[:, 0].min(axis=1) > margin_m
+            lo_s = np.where(active & ok, mid, lo_s)
+            hi_s = np.where(active & ~ok, mid, hi_s)
+        at_lo = curled(start, lo_s[:, None])[:, 0]  # (5, 15)
+        touched = clearance(start, hi_s[:, None])[:, 0] <= margin_m  # (5, K) phalanges touching
+        for f in np.flatnonzero(active):
+            j = np.arange(K * f + first[f], K * (f + 1))
+            angles[j] = at_lo[f, j]
+            # The touching phalanx furthest out stops its joint and those before it.
+            first[f] = int(np.flatnonzero(touched[f]).max()) + 1 if touched[f].any() else K
+            done[f] = first[f] >= K
     return (model.axes * angles[:, None]).reshape(-1)
 
 
