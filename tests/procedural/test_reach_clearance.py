@@ -123,3 +123,24 @@ def test_arms_reaching_for_a_wide_box_keep_the_elbows_out_of_it(monkeypatch):
     monkeypatch.setattr(I, "PRE_GRASP_OFFSETS_M", I.PRE_GRASP_OFFSETS_M[:1])
     naive = reach()
     assert arm_depth(naive) > 0.02  # the bound of `hoigen eval motion`
+
+
+def _corpus_depth(index: int) -> float:
+    """Deepest body part into the furniture or the object over corpus sequence `index` (seed 0),
+    by the naturalness metric's own body spheres (not the generator's clearance check)."""
+    from hoigen.data.synth import make_sequence
+    from hoigen.metrics.naturalness import motion_naturalness
+    from hoigen.scene.schema import parse_scene
+
+    (_, motion), *_ = make_sequence(index, 0)[0]
+    body = default_body(**motion.meta["body"]["proportions"])
+    return motion_naturalness(motion, body, parse_scene(motion.meta["scene"])).body_furniture_depth_max_m
+
+
+def test_released_hands_go_round_a_table_corner_not_through_it(monkeypatch):
+    """Corpus sequence 13: a large table put down by its long edges near a corner, the person at
+    its end. Relaxing the arms in joint space while standing up swings the hands across the
+    corner (thumbs 2.4 cm into the top); the hands are drawn back to the body first instead."""
+    assert _corpus_depth(13) <= 0.02  # the bound of `hoigen eval motion`
+    monkeypatch.setattr(Manipulation, "release", lambda self, start: self._release(start, "leave", {}))
+    assert _corpus_depth(13) > 0.02

@@ -160,16 +160,28 @@ def solve_ik(
     w_pose = float(np.sqrt(pose_weight))
     offsets = body.rest_offsets.to(device=device, dtype=dtype)
     idx_k = torch.tensor(rot_joints, device=device, dtype=torch.long)
-    tj = torch.tensor(tgt_joints, device=device, dtype=torch.long)
+    # FK runs over the joints that the targets and the moved joints hang from, only: the same
+    # products in the same order as a whole-body FK (the same numbers) for a fraction of the work.
+    need = set(tgt_joints) | set(rot_joints)
+    for j in list(need):
+        need.update(_ancestors(j))
+    sub = sorted(need)
+    at = {j: i for i, j in enumerate(sub)}
+    sub_parents = [-1] + [at[PARENTS[j]] for j in sub[1:]]
+    sub_idx = torch.tensor(sub, device=device, dtype=torch.long)
+    offsets = offsets[..., sub_idx, :]
+    tj = torch.tensor([at[j] for j in tgt_joints], device=device, dtype=torch.long)  # in `sub`
 
     with torch.no_grad():
         local0 = params_to_local_rotmats(ro0, pb0, ph0)  # (B, 55, 3, 3)
         Rk0 = local0[:, idx_k]
+        local0 = local0[:, sub_idx]
+        idx_k = torch.tensor([at[k] for k in rot_joints], device=device, dtype=torch.long)  # in `sub`
 
         def evaluate(Rk: torch.Tensor, tr: torch.Tensor):
             local = local0.clone()
             local[:, idx_k] = Rk
-            joints, G = forward_kinematics(local, offsets, tr)
+            joints, G = forward_kinematics(local, offsets, tr, parents=sub_parents)
             res = [(joints[:, tj] - P_tgt).reshape(B, 3 * M)]
             rot_err = None
             if rot_rows:

@@ -33,7 +33,7 @@ from hoigen.conventions import (
     yaw_of_vector,
 )
 from hoigen.errors import NoGraspError
-from hoigen.geometry.interpolation import minimum_jerk
+from hoigen.geometry.interpolation import minimum_jerk, slerp_matrices
 from hoigen.geometry.rotations import (
     axis_angle_to_matrix,
     heading_yaw_from_root,
@@ -164,6 +164,7 @@ IK_TOL_M = 5e-4
 IK_TOL_RAD = np.radians(0.5)
 IK_ITERS = 60
 IK_MAX_STEP_RAD = 0.2  # an arm joint turning more than this in one frame (6 rad/s) is a jump
+ARM_FLIP_RAD = 0.4  # ... and one turning this much (12 rad/s; the quality bound is 15) a flip
 IK_CHUNK_FRAMES = 3
 REACH_OK_M = 0.004  # a reach whose IK ends further than this from the target is not taken
 # The hand comes in along the surface normal from this far out (the first that keeps the arm out
@@ -192,6 +193,9 @@ LIFT_S = (0.8, 0.5)
 PUT_DOWN_S = (0.9, 0.5)
 RELEASE_S = 0.4
 RETRACT_S = 0.4
+# A release whose arms or hands go into the object or the furniture on the way off is done
+# again with the hands leaving along the surface normals this far (Manipulation._release).
+RELEASE_FAR_OFFSET_M = 0.20
 STAND_UP_S = (0.6, 0.5)
 
 
@@ -830,14 +834,14 @@ def arm_joints(sides) -> list[int]:
 
 
 def solve_arms(body: BodyModel, trans, root_orient, pose_body, pose_hand,
-               targets: dict[str, tuple[np.ndarray, np.ndarray]]):
+               targets: dict[str, tuple[np.ndarray, np.ndarray]], resolve_jumps: bool = True):
     """Arm IK: pose_body (T, 63) with the arms of `targets` (side -> wrist position (T, 3),
     rotation (T, 3, 3)) reaching them from the given pose; and the worst error (T,) (metres,
     plus 0.1 m per radian of orientation error).
 
     Frames are solved in one batch; if the solution jumps between consecutive frames (the arm
     flipping to another IK branch), the frames from the jump on are re-solved in short chunks,
-    each starting from the frame before it."""
+    each starting from the frame before it (unless not resolve_jumps: a try that may be given up)."""
     joints = arm_joints(targets)
     tg = {WRIST[s]: (np.array(p, dtype=float), np.array(R, dtype=float)) for s, (p, R) in targets.items()}
     trans, root_orient, pose_body, pose_hand = (np.array(x, dtype=float) for x in (trans, root_orient, pose_body,
@@ -850,7 +854,7 @@ def solve_arms(body: BodyModel, trans, root_orient, pose_body, pose_hand,
 
     pose, err = run(trans, root_orient, pose_body, pose_hand, tg)
     T = len(pose)
-    if T < 2:
+    if T < 2 or not resolve_jumps:
         return pose, err
     jump = _first_jump(pose, joints)
     while jump is not None:
@@ -865,12 +869,16 @@ def solve_arms(body: BodyModel, trans, root_orient, pose_body, pose_hand,
     return pose, err
 
 
-def _first_jump(pose: np.ndarray, joints) -> int | None:
-    """First frame whose arm joints turn more than IK_MAX_STEP_RAD from the frame before."""
+def _steps(pose: np.ndarray, joints) -> np.ndarray:
+    """(T - 1,) the largest angle (radians) any of `joints` turns from one frame to the next."""
     R = axis_angle_to_matrix(pose.reshape(len(pose), NUM_BODY_JOINTS, 3)[:, [j - 1 for j in joints]])
     rel = np.einsum("tjba,tjbc->tjac", R[:-1], R[1:])
-    ang = np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)).max(axis=1)
-    bad = np.flatnonzero(ang > IK_MAX_STEP_RAD)
+    return np.arccos(np.clip((np.trace(rel, axis1=-2, axis2=-1) - 1.0) / 2.0, -1.0, 1.0)).max(axis=1)
+
+
+def _first_jump(pose: np.ndarray, joints) -> int | None:
+    """First frame whose arm joints turn more than IK_MAX_STEP_RAD from the frame before."""
+    bad = np.flatnonzero(_steps(pose, joints) > IK_MAX_STEP_RAD)
     return int(bad[0]) + 1 if len(bad) else None
 
 
@@ -1081,25 +1089,32 @@ class Manipulation:
         return (self.furniture or Furniture()).plus(self.name, self.mesh, self.sdf, obj_t,
                                                     float(yaw_from_matrix(obj_R)))
 
-    def _clearest(self, make, offsets, skip: slice) -> Clip:
+    def _clearest(self, make, offsets, skip: slice, then=None) -> Clip:
         """make(offset) for each offset in turn until the arms (hands included, less the frames
         `skip` of the clip where they touch the object) stay out of the furniture and the object;
-        the clip kept is the one whose body goes least deep. The block's state (bend, stance,
-        posture) is that of the clip kept."""
+        the clip kept is the one whose body goes least deep. then(clip, frames, depths), if
+        given, names the offsets to try after the first from where its arms went in (depths at
+        the clip's frames). The block's state (bend, stance, posture) is that of the clip kept."""
         state = (self.bend, self.stance, self.posture)
         around = self._around()
         tried = []
-        for off in offsets:
+        todo = list(offsets)
+        while todo:
             self.bend, self.stance, self.posture = state
-            clip = make(off)
+            clip = make(todo.pop(0))
             keep = np.ones(clip.num_frames, bool)
             keep[skip] = False
             f = np.flatnonzero(keep)[::CLEAR_CHECK_EVERY]
             joints, G = self.body.fk(clip.trans[f], clip.root_orient[f], clip.pose_body[f], clip.pose_hand[f])
-            arms = float(body_depth(self.body, around, joints, G, skip_joints=_NOT_ARM_CHAIN).max(initial=-np.inf))
+            depths = body_depth(self.body, around, joints, G, skip_joints=_NOT_ARM_CHAIN)
+            arms = float(depths.max(initial=-np.inf))
+            if clip.num_frames > 1 and _steps(clip.pose_body, self.arm_ids).max() > ARM_FLIP_RAD:
+                arms = np.inf  # an arm flipping between IK branches is no way to go
             tried.append((arms, joints, G, clip, (self.bend, self.stance, self.posture)))
             if arms <= CLEARANCE_MARGIN_M:
                 break
+            if then is not None and len(tried) == 1:
+                todo = list(then(clip, f, depths))
         if len(tried) == 1:
             keep = tried[0]
         else:  # another offset may bend the trunk differently: the whole body decides
@@ -1311,14 +1326,57 @@ class Manipulation:
         return Clip(tr, ro, pb, hands, contacts, {self.name: (obj_t, obj_R)},
                     [{"name": "put_down", "start": 0, "end": T}])
 
+    def _relax_back(self, tr, ro, pb, hands, sides, fwd: np.ndarray) -> np.ndarray:
+        """pose_body (N, 63) of arms relaxing while standing up (pb: the joint-space relax, its
+        first frame the arms as they start) by way of the wrists of `sides` drawn back toward the
+        body (along the facing `fwd`) at their height: the arms turn to that pose (IK at the
+        middle frame) in the first half, then on to the relax's own pose in the second."""
+        body = self.body
+        N = len(pb)
+        joints, G = body.fk(tr[[0, -1]], ro[[0, -1]], pb[[0, -1]], None)
+        joints, G = np.asarray(joints, float), np.asarray(G, float)
+        k = N // 2
+        targets = {}
+        for sd in sides:
+            w = WRIST[sd]
+            p0, p1 = joints[0, w], joints[1, w]  # p1: where it hangs at rest
+            q = p0 + fwd * float((p1 - p0) @ fwd)
+            q[2] = max(p0[2], p1[2])
+            targets[sd] = (q[None], slerp_matrices(G[0, w], G[1, w], np.array([0.5])))
+        key, _ = solve_arms(body, tr[k:k + 1], ro[k:k + 1], pb[k:k + 1], hands[k:k + 1], targets)
+        i = np.arange(N) / max(N - 1, 1)
+        first = minimum_jerk(np.clip(i / 0.5, 0.0, 1.0))
+        second = minimum_jerk(np.clip((i - 0.5) / 0.5, 0.0, 1.0))
+        there = _slerp_pose(np.broadcast_to(pb[0], pb.shape), np.broadcast_to(key[0], pb.shape), first, self.arm_ids)
+        return _splice(pb, _slerp_pose(there, pb, second, self.arm_ids), self.arm_ids)
+
     def release(self, start: Clip) -> Clip:
         """Open the fingers and take the hands off along the surface normals, then stand up with
-        the arms relaxed; the object stays where it is."""
+        the arms relaxed; the object stays where it is. Where the hands would pass through the
+        object or the furniture, it is done again: leaving further out if they went in on their
+        way off, with the arms relaxing by way of the body if they went in while standing up."""
+        legs: dict = {}  # the arms' IK on the way off, by offset
+
+        def then(clip: Clip, frames: np.ndarray, depths: np.ndarray) -> list[str]:
+            n_leg = next(p["end"] for p in clip.phases if p["name"] == "release")
+            leg = depths[frames < n_leg - 1].max(initial=-np.inf) > CLEARANCE_MARGIN_M
+            up = depths[frames >= n_leg - 1].max(initial=-np.inf) > CLEARANCE_MARGIN_M
+            return (["far", "far+back"] if up else ["far"]) if leg else ["back"]
+
+        return self._clearest(lambda way: self._release(start, way, legs), ("leave",), slice(0, 2), then)
+
+    def _release(self, start: Clip, way: str, legs: dict) -> Clip:
+        """release() one way: "leave" (the wrists leave along the surface normals by
+        RELEASE_OFFSET_M as the fingers open), "far" (they leave to RELEASE_FAR_OFFSET_M, at the
+        same speed, before drawing back: drawing back does not then cut across the object's side),
+        "back" (the arms relax by way of the hands drawn back to the body, _relax_back, rather
+        than across a table's corner), or "far+back"."""
         body = self.body
         s0 = start.frame(-1)
         stance = self.stance or Stance.of(body, s0)
         tg = self.grasp.wrists_world(self.obj_t, self.obj_R)
-        no = _frames(RELEASE_S, self.speed)
+        off = RELEASE_FAR_OFFSET_M if "far" in way else RELEASE_OFFSET_M
+        no = _frames(RELEASE_S * off / RELEASE_OFFSET_M, self.speed)  # as fast either way
         nu = _frames(STAND_UP_S[0] + STAND_UP_S[1] * self.bend, self.speed)
         T = no + nu + 1
         hand0 = s0.pose_hand[0]
@@ -1341,7 +1399,7 @@ class Manipulation:
         fwd = np.append(facing_vector(stance.yaw), 0.0)
         away = {}
         for sd, (p, R) in tg.items():
-            p1 = p + (self.obj_R @ self.grasp.hand(sd).normal) * RELEASE_OFFSET_M + np.array([0.0, 0.0, 0.02])
+            p1 = p + (self.obj_R @ self.grasp.hand(sd).normal) * off + np.array([0.0, 0.0, 0.02])
             # ... to RETRACT_FORWARD_OF_STATURE in front of the shoulders (which a bent trunk
             # carries forward), never closer: an arm folded up to the shoulder flips its elbow.
             tab = reach_table(body, self.posture)
@@ -1355,11 +1413,18 @@ class Manipulation:
         hands = np.concatenate([hands, np.repeat(hands[-1:], T - len(hands), 0)])
         bend_t = np.concatenate([np.full(n_ik, self.bend), self.bend * (1.0 - u3[1:])])
         tr, ro, pb = bent_body(body, stance, bend_t, posture=self.posture)
-        init = _splice(pb[:n_ik], np.broadcast_to(s0.pose_body[0], (n_ik, 63)), self.arm_ids)
-        sol, _ = solve_arms(body, tr[:n_ik], ro[:n_ik], init, hands[:n_ik], away)
+        if off not in legs:  # the hands' way off is the same whichever way the arms then relax
+            init = _splice(pb[:n_ik], np.broadcast_to(s0.pose_body[0], (n_ik, 63)), self.arm_ids)
+            # (re-solving an arm that flips on the far way is not worth it: that way is dropped)
+            legs[off] = solve_arms(body, tr[:n_ik], ro[:n_ik], init, hands[:n_ik], away,
+                                   resolve_jumps=off == RELEASE_OFFSET_M)[0]
+        sol = legs[off].copy()
         pb[:n_ik] = sol
         arms = _slerp_pose(sol[-1], self.arm_rest, u3, self.arm_ids)
         pb[n_ik - 1:] = _splice(pb[n_ik - 1:], arms, self.arm_ids)
+        if "back" in way:
+            pb[n_ik - 1:] = self._relax_back(tr[n_ik - 1:], ro[n_ik - 1:], pb[n_ik - 1:], hands[n_ik - 1:],
+                                             [h.side for h in self.grasp.hands], fwd)
         tr[0], ro[0], pb[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0]
         contacts = np.zeros((T, 4))
         contacts[:, 2:] = 1.0
