@@ -137,10 +137,16 @@ def _corpus_depth(index: int) -> float:
     return motion_naturalness(motion, body, parse_scene(motion.meta["scene"])).body_furniture_depth_max_m
 
 
-def test_released_hands_go_round_a_table_corner_not_through_it(monkeypatch):
-    """Corpus sequence 13: a large table put down by its long edges near a corner, the person at
-    its end. Relaxing the arms in joint space while standing up swings the hands across the
-    corner (thumbs 2.4 cm into the top); the hands are drawn back to the body first instead."""
-    assert _corpus_depth(13) <= 0.02  # the bound of `hoigen eval motion`
+@pytest.mark.parametrize("index", [
+    13,  # a large table put down by its long edges near a corner, the person at its end: arms
+         # relaxed in joint space while standing up swing the hands across the corner (2.4 cm);
+         # they are drawn back to the body first instead
+    12,  # a small box put on a table: the hands hanging at rest beside the thighs would be in the
+         # table's edge (3.0 cm); they are held beside the body until the step back
+])
+def test_released_hands_keep_out_of_the_furniture(monkeypatch, index):
+    """Corpus sequences (seed 0) whose plain release (fingers open as the hands leave along the
+    normals, arms relaxing in joint space while standing up) puts a hand into the furniture."""
+    assert _corpus_depth(index) <= 0.02  # the bound of `hoigen eval motion`
     monkeypatch.setattr(Manipulation, "release", lambda self, start: self._release(start, "leave", {}))
-    assert _corpus_depth(13) > 0.02
+    assert _corpus_depth(index) > 0.02

@@ -1326,11 +1326,12 @@ class Manipulation:
         return Clip(tr, ro, pb, hands, contacts, {self.name: (obj_t, obj_R)},
                     [{"name": "put_down", "start": 0, "end": T}])
 
-    def _relax_back(self, tr, ro, pb, hands, sides, fwd: np.ndarray) -> np.ndarray:
+    def _relax_back(self, tr, ro, pb, hands, sides, fwd: np.ndarray, keep: bool = False) -> np.ndarray:
         """pose_body (N, 63) of arms relaxing while standing up (pb: the joint-space relax, its
         first frame the arms as they start) by way of the wrists of `sides` drawn back toward the
         body (along the facing `fwd`) at their height: the arms turn to that pose (IK at the
-        middle frame) in the first half, then on to the relax's own pose in the second."""
+        middle frame) in the first half, then on to the relax's own pose in the second (keep: held
+        there, the hands beside the body, for the next walk to relax them as it steps away)."""
         body = self.body
         N = len(pb)
         joints, G = body.fk(tr[[0, -1]], ro[[0, -1]], pb[[0, -1]], None)
@@ -1346,7 +1347,7 @@ class Manipulation:
         key, _ = solve_arms(body, tr[k:k + 1], ro[k:k + 1], pb[k:k + 1], hands[k:k + 1], targets)
         i = np.arange(N) / max(N - 1, 1)
         first = minimum_jerk(np.clip(i / 0.5, 0.0, 1.0))
-        second = minimum_jerk(np.clip((i - 0.5) / 0.5, 0.0, 1.0))
+        second = np.zeros(N) if keep else minimum_jerk(np.clip((i - 0.5) / 0.5, 0.0, 1.0))
         there = _slerp_pose(np.broadcast_to(pb[0], pb.shape), np.broadcast_to(key[0], pb.shape), first, self.arm_ids)
         return _splice(pb, _slerp_pose(there, pb, second, self.arm_ids), self.arm_ids)
 
@@ -1361,7 +1362,7 @@ class Manipulation:
             n_leg = next(p["end"] for p in clip.phases if p["name"] == "release")
             leg = depths[frames < n_leg - 1].max(initial=-np.inf) > CLEARANCE_MARGIN_M
             up = depths[frames >= n_leg - 1].max(initial=-np.inf) > CLEARANCE_MARGIN_M
-            return (["far", "far+back"] if up else ["far"]) if leg else ["back"]
+            return (["far", "far+back"] if up else ["far"]) if leg else ["back", "keep"]
 
         return self._clearest(lambda way: self._release(start, way, legs), ("leave",), slice(0, 2), then)
 
@@ -1370,7 +1371,8 @@ class Manipulation:
         RELEASE_OFFSET_M as the fingers open), "far" (they leave to RELEASE_FAR_OFFSET_M, at the
         same speed, before drawing back: drawing back does not then cut across the object's side),
         "back" (the arms relax by way of the hands drawn back to the body, _relax_back, rather
-        than across a table's corner), or "far+back"."""
+        than across a table's corner), "far+back", or "keep" (the hands are drawn back to the
+        body and held there: hanging at rest, they would be in the furniture in front)."""
         body = self.body
         s0 = start.frame(-1)
         stance = self.stance or Stance.of(body, s0)
@@ -1422,9 +1424,9 @@ class Manipulation:
         pb[:n_ik] = sol
         arms = _slerp_pose(sol[-1], self.arm_rest, u3, self.arm_ids)
         pb[n_ik - 1:] = _splice(pb[n_ik - 1:], arms, self.arm_ids)
-        if "back" in way:
+        if "back" in way or way == "keep":
             pb[n_ik - 1:] = self._relax_back(tr[n_ik - 1:], ro[n_ik - 1:], pb[n_ik - 1:], hands[n_ik - 1:],
-                                             [h.side for h in self.grasp.hands], fwd)
+                                             [h.side for h in self.grasp.hands], fwd, keep=way == "keep")
         tr[0], ro[0], pb[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0]
         contacts = np.zeros((T, 4))
         contacts[:, 2:] = 1.0
