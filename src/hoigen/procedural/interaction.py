@@ -1399,13 +1399,12 @@ class Manipulation:
         u1 = minimum_jerk(np.clip(np.arange(n_ik) / no, 0.0, 1.0))
         u2 = minimum_jerk(np.clip((np.arange(n_ik) - no) / nr, 0.0, 1.0))
         fwd = np.append(facing_vector(stance.yaw), 0.0)
+        # ... to RETRACT_FORWARD_OF_STATURE in front of the shoulders (which a bent trunk carries
+        # forward), never closer: an arm folded up to the shoulder flips its elbow.
+        shoulder_fwd = float(np.interp(self.bend, BEND_CANDIDATES, reach_table(body, self.posture).forward))
         away = {}
         for sd, (p, R) in tg.items():
             p1 = p + (self.obj_R @ self.grasp.hand(sd).normal) * off + np.array([0.0, 0.0, 0.02])
-            # ... to RETRACT_FORWARD_OF_STATURE in front of the shoulders (which a bent trunk
-            # carries forward), never closer: an arm folded up to the shoulder flips its elbow.
-            tab = reach_table(body, self.posture)
-            shoulder_fwd = float(np.interp(self.bend, BEND_CANDIDATES, tab.forward))
             ahead = float((p1 - stance.trans) @ fwd)
             p2 = p1 - fwd * max(0.0, ahead - shoulder_fwd - RETRACT_FORWARD_OF_STATURE * body.height_m)
             away[sd] = (p[None] + (p1 - p)[None] * u1[:, None] + (p2 - p1)[None] * u2[:, None],
