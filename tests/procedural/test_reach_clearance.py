@@ -150,3 +150,57 @@ def test_released_hands_keep_out_of_the_furniture(monkeypatch, index):
     assert _corpus_depth(index) <= 0.02  # the bound of `hoigen eval motion`
     monkeypatch.setattr(Manipulation, "release", lambda self, start: self._release(start, "leave", {}))
     assert _corpus_depth(index) > 0.02
+
+
+def test_a_box_behind_a_chair_pulled_up_is_picked_up_from_beside_the_chair(monkeypatch, body):
+    """The example dining room's plate box lies in the middle of the table's long side, and the
+    chair pulled up there leaves 20 cm between its seat and the table's edge. Every stand straight
+    behind the box (or turned up to 30 degrees) is in that gap, where the upright body's thighs
+    are in the chair (or the walk there goes through it); the person stands beside the chair."""
+    from hoigen.metrics.naturalness import body_spheres
+    from hoigen.procedural.clearance import Furniture, Obstacle
+    from hoigen.scene.objects import object_geometry
+    from hoigen.scene.schema import load_scene
+
+    scene = load_scene("examples/dining_room.json")
+    objs = {o.name: o for o in scene.objects}
+    box = objs["plate_box"]
+    geo = {n: object_geometry(scene, o) for n, o in objs.items()}
+    furniture = Furniture(tuple(Obstacle.of(geo[n], objs[n].position, objs[n].yaw_rad)
+                                for n in ("table", "chair_south_1", "chair_south_2", "chair_north", "plate_box")))
+    size = np.ptp(np.asarray(geo["plate_box"].mesh.bounds), axis=0)
+    g = plan_grasp(body, geo["plate_box"].mesh, size, "small_box",
+                   (rot_z(-box.yaw_rad) @ np.array([0.0, 1.0, 0.0]))[:2], object_z_m=box.position[2])
+    chair = Furniture((Obstacle.of(geo["chair_north"], objs["chair_north"].position, objs["chair_north"].yaw_rad),))
+    sph = body_spheres(body)
+
+    def upright_in_chair(st) -> float:  # the metric's own body spheres, standing there upright
+        joints, G = clip_fk(body, standing_state(body, st.xy, st.yaw))
+        c = joints[:, sph.joint] + (G[:, sph.joint] @ sph.centres[..., None])[..., 0]
+        return float(chair.depth(c[0], sph.radius).max())
+
+    st = stand_for_grasp(g, body, np.asarray(box.position, float), box.yaw_rad, None, furniture, "half_squat")
+    assert st.depth_m <= I.CLEARANCE_MARGIN_M
+    assert upright_in_chair(st) <= 0.01
+    # Checked bent only (the stand's upright body and the way in not looked at): in the chair.
+    plain = I.stand_depths
+    monkeypatch.setattr(I, "stand_depths", lambda *a, **k: plain(*a, **{**k, "arriving": False}))
+    naive = stand_for_grasp(g, body, np.asarray(box.position, float), box.yaw_rad, None, furniture, "half_squat")
+    assert upright_in_chair(naive) > 0.02
+
+
+@pytest.mark.parametrize("index, control", [
+    (114, "posture"),  # a chair on the floor reached from in front of its seat: the half squat's
+                       # knees and neck run into the chair on the way down (6.2 cm); a stoop clears it
+    (151, "nearer"),   # a chair whose pre-grasp points, 14-26 cm out, are only reached with an upper
+                       # arm in its backrest (2.2 cm); the hands come in from 8 cm out
+])
+def test_reaching_bends_keep_out_of_the_object(monkeypatch, index, control):
+    """Corpus sequences (seed 0) in empty rooms where the object itself is in the way of the bend."""
+    assert _corpus_depth(index) <= 0.02  # the bound of `hoigen eval motion`
+    if control == "posture":
+        plain = Manipulation._search_bend
+        monkeypatch.setattr(Manipulation, "_search_bend", lambda self, *a, **k: plain(self, *a, **{**k, "switch": False}))
+    else:
+        monkeypatch.setattr(I, "PRE_GRASP_OFFSETS_M", I.PRE_GRASP_OFFSETS_M[:3])
+    assert _corpus_depth(index) > 0.02

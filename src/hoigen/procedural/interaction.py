@@ -169,7 +169,11 @@ IK_CHUNK_FRAMES = 3
 REACH_OK_M = 0.004  # a reach whose IK ends further than this from the target is not taken
 # The hand comes in along the surface normal from this far out (the first that keeps the arm out
 # of the object and the furniture on the way) ...
-PRE_GRASP_OFFSETS_M = (0.14, 0.20, 0.26)
+PRE_GRASP_OFFSETS_M = (0.14, 0.20, 0.26, 0.08)
+# Where a pre-grasp point is only reached by bending the trunk or legs into the furniture (a hand
+# 14 cm out beyond a box's far side, out of reach unless the person folds over the table), the hand
+# comes in from nearer.
+PRE_GRASP_NEAR_OFFSETS_M = (0.08, 0.04)
 RELEASE_OFFSET_M = 0.10  # ... and leaves along it this far, then draws back toward the body
 CLEAR_CHECK_EVERY = 3  # frames
 RETRACT_FORWARD_OF_STATURE = 0.12  # wrists this far in front of the shoulders before the arms relax
@@ -246,6 +250,7 @@ class Stand:
 # Stepping back from furniture that is in the way: this far at most, in these steps.
 STAND_BACK_MAX_M = 0.6
 STAND_BACK_STEP_M = 0.03
+ARRIVAL_STEP_M = 0.25  # the upright body this far behind a stand is checked too (the walk there)
 
 
 def standing_pose(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: float, keep_out=None
@@ -261,6 +266,9 @@ def standing_pose(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: flo
 # When every stand straight behind the grasp reaches into furniture (a chair pulled up to the
 # table where the object lies), the person may face the object from a little to either side.
 STAND_SWING_DEG = (15.0, -15.0, 30.0, -30.0)
+# Where none is, the person stands a little to either side of the hands, facing straight ahead
+# (beside the chair pulled up to the table, not in the gap between it and the table's edge).
+STAND_SHIFT_M = (0.12, -0.12, 0.24, -0.24)
 
 
 def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: float, keep_out=None,
@@ -269,13 +277,15 @@ def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: f
     the scene's other objects as they stand now): when the body bent in `posture` would reach
     into it, the person stands further back (leaning across rather than into a table), trying
     the other postures too, then facing the object from up to 30 degrees to either side of the
-    grasp's heading (STAND_SWING_DEG; swing=False: straight behind it only); the clearest stand
-    if none is clear."""
+    grasp's heading (STAND_SWING_DEG), then a step to either side of the hands (STAND_SHIFT_M;
+    swing=False: straight behind it only); the clearest stand if none is clear. The body is
+    checked bent, on its way down (upright, half bent) and on its way in (a step behind)."""
     best, fallback = _stand_around(grasp, body, obj_t, obj_yaw, keep_out, furniture, posture, 0.0)
     if best is None or best.depth_m <= CLEARANCE_MARGIN_M or not swing:
         return best or fallback
-    for swing in STAND_SWING_DEG:
-        st, _ = _stand_around(grasp, body, obj_t, obj_yaw, keep_out, furniture, posture, np.radians(swing))
+    tries = [(sw, 0.0) for sw in STAND_SWING_DEG] + [(0.0, sh) for sh in STAND_SHIFT_M]
+    for sw, sh in tries:
+        st, _ = _stand_around(grasp, body, obj_t, obj_yaw, keep_out, furniture, posture, np.radians(sw), sh)
         if st is not None and st.depth_m <= CLEARANCE_MARGIN_M:
             return st
         if st is not None and st.depth_m < best.depth_m - 1e-4:
@@ -284,10 +294,11 @@ def stand_for_grasp(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: f
 
 
 def _stand_around(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: float, keep_out, furniture,
-                  posture: str, swing_rad: float) -> tuple[Stand | None, Stand]:
+                  posture: str, swing_rad: float, shift_m: float = 0.0) -> tuple[Stand | None, Stand]:
     """(the first clear stand, or else the clearest; None without furniture or when no posture
     reaches; a stand that ignores the furniture) for the person facing the grasp's heading turned
-    by swing_rad. Without furniture the first is returned as soon as a posture reaches."""
+    by swing_rad, the pelvis shift_m to its left of where the grasp has it. Without furniture
+    the first is returned as soon as a posture reaches."""
     obj_t = np.asarray(obj_t, float)
     facing = facing_vector(grasp.facing_rad + swing_rad)
     left = np.array([-facing[1], facing[0]])
@@ -295,8 +306,8 @@ def _stand_around(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: flo
     # Each wrist as (side, lateral offset to the pelvis' left, height, how far ahead of the wrists'
     # midpoint). lateral_m is to the left of the grasp's own heading: a turned body keeps that
     # pelvis point and has one wrist ahead of the other.
-    if swing_rad:
-        lateral = facing_vector(grasp.facing_rad + np.pi / 2) * grasp.lateral_m
+    if swing_rad or shift_m:
+        lateral = facing_vector(grasp.facing_rad + np.pi / 2) * grasp.lateral_m + left * shift_m
         hands = [(h.side, float((h.wrist_t[:2] - mid[:2] - lateral) @ left), float(obj_t[2] + h.wrist_t[2]),
                   float((h.wrist_t[:2] - mid[:2] - lateral) @ facing)) for h in grasp.hands]
     else:
@@ -337,7 +348,7 @@ def _stand_around(grasp: Grasp, body: BodyModel, obj_t: np.ndarray, obj_yaw: flo
         cands = [_stand_search(body, hands, grasp.near_face_m, low, max(outside, d0) + back, name) for back in backs]
         keep = [c for c in cands if c[2]]
         xys = np.array([world(d) for d, _, _ in keep])
-        depth = stand_depths(body, furniture, xys, yaw, np.array([b for _, b, _ in keep]), name)
+        depth = stand_depths(body, furniture, xys, yaw, np.array([b for _, b, _ in keep]), name, first_clear=True)
         clear = np.flatnonzero(depth <= CLEARANCE_MARGIN_M)
         if len(clear):
             k = int(clear[0])
@@ -362,24 +373,66 @@ def arms_depth(body: BodyModel, grasp: Grasp, stand: Stand, furniture, obj_t: np
     return float(body_depth(body, furniture, joints, G, skip_joints=_NOT_UPPER_ARMS)[0])
 
 
+def _bent_at_origin(body: BodyModel, posture: str, bends) -> list[tuple[np.ndarray, np.ndarray]]:
+    """FK joints (55, 3) and rotations (55, 3, 3) of the body standing at the origin at yaw 0, bent
+    by each of `bends` in `posture` (each built once per posture and bend, kept on the body; rotated
+    about z for another heading, it is that heading's pose to within rounding)."""
+    cache = body.derived(("bent_at_origin", posture), dict)
+    keys = [round(float(b), 6) for b in bends]
+    need = sorted(set(keys) - cache.keys())
+    if need:
+        stance = Stance.of(body, standing_state(body, np.zeros(2), 0.0))
+        tr, ro, pb = bent_body(body, stance, np.array(need), posture=posture)
+        joints, G = body.fk(tr, ro, pb, None)
+        joints, G = np.asarray(joints, float), np.asarray(G, float)
+        for i, k in enumerate(need):
+            cache[k] = (joints[i], G[i])
+    return [cache[k] for k in keys]
+
+
 def stand_depths(body: BodyModel, furniture, xys: np.ndarray, yaw: float, bends: np.ndarray,
-                  posture: str) -> np.ndarray:
+                 posture: str, first_clear: bool = False, arriving: bool = True) -> np.ndarray:
     """How deep (N,) the body standing at xys (N, 2) facing yaw, bent by bends (N,) in `posture`,
     reaches into the furniture; the arms (which reach for the object) are not counted. The body
-    is posed once per distinct bend at the origin and moved to each standing point."""
-    uniq, inv = np.unique(np.round(bends, 6), return_inverse=True)
-    stance = Stance.of(body, standing_state(body, np.zeros(2), yaw))
-    tr, ro, pb = bent_body(body, stance, uniq, posture=posture)
-    joints, G = body.fk(tr, ro, pb, None)
-    joints, G = np.asarray(joints, float)[inv], np.asarray(G, float)[inv]
-    joints = joints + np.concatenate([xys, np.zeros((len(xys), 1))], axis=1)[:, None]
-    bent = body_depth(body, furniture, joints, G, skip_joints=_ARM_CHAIN)
+    is posed once per distinct bend at the origin and moved to each standing point.
+    first_clear: only the first clear stand is wanted: the depths after it may be too shallow.
+    arriving=False: the body is not checked on its way in (upright, half bent, a step behind)."""
+    bends = np.round(np.asarray(bends, float), 6)
+    xyz = np.concatenate([xys, np.zeros((len(xys), 1))], axis=1)
+    R = rot_z(float(yaw))
+
+    def depth(ks: np.ndarray, bend_of: np.ndarray, shift: np.ndarray | None = None) -> np.ndarray:
+        posed = _bent_at_origin(body, posture, bend_of)
+        joints = np.stack([j for j, _ in posed]) @ R.T + xyz[ks][:, None]
+        if shift is not None:
+            joints = joints + shift
+        G = R @ np.stack([g for _, g in posed])
+        return body_depth(body, furniture, joints, G, skip_joints=_ARM_CHAIN)
+
+    def extra(ks: np.ndarray) -> np.ndarray:
+        # The person stands there upright before bending and while straightening (a thigh beside
+        # a chair's seat), and the walk arrives along the heading: the upright body a step behind
+        # the stand must be clear too (not a gap between a table's edge and a chair in front).
+        zero = np.zeros(len(ks))
+        back = -np.append(facing_vector(yaw) * ARRIVAL_STEP_M, 0.0)
+        return np.maximum.reduce([depth(ks, zero), depth(ks, np.round(0.5 * bends[ks], 6)),
+                                  depth(ks, zero, back)])
+
+    every = np.arange(len(xys))
+    out = depth(every, bends)
     # The last steps of the walk there swing the legs forward of the stand (a knee into a seat).
     legs, leg_r = swing_leg_points(body)
     legs = legs @ rot_z(yaw).T
-    walking = furniture.depth(legs[None] + np.concatenate([xys, np.zeros((len(xys), 1))], axis=1)[:, None],
-                              np.broadcast_to(leg_r, (len(xys), len(leg_r)))).max(axis=1)
-    return np.maximum(bent, walking)
+    walking = furniture.depth(legs[None] + xyz[:, None], np.broadcast_to(leg_r, (len(xys), len(leg_r)))).max(axis=1)
+    out = np.maximum(out, walking)
+    if not arriving:
+        return out
+    if first_clear:
+        for k in np.flatnonzero(out <= CLEARANCE_MARGIN_M):
+            out[k] = max(out[k], float(extra(np.array([k]))[0]))
+            if out[k] <= CLEARANCE_MARGIN_M:
+                return out
+    return np.maximum(out, extra(every))
 
 
 @dataclass(frozen=True)
@@ -958,33 +1011,67 @@ class Manipulation:
                 out[:, hs] = h.pose
         return out
 
+    def _bends(self, targets_list, stance: Stance, cands: np.ndarray, around, posture: str):
+        """For each candidate bend of `posture`: the bent body (trans, root_orient, pose_body), the
+        farthest shoulder-to-target distance, whether every target set is within reach, how deep
+        the trunk and legs go into `around` on the way down to it, and whether it is good (reaches,
+        clear), and whether nearer first targets would help (no bend is good, but one would be for
+        the last set alone)."""
+        body = self.body
+        tr, ro, pb = bent_body(body, stance, cands, posture=posture)
+        joints, G = body.fk(tr, ro, pb, None)
+        arm = reach_table(body, posture).arm_length
+        reach = np.zeros(len(cands))
+        reach_last = np.zeros(len(cands))  # the last target set's alone
+        for tg in targets_list:
+            reach_last = np.zeros(len(cands))
+            for side, (p, _) in tg.items():
+                sh = joints[:, ARM_JOINTS[side][1]]
+                reach_last = np.maximum(reach_last, np.linalg.norm(sh - p[None], axis=-1))
+            reach = np.maximum(reach, reach_last)
+        # Reaching comes first; among the bends that reach, those that would put the trunk or legs
+        # into the furniture are not taken (unless all do: then the least deep).
+        reach_ok = reach <= MAX_REACH_OF_ARM * arm
+        depth = body_depth(body, around, joints, G, skip_joints=_ARM_CHAIN)
+        # The body bends there through every bend short of it (knees pushed forward into a chair's
+        # seat on the way down to a deeper squat that clears it): how deep a bend goes is the
+        # deepest on its way (the stance itself, bend 0, is where the walk left it).
+        lower = BEND_CANDIDATES[(BEND_CANDIDATES > 1e-9) & (BEND_CANDIDATES < cands[0] - 1e-9)]
+        on_way = -np.inf
+        if len(lower):
+            tr_l, ro_l, pb_l = bent_body(body, stance, lower, posture=posture)
+            j_l, G_l = body.fk(tr_l, ro_l, pb_l, None)
+            on_way = float(body_depth(body, around, j_l, G_l, skip_joints=_ARM_CHAIN).max())
+        depth = np.maximum(np.maximum.accumulate(depth), on_way)
+        good = reach_ok & (depth <= CLEARANCE_MARGIN_M)
+        nearer = not good.any() and bool(((reach_last <= MAX_REACH_OF_ARM * arm) & (depth <= CLEARANCE_MARGIN_M)).any())
+        return tr, ro, pb, reach, reach_ok, depth, good, nearer
+
     def _search_bend(self, targets_list: list[dict[str, tuple[np.ndarray, np.ndarray]]], stance: Stance,
-                     arm_init: np.ndarray, hand_pose: np.ndarray, obj_pose: tuple[np.ndarray, np.ndarray]
-                     ) -> tuple[float, list[np.ndarray]]:
+                     arm_init: np.ndarray, hand_pose: np.ndarray, obj_pose: tuple[np.ndarray, np.ndarray],
+                     switch: bool = True) -> tuple[float, list[np.ndarray]]:
         """The least bend (at least the natural one for the hand height) at which every target
         set is reached, and the arm solutions (63,) for each set. The shoulders of the bent
-        candidates say which bends can reach at all; IK then tries the first few of those."""
+        candidates say which bends can reach at all; IK then tries the first few of those.
+        switch: where no bend of the block's posture is clear, another posture's may be taken."""
         body = self.body
         z = min(float(p[2]) for tg in targets_list for p, _ in tg.values())
         s_min = _bend_for_height(body, z)
         cands = BEND_CANDIDATES[BEND_CANDIDATES >= s_min - 1e-9]
         if len(cands) == 0:
             cands = BEND_CANDIDATES[-1:]
-        tr, ro, pb = bent_body(body, stance, cands, posture=self.posture)
-        joints, G = body.fk(tr, ro, pb, None)
-        arm = reach_table(body, self.posture).arm_length
-        reach = np.zeros(len(cands))
-        for tg in targets_list:
-            for side, (p, _) in tg.items():
-                sh = joints[:, ARM_JOINTS[side][1]]
-                reach = np.maximum(reach, np.linalg.norm(sh - p[None], axis=-1))
-        # Reaching comes first; among the bends that reach, those that would put the trunk or legs
-        # into the furniture are not taken (unless all do: then the least deep).
-        reach_ok = reach <= MAX_REACH_OF_ARM * arm
         around = self._around(*obj_pose)  # (the arms are kept out of the object even in an empty room)
-        depth = body_depth(body, around, joints, G, skip_joints=_ARM_CHAIN) if self.furniture \
-            else np.full(len(cands), -np.inf)
-        good = reach_ok & (depth <= CLEARANCE_MARGIN_M)
+        ev = self._bends(targets_list, stance, cands, around, self.posture)
+        if switch and not ev[-2].any():
+            # No bend of this posture reaches clear of the furniture and the object: another
+            # posture may (a stoop over a chair's seat that a half squat's knees run into).
+            for name in POSTURES:
+                if name != self.posture:
+                    other = self._bends(targets_list, stance, cands, around, name)
+                    if other[-2].any():
+                        self.posture, ev = name, other
+                        break
+        tr, ro, pb, reach, reach_ok, depth, good, self._nearer_helps = ev
         if good.any():
             first = int(np.argmax(good))
         elif reach_ok.any():
@@ -1008,9 +1095,10 @@ class Manipulation:
         if worst.min() >= REACH_OK_M and self.posture != DEFAULT_POSTURE:
             # The posture cannot bring the hands there after all: bend the usual way instead.
             self.posture = DEFAULT_POSTURE
-            return self._search_bend(targets_list, stance, arm_init, hand_pose, obj_pose)
+            return self._search_bend(targets_list, stance, arm_init, hand_pose, obj_pose, switch=False)
         good = np.flatnonzero(worst < REACH_OK_M)
         i = int(good[0]) if len(good) else int(np.argmin(worst))
+        self._bend_depth = float(depth[pick][i])  # how deep the trunk and legs go at the bend chosen
         chosen = [s[i] for s in sols]
         if worst[i] < REACH_OK_M:
             chosen = self._arms_out_of(around, tr[i], ro[i], pb[i], hand_pose, targets_list, chosen)
@@ -1138,10 +1226,19 @@ class Manipulation:
         s0 = start.frame(-1)
         self.stance = Stance.of(body, s0)
         grasp_tg = self.grasp.wrists_world(self.obj_t, self.obj_R)
-        pre_tg = {s: (p + self.obj_R @ self.grasp.hand(s).normal * pre_offset_m, R)
-                  for s, (p, R) in grasp_tg.items()}
-        bend, (pre_arm, grasp_arm) = self._search_bend([pre_tg, grasp_tg], self.stance, s0.pose_body[0],
-                                                       s0.pose_hand[0], (self.obj_t, self.obj_R))
+        posture = self.posture
+        for off in (pre_offset_m,) + tuple(o for o in PRE_GRASP_NEAR_OFFSETS_M if o < pre_offset_m):
+            self.posture = posture
+            pre_tg = {s: (p + self.obj_R @ self.grasp.hand(s).normal * off, R) for s, (p, R) in grasp_tg.items()}
+            bent = self._search_bend([pre_tg, grasp_tg], self.stance, s0.pose_body[0], s0.pose_hand[0],
+                                     (self.obj_t, self.obj_R))
+            if off == pre_offset_m:
+                first = (bent, pre_tg, self.posture)
+            if self._bend_depth <= CLEARANCE_MARGIN_M or not self._nearer_helps:
+                break
+        else:  # no nearer way in lets the trunk stay out either
+            bent, pre_tg, self.posture = first
+        bend, (pre_arm, grasp_arm) = bent
         n1 = _frames(REACH_S[0] + REACH_S[1] * bend, self.speed)
         n2 = _frames(FINAL_APPROACH_S, self.speed)
         T = n1 + n2 + 1
@@ -1362,7 +1459,7 @@ class Manipulation:
             n_leg = next(p["end"] for p in clip.phases if p["name"] == "release")
             leg = depths[frames < n_leg - 1].max(initial=-np.inf) > CLEARANCE_MARGIN_M
             up = depths[frames >= n_leg - 1].max(initial=-np.inf) > CLEARANCE_MARGIN_M
-            return (["far", "far+back"] if up else ["far"]) if leg else ["back", "keep"]
+            return (["far", "far+back", "back", "keep"] if up else ["far"]) if leg else ["back", "keep"]
 
         return self._clearest(lambda way: self._release(start, way, legs), ("leave",), slice(0, 2), then)
 

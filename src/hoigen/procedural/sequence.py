@@ -539,7 +539,7 @@ def _retreat(body: BodyModel, start: Clip, furniture: Furniture | None, speed_mp
     dist = max(RETREAT_M, force_m)
     for frac in (1.0, 0.5):  # only as far back as there is room (a chair behind)
         back = here - facing_vector(yaw) * frac * dist * body.height_m / REFERENCE_HEIGHT_M
-        if stand_depths(body, furniture, back[None], yaw, np.zeros(1), DEFAULT_POSTURE)[0] <= CLEARANCE_MARGIN_M:
+        if stand_depths(body, furniture, back[None], yaw, np.zeros(1), DEFAULT_POSTURE, arriving=False)[0] <= CLEARANCE_MARGIN_M:
             return walk(body, s0, np.stack([here, back]), end_yaw_rad=yaw, speed_mps=speed_mps, rng=rng,
                         upper_body_hold=True, carry=tuple(s0.objects), carry_mass_kg=carry_mass_kg)
     return None
