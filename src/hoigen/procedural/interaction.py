@@ -12,6 +12,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+from typing import NamedTuple
+
 import numpy as np
 import trimesh
 
@@ -422,7 +424,7 @@ def stand_depths(body: BodyModel, furniture, xys: np.ndarray, yaw: float, bends:
     out = depth(every, bends)
     # The last steps of the walk there swing the legs forward of the stand (a knee into a seat).
     legs, leg_r = swing_leg_points(body)
-    legs = legs @ rot_z(yaw).T
+    legs = legs @ R.T
     walking = furniture.depth(legs[None] + xyz[:, None], np.broadcast_to(leg_r, (len(xys), len(leg_r)))).max(axis=1)
     out = np.maximum(out, walking)
     if not arriving:
@@ -453,9 +455,7 @@ def reach_table(body: BodyModel, posture: str = DEFAULT_POSTURE) -> ReachTable:
 
 
 def _build_reach_table(body: BodyModel, posture: str) -> ReachTable:
-    stance = Stance.of(body, standing_state(body, np.zeros(2), 0.0))
-    tr, ro, pb = bent_body(body, stance, BEND_CANDIDATES, posture=posture)
-    joints, _ = body.fk(tr, ro, pb, None)
+    joints = np.stack([j for j, _ in _bent_at_origin(body, posture, BEND_CANDIDATES)])
     sh = [JOINT_INDEX["left_shoulder"], JOINT_INDEX["right_shoulder"]]
     knee = joints[:, [JOINT_INDEX["left_knee"], JOINT_INDEX["right_knee"]], 1].max(axis=1)
     off = body.rest_offsets.detach().cpu().double().numpy()
@@ -824,6 +824,22 @@ _NOT_ARM_CHAIN = tuple(j for j in range(NUM_JOINTS) if j not in _ARM_CHAIN)
 _NOT_UPPER_ARMS = tuple(j for j in range(NUM_JOINTS) if j not in _UPPER_ARMS)
 
 
+class _BendScan(NamedTuple):
+    """Manipulation._bends: per candidate bend, the bent body, the farthest shoulder-to-target
+    distance, whether every target set is within reach, how deep the trunk and legs go on the way
+    down to it and whether it is good (reaches, clear); and whether nearer first targets would
+    help (no bend is good, but one would be for the last target set alone)."""
+
+    tr: np.ndarray
+    ro: np.ndarray
+    pb: np.ndarray
+    reach: np.ndarray
+    reach_ok: np.ndarray
+    depth: np.ndarray
+    good: np.ndarray
+    nearer_helps: bool
+
+
 @dataclass
 class Stance:
     """A standing base to bend from: one start frame (trans (3,), root (3, 3), pose_body (63,))
@@ -1011,15 +1027,18 @@ class Manipulation:
                 out[:, hs] = h.pose
         return out
 
-    def _bends(self, targets_list, stance: Stance, cands: np.ndarray, around, posture: str):
-        """For each candidate bend of `posture`: the bent body (trans, root_orient, pose_body), the
-        farthest shoulder-to-target distance, whether every target set is within reach, how deep
-        the trunk and legs go into `around` on the way down to it, and whether it is good (reaches,
-        clear), and whether nearer first targets would help (no bend is good, but one would be for
-        the last set alone)."""
+    def _bends(self, targets_list, stance: Stance, cands: np.ndarray, around, posture: str) -> "_BendScan":
+        """The _BendScan of the candidate bends `cands` of `posture` (depths into `around`)."""
         body = self.body
-        tr, ro, pb = bent_body(body, stance, cands, posture=posture)
+        # The body bends there through every bend short of it (knees pushed forward into a chair's
+        # seat on the way down to a deeper squat that clears it): the bends below the candidates
+        # (bend 0, the stance itself, is where the walk left it) are posed with them.
+        lower = BEND_CANDIDATES[(BEND_CANDIDATES > 1e-9) & (BEND_CANDIDATES < cands[0] - 1e-9)]
+        tr, ro, pb = bent_body(body, stance, np.concatenate([lower, cands]), posture=posture)
         joints, G = body.fk(tr, ro, pb, None)
+        on_way = body_depth(body, around, joints, G, skip_joints=_ARM_CHAIN)
+        n = len(lower)
+        tr, ro, pb, joints = tr[n:], ro[n:], pb[n:], joints[n:]
         arm = reach_table(body, posture).arm_length
         reach = np.zeros(len(cands))
         reach_last = np.zeros(len(cands))  # the last target set's alone
@@ -1032,20 +1051,10 @@ class Manipulation:
         # Reaching comes first; among the bends that reach, those that would put the trunk or legs
         # into the furniture are not taken (unless all do: then the least deep).
         reach_ok = reach <= MAX_REACH_OF_ARM * arm
-        depth = body_depth(body, around, joints, G, skip_joints=_ARM_CHAIN)
-        # The body bends there through every bend short of it (knees pushed forward into a chair's
-        # seat on the way down to a deeper squat that clears it): how deep a bend goes is the
-        # deepest on its way (the stance itself, bend 0, is where the walk left it).
-        lower = BEND_CANDIDATES[(BEND_CANDIDATES > 1e-9) & (BEND_CANDIDATES < cands[0] - 1e-9)]
-        on_way = -np.inf
-        if len(lower):
-            tr_l, ro_l, pb_l = bent_body(body, stance, lower, posture=posture)
-            j_l, G_l = body.fk(tr_l, ro_l, pb_l, None)
-            on_way = float(body_depth(body, around, j_l, G_l, skip_joints=_ARM_CHAIN).max())
-        depth = np.maximum(np.maximum.accumulate(depth), on_way)
+        depth = np.maximum.accumulate(on_way)[n:]  # how deep a bend goes: the deepest on its way
         good = reach_ok & (depth <= CLEARANCE_MARGIN_M)
         nearer = not good.any() and bool(((reach_last <= MAX_REACH_OF_ARM * arm) & (depth <= CLEARANCE_MARGIN_M)).any())
-        return tr, ro, pb, reach, reach_ok, depth, good, nearer
+        return _BendScan(tr, ro, pb, reach, reach_ok, depth, good, nearer)
 
     def _search_bend(self, targets_list: list[dict[str, tuple[np.ndarray, np.ndarray]]], stance: Stance,
                      arm_init: np.ndarray, hand_pose: np.ndarray, obj_pose: tuple[np.ndarray, np.ndarray],
@@ -1062,16 +1071,17 @@ class Manipulation:
             cands = BEND_CANDIDATES[-1:]
         around = self._around(*obj_pose)  # (the arms are kept out of the object even in an empty room)
         ev = self._bends(targets_list, stance, cands, around, self.posture)
-        if switch and not ev[-2].any():
+        if switch and not ev.good.any():
             # No bend of this posture reaches clear of the furniture and the object: another
             # posture may (a stoop over a chair's seat that a half squat's knees run into).
             for name in POSTURES:
                 if name != self.posture:
                     other = self._bends(targets_list, stance, cands, around, name)
-                    if other[-2].any():
+                    if other.good.any():
                         self.posture, ev = name, other
                         break
-        tr, ro, pb, reach, reach_ok, depth, good, self._nearer_helps = ev
+        tr, ro, pb, reach, reach_ok, depth, good = ev.tr, ev.ro, ev.pb, ev.reach, ev.reach_ok, ev.depth, ev.good
+        self._nearer_helps = ev.nearer_helps
         if good.any():
             first = int(np.argmax(good))
         elif reach_ok.any():
