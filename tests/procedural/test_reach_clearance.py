@@ -146,10 +146,22 @@ def _corpus_depth(index: int) -> float:
 ])
 def test_released_hands_keep_out_of_the_furniture(monkeypatch, index):
     """Corpus sequences (seed 0) whose plain release (fingers open as the hands leave along the
-    normals, arms relaxing in joint space while standing up) puts a hand into the furniture."""
+    normals, arms relaxing in joint space while standing up) puts a hand into the furniture; the
+    release's own choice keeps them out (free hands are not drawn out of the way afterwards here:
+    that is the next test)."""
+    from hoigen.procedural import sequence
+
+    monkeypatch.setattr(sequence, "keep_free_arms_out", lambda body, clip, *args, **kwargs: clip)
     assert _corpus_depth(index) <= 0.02  # the bound of `hoigen eval motion`
     monkeypatch.setattr(Manipulation, "release", lambda self, start: self._release(start, "leave", {}))
     assert _corpus_depth(index) > 0.02
+
+
+def test_free_hands_left_in_the_furniture_are_drawn_out_of_it(monkeypatch):
+    """Corpus sequence 12 with the plain release (its hanging hands 3.0 cm into the table's edge,
+    above): drawing the free hands out of the way afterwards keeps them within the bound."""
+    monkeypatch.setattr(Manipulation, "release", lambda self, start: self._release(start, "leave", {}))
+    assert _corpus_depth(12) <= 0.02
 
 
 def test_a_box_behind_a_chair_pulled_up_is_picked_up_from_beside_the_chair(monkeypatch, body):

@@ -146,6 +146,16 @@ def grasp_clearance(body: BodyModel, side: str, pose45: np.ndarray, wrist_R, wri
     return float(max(-d.min(), 0.0)), float(max(d[model.palm].min(), 0.0))
 
 
+def fingertip_gaps(body: BodyModel, side: str, pose45: np.ndarray, wrist_R, wrist_t, sdf: MeshSDF) -> np.ndarray:
+    """How far (5,) metres, < 0 inside, each fingertip (its last phalanx) of a hand pose is from
+    the object, thumb to little finger."""
+    model = hand_model(body, side)
+    pts = hand_points_from_angles(model, _angles_of_pose(model, pose45), wrist_R, wrist_t)
+    d = sdf(pts)
+    return np.array([d[model.point_joint == 1 + JOINTS_PER_FINGER * (k + 1) - 1].min()
+                     for k in range(len(FINGER_NAMES))])
+
+
 def _angles_of_pose(model: HandModel, pose45: np.ndarray) -> np.ndarray:
     """Signed flexion angles (15,) of a pose made of flexion-axis rotations."""
     aa = np.asarray(pose45, dtype=float).reshape(15, 3)

@@ -50,6 +50,7 @@ from hoigen.procedural.fingers import (
     HAND_REACH_M,
     close_fingers,
     finger_track,
+    fingertip_gaps,
     grasp_clearance,
 )
 from hoigen.procedural.posture import (
@@ -85,10 +86,23 @@ POLE_PALM_TURN_DEG = 62.0
 POLE_HAND_HEIGHT_OF_STATURE = 0.55
 POLE_HEIGHT_RANGE = (0.3, 0.75)  # of the object's height
 ONE_HAND_LATERAL_M = 0.17  # the pelvis stands this far to the side of a one-handed grasp
+# The palm comes in to a pole along its normal (and leaves along it): a height or palm turn where
+# the palm, on that way in, goes further than this into another part of the object (a tripod's leg
+# beside its column) is tried after those where it stays out ...
+POLE_APPROACH_PENETRATION_M = 0.005
+POLE_APPROACH_SAMPLES_M = np.linspace(0.01, 0.14, 8)
+POLE_PALM_TURN_EXTRA_DEG = (-30.0, 30.0)
+# ... as is one whose closed fingers stop short of the pole (a finger on a leg: FINGERTIP_GAP_M).
 # Palm placement: the closest hand point sits this far outside the surface.
 PALM_CLEARANCE_M = 0.0015
 MAX_PLACEMENT_GAP_M = 0.005  # a placement whose palm stays further than this is rejected
 MAX_PLACEMENT_PENETRATION_M = 0.0025
+# A placement whose closest three fingertips, closed, stay further than this from the object on
+# average (curled past a thin panel's edge, stopped on another part) is taken only where no other
+# place, on these faces or others no wider apart than the hands can span, lets them touch.
+FINGERTIP_GAP_M = 0.005
+FINGERTIPS_CLOSED = 3
+FINGERTIP_MORE_PLACEMENTS = 12  # other places tried after such a one, at most
 # Fingers of a two-handed grasp point forward, pitched down by this (more for low grasps).
 FINGER_PITCH_DEG = (15.0, 55.0)
 
@@ -684,7 +698,11 @@ def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_f
     # Something stands above the object's own top (a chair's backrest above its seat): the upper
     # body may meet it (an open bin's near wall, between the hands and the body, does not count).
     raised_part = support_z is not None and support_z < 0.97 * h
-    for _, _, a, sgn in options:
+    short = None  # the first placement whose fingers stop short of the object
+    tries_after_short = 0
+    for too_wide, _, a, sgn in options:
+        if too_wide and short is not None:
+            break
         b = 1 - a
         depth = float(size[b])
         inset = float(np.clip(GRASP_INSET_OF_DEPTH * depth, *GRASP_INSET_M))
@@ -730,15 +748,31 @@ def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_f
                         (raised_part and upper_body_blocked(body, np.mean([t for _, _, t in wrists], axis=0),
                                                             facing3, sdf)):
                     continue
+                if short is not None:
+                    tries_after_short += 1
+                    if tries_after_short > FINGERTIP_MORE_PLACEMENTS:
+                        return short
                 hands = [_place_hand(body, sd, R, p, n, mesh, sdf) for sd, R, p, n in placing]
                 if any(hg.gap_m > MAX_PLACEMENT_GAP_M or hg.penetration_m > MAX_PLACEMENT_PENETRATION_M
                        for hg in hands):
                     continue
                 hands.sort(key=lambda hg: SIDES.index(hg.side))
                 mid = np.mean([hg.wrist_t for hg in hands], axis=0)
-                return Grasp(tuple(hands), float(yaw_of_vector(facing2)), 0.0,
-                             _near_face(mesh, mid, facing2), "two_hand")
+                grasp = Grasp(tuple(hands), float(yaw_of_vector(facing2)), 0.0,
+                              _near_face(mesh, mid, facing2), "two_hand")
+                if all(_fingertips_on(body, hg, sdf) for hg in hands):
+                    return grasp
+                short = short or grasp
+    if short is not None:  # no place on any faces where the fingers reach the object
+        return short
     return _plan_top_grasp(body, mesh, size, options, sdf)
+
+
+def _fingertips_on(body: BodyModel, hg: HandGrasp, sdf: MeshSDF) -> bool:
+    """Whether a placed hand's closest fingertips touch the object (not curled short of a thin
+    panel or stopped on another part)."""
+    tips = np.sort(fingertip_gaps(body, hg.side, hg.pose, hg.wrist_R, hg.wrist_t, sdf))[:FINGERTIPS_CLOSED]
+    return float(tips.mean()) <= FINGERTIP_GAP_M
 
 
 def _plan_top_grasp(body, mesh, size, options, sdf) -> Grasp:
@@ -781,33 +815,46 @@ def _plan_pole_grasp(body, mesh, size, toward, object_z, side, sdf) -> Grasp:
     h = float(size[2])
     facing2 = -toward
     left2 = np.array([-facing2[1], facing2[0]])
-    turn = np.radians(POLE_PALM_TURN_DEG)
     medial = left2 if side == "right" else -left2
-    palm2 = np.cos(turn) * facing2 + np.sin(turn) * medial
-    palm3 = np.array([palm2[0], palm2[1], 0.0])
     z_pref = np.clip(POLE_HAND_HEIGHT_OF_STATURE * body.height_m - object_z,
                      POLE_HEIGHT_RANGE[0] * h, POLE_HEIGHT_RANGE[1] * h)
     up = np.array([0.0, 0.0, 1.0])
-    for z in (z_pref, z_pref + 0.1, z_pref - 0.1, z_pref + 0.2, z_pref - 0.2):
-        if not 0.05 < z < h:
-            continue
-        hit = _ray_hit(mesh, np.array([0.0, 0.0, z]) - palm3 * (max(size[0], size[1]) + 0.5), palm3)
-        if hit is None:
-            continue
-        p, n = hit
-        n_h = np.array([n[0], n[1], 0.0])
-        if np.linalg.norm(n_h) < 0.5:
-            continue
-        n = _unit(n_h)
-        R = wrist_rotation_thumb(side, -n, up)
-        if forearm_depth(body, side, R, _wrist_at(body, side, R, p, n, "knuckles"), sdf) > FOREARM_CLEARANCE_M:
-            continue
-        hg = _place_hand(body, side, R, p, n, mesh, sdf, "knuckles")
-        if hg.gap_m > MAX_PLACEMENT_GAP_M or hg.penetration_m > MAX_PLACEMENT_PENETRATION_M:
-            continue
-        lateral = ONE_HAND_LATERAL_M * body.height_m / REFERENCE_HEIGHT_M
-        return Grasp((hg,), float(yaw_of_vector(facing2)), lateral if side == "right" else -lateral,
-                     0.0, "one_hand")
+    model = hand_model(body, side)
+    palm_pts = model.point_joint == 0
+    open_angles = np.zeros(15)
+    blocked = None  # the first placement whose way in is not clear (taken if none is)
+    for extra in (0.0,) + POLE_PALM_TURN_EXTRA_DEG:
+        turn = np.radians(POLE_PALM_TURN_DEG + extra)
+        palm2 = np.cos(turn) * facing2 + np.sin(turn) * medial
+        palm3 = np.array([palm2[0], palm2[1], 0.0])
+        for z in (z_pref, z_pref + 0.1, z_pref - 0.1, z_pref + 0.2, z_pref - 0.2):
+            if not 0.05 < z < h:
+                continue
+            hit = _ray_hit(mesh, np.array([0.0, 0.0, z]) - palm3 * (max(size[0], size[1]) + 0.5), palm3)
+            if hit is None:
+                continue
+            p, n = hit
+            n_h = np.array([n[0], n[1], 0.0])
+            if np.linalg.norm(n_h) < 0.5:
+                continue
+            n = _unit(n_h)
+            R = wrist_rotation_thumb(side, -n, up)
+            if forearm_depth(body, side, R, _wrist_at(body, side, R, p, n, "knuckles"), sdf) > FOREARM_CLEARANCE_M:
+                continue
+            hg = _place_hand(body, side, R, p, n, mesh, sdf, "knuckles")
+            if hg.gap_m > MAX_PLACEMENT_GAP_M or hg.penetration_m > MAX_PLACEMENT_PENETRATION_M:
+                continue
+            lateral = ONE_HAND_LATERAL_M * body.height_m / REFERENCE_HEIGHT_M
+            grasp = Grasp((hg,), float(yaw_of_vector(facing2)), lateral if side == "right" else -lateral,
+                          0.0, "one_hand")
+            palm = hand_points_from_angles(model, open_angles, R, hg.wrist_t)[palm_pts]
+            way_in = palm[None] + n * POLE_APPROACH_SAMPLES_M[:, None, None]
+            if float(sdf(way_in.reshape(-1, 3)).min()) >= -POLE_APPROACH_PENETRATION_M and \
+                    _fingertips_on(body, hg, sdf):
+                return grasp
+            blocked = blocked or grasp
+    if blocked is not None:
+        return blocked
     raise NoGraspError("the object has no pole to hold at a reachable height")
 
 

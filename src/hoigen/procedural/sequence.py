@@ -5,7 +5,7 @@ release, step away. Used by the corpus generator and by plan-driven synthesis.
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 import trimesh
@@ -22,6 +22,7 @@ from hoigen.geometry.rotations import (
 )
 from hoigen.grasp.provider import GraspProvider, GraspRequest, make_grasp_provider
 from hoigen.grasp.types import Grasp
+from hoigen.procedural.free_arms import keep_free_arms_out
 from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, Furniture, swing_leg_points
 from hoigen.procedural.interaction import (
     BODY_RADIUS_OF_STATURE,
@@ -290,13 +291,15 @@ def navigate(body: BodyModel, start: Clip, approach: Approach, approach_path=Non
     is where the planner meant to stand; the approach's standing point replaces it) to the
     standing pose, the last stretch straight at the object so the person arrives facing it
     instead of turning on the spot next to it. furniture (with the object to pick up): a walk
-    whose turns swing the body into it is re-made with tighter turns."""
+    whose turns swing the body into it is re-made with tighter turns, and hands that swing or
+    hang into it are drawn out of the way (free_arms)."""
     s0 = start.frame(-1)
     waypoints = [] if approach_path is None else list(np.asarray(approach_path, float)[:-1])
     waypoints = with_lead_in(body, s0.trans[0, :2], waypoints, approach.stand_xy, approach.stand_yaw, keep_out, room)
-    return clear_walk(lambda scale: walk_to(body, s0, waypoints, approach.stand_xy, approach.stand_yaw, speed_mps,
+    clip = clear_walk(lambda scale: walk_to(body, s0, waypoints, approach.stand_xy, approach.stand_yaw, speed_mps,
                                             rng, room_scale=scale),
                       lambda clip: walk_depths(body, furniture, clip), rng, enabled=bool(furniture))[0]
+    return keep_free_arms_out(body, clip, furniture)
 
 
 def clear_walk(make, depths_of, rng: np.random.Generator | None, enabled: bool = True,
@@ -432,7 +435,9 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     lift it, carry it along `carry_path` (the object's centre path; its interior points are
     followed) to the standing pose from which it lands exactly at the goal, put it down, release
     and (step_away) step back. route(from_xy, to_xy) -> (N, 2) waypoints or None, if given, plans
-    the carry walk around the scene as it is (else the carry path's interior points are followed)."""
+    the carry walk around the scene as it is (else the carry path's interior points are followed).
+    Free hands (before the grasp, after the release) that go into the furniture are drawn out of
+    the way (free_arms)."""
     start_t = np.asarray(start_t, float)
     goal_t = np.asarray(goal_t, float)
     grasp = approach.grasp
@@ -480,7 +485,12 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
                     end_yaw_rad=heading, speed_mps=speed_mps, rng=rng)
         named.append(("step_away", away))
     clip, parts = join_parts(named)
-    return Interaction(clip, parts, grasp)
+    inter = Interaction(clip, parts, grasp)
+    # the object is in the way of the free hands too until it is grasped and once it is let go
+    g, r = inter.grasp_frame, inter.release_frame + 1
+    spans = [(0, g, furniture_with(furniture, obj, start_t, start_yaw)), (g, r, furniture),
+             (r, clip.num_frames, furniture_with(furniture, obj, goal_t, goal_yaw))]
+    return replace(inter, clip=keep_free_arms_out(body, clip, spans, inter.contact))
 
 
 def _carry_walk(body: BodyModel, m: Manipulation, start: Clip, carry_path, route, end_xy, end_yaw, keep_out,
