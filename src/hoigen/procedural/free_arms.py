@@ -45,10 +45,13 @@ FREE_ARM_MAX_STEP_RAD = 0.3
 
 
 def _arm_samples(body: BodyModel, side: str) -> np.ndarray:
-    """Mask (S,) of the clearance samples on one side's forearm, hand and fingers."""
-    smp = body_samples(body)
-    js = {JOINT_INDEX[f"{side}_elbow"], WRIST[side], *(j for ch in FINGER_CHAINS[side].values() for j in ch)}
-    return np.isin(smp.joint, sorted(js))
+    """Mask (S,) of the clearance samples on one side's forearm, hand and fingers (built once,
+    kept on the body)."""
+    def build() -> np.ndarray:
+        js = {JOINT_INDEX[f"{side}_elbow"], WRIST[side], *(j for ch in FINGER_CHAINS[side].values() for j in ch)}
+        return np.isin(body_samples(body).joint, sorted(js))
+
+    return body.derived(("free_arm_samples", side), build)
 
 
 def _ways_out(root_orient: np.ndarray, side: str) -> np.ndarray:
@@ -88,7 +91,7 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
         joints, G = clip_fk(body, Clip(clip.trans[f], clip.root_orient[f], pose_body, clip.pose_hand[f],
                                        clip.contacts[f]))
         pts = smp.world(np.asarray(joints, float), np.asarray(G, float))[:, mask]
-        return float(_depth(spans, f, pts, smp.radius[mask]).max())
+        return float(_depth(spans, f, pts, smp.radius[mask]).max())  # (mask: the side's arm)
 
     if not any(f for _, _, f in spans):
         return clip
@@ -111,6 +114,7 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
                                          0, T - 1))
     for side, look_at in near.items():
         mask = _arm_samples(body, side)
+        rad = smp.radius[mask]
         # frames from the first and from the nearest held frame (0 inside the hold): the move
         # fades out toward them
         to_hold = idx.astype(float)
@@ -124,7 +128,6 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
             joints, G = clip_fk(body, cur)
             joints, G = np.asarray(joints, float), np.asarray(G, float)
             pts = smp.world(joints, G)[:, mask]
-            rad = smp.radius[mask]
             worst = np.full(T, -np.inf)
             worst[look_at] = _depth(spans, look_at, pts[look_at], rad).max(axis=1)
             need = (worst > FREE_ARM_DEPTH_M) & (fade > 0.0)

@@ -822,6 +822,7 @@ def _plan_pole_grasp(body, mesh, size, toward, object_z, side, sdf) -> Grasp:
     model = hand_model(body, side)
     palm_pts = model.point_joint == 0
     open_angles = np.zeros(15)
+    lateral = ONE_HAND_LATERAL_M * body.height_m / REFERENCE_HEIGHT_M * (1.0 if side == "right" else -1.0)
     blocked = None  # the first placement whose way in is not clear (taken if none is)
     for extra in (0.0,) + POLE_PALM_TURN_EXTRA_DEG:
         turn = np.radians(POLE_PALM_TURN_DEG + extra)
@@ -844,9 +845,7 @@ def _plan_pole_grasp(body, mesh, size, toward, object_z, side, sdf) -> Grasp:
             hg = _place_hand(body, side, R, p, n, mesh, sdf, "knuckles")
             if hg.gap_m > MAX_PLACEMENT_GAP_M or hg.penetration_m > MAX_PLACEMENT_PENETRATION_M:
                 continue
-            lateral = ONE_HAND_LATERAL_M * body.height_m / REFERENCE_HEIGHT_M
-            grasp = Grasp((hg,), float(yaw_of_vector(facing2)), lateral if side == "right" else -lateral,
-                          0.0, "one_hand")
+            grasp = Grasp((hg,), float(yaw_of_vector(facing2)), lateral, 0.0, "one_hand")
             palm = hand_points_from_angles(model, open_angles, R, hg.wrist_t)[palm_pts]
             way_in = palm[None] + n * POLE_APPROACH_SAMPLES_M[:, None, None]
             if float(sdf(way_in.reshape(-1, 3)).min()) >= -POLE_APPROACH_PENETRATION_M and \

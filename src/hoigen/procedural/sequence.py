@@ -22,8 +22,8 @@ from hoigen.geometry.rotations import (
 )
 from hoigen.grasp.provider import GraspProvider, GraspRequest, make_grasp_provider
 from hoigen.grasp.types import Grasp
-from hoigen.procedural.free_arms import keep_free_arms_out
 from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, Furniture, swing_leg_points
+from hoigen.procedural.free_arms import keep_free_arms_out
 from hoigen.procedural.interaction import (
     BODY_RADIUS_OF_STATURE,
     DEFAULT_POSTURE,
