@@ -45,17 +45,24 @@ def _hand_depth(body, clip: Clip, side: str, mesh: trimesh.Trimesh) -> np.ndarra
     return (_inside(mesh, pts) + r[None, None]).reshape(len(pts), -1).max(axis=1)
 
 
+def _standing(body, T: int):
+    """A person standing still at the origin facing +y for T frames: the clip, and the first
+    frame's FK joints and capsule ends."""
+    c = standing_state(body, np.zeros(2), 0.0)
+    clip = Clip(np.repeat(c.trans, T, 0), np.repeat(c.root_orient, T, 0), np.repeat(c.pose_body, T, 0),
+                np.repeat(c.pose_hand, T, 0), np.repeat(c.contacts, T, 0))
+    joints, G = clip_fk(body, c)
+    start, end = body.capsules.world(joints, G)
+    return clip, joints, start, end
+
+
 def test_a_hand_hanging_into_a_tabletop_edge_is_drawn_out_of_it(body):
     """A person standing with the right hand's fingers 3 cm into the edge of a thin tabletop
     beside them: from the second frame on the hand is drawn out (up, the only short way out:
     the top reaches 60 cm further to the side and 30 cm to the front and back), the rest of the
     body and the first frame stay as they were, and the arm turns no faster than allowed."""
     T = 40
-    c = standing_state(body, np.zeros(2), 0.0)
-    clip = Clip(np.repeat(c.trans, T, 0), np.repeat(c.root_orient, T, 0), np.repeat(c.pose_body, T, 0),
-                np.repeat(c.pose_hand, T, 0), np.repeat(c.contacts, T, 0))
-    joints, G = clip_fk(body, c)
-    start, end = body.capsules.world(joints, G)
+    clip, joints, start, end = _standing(body, T)
     i = body.capsules.index("right_middle3")
     tip = np.asarray(end[0, i], float)
     out = np.sign(tip[0])  # the right side of a person facing +y
@@ -133,3 +140,38 @@ def test_a_tripod_is_held_where_the_palm_comes_in_clear_of_its_legs(body, monkey
     monkeypatch.setattr(I, "POLE_APPROACH_PENETRATION_M", np.inf)
     monkeypatch.setattr(I, "POLE_PALM_TURN_EXTRA_DEG", ())
     assert worst() > 0.008
+
+
+def test_a_hand_hanging_into_a_cabinet_side_is_drawn_in_toward_the_body(body, monkeypatch):
+    """A person standing beside a tall cabinet with the right hand's fingers 3 cm into its side
+    (the cabinet reaches 60 cm to the front and back and 40 cm above the hand: no short way out
+    back, out or up): the hand is drawn in toward the body, no nearer to the pelvis than
+    allowed. Without the inward ways it stays in."""
+    T = 40
+    clip, joints, start, end = _standing(body, T)
+    names = body.capsules.names
+    hand = [k for k, n in enumerate(names) if n.startswith("right") and not n.endswith(("upper_arm", "collar"))
+            and not any(leg in n for leg in ("thigh", "shank", "heel", "sole", "toes"))]
+    wrist = np.asarray(joints[0, FA.WRIST["right"]], float)
+    out = np.sign(wrist[0])  # the right side of a person facing +y
+    r = body.capsules.radius.numpy().astype(float)[hand]
+    ends = np.concatenate([np.asarray(start[0, hand], float), np.asarray(end[0, hand], float)])
+    side_x = out * float((out * ends[:, 0] + np.tile(r, 2)).max() - 0.03)  # 3 cm inside the hand's outer surface
+    top_z = float(wrist[2]) + 0.4
+    cab = trimesh.creation.box((0.5, 1.2, top_z))
+    cab.apply_translation((side_x + out * 0.25, wrist[1], top_z / 2))
+    furniture = Furniture().plus("cabinet", cab, MeshSDF(cab), np.zeros(3), 0.0)
+    assert _hand_depth(body, clip, "right", cab).min() > 0.025
+    mended = FA.keep_free_arms_out(body, clip, furniture)
+    after = _hand_depth(body, mended, "right", cab)
+    assert after[FA.FREE_ARM_HOLD_FADE_FRAMES + 2:].max() <= 0.01
+    mj, _ = clip_fk(body, mended)
+    lateral = (np.asarray(mj)[:, FA.WRIST["right"], 0] - mended.trans[:, 0]) * out
+    # (the limit is on the planned move; the arm's IK lands within a centimetre of it)
+    assert lateral.min() >= FA.FREE_ARM_MIN_LATERAL_M * body.height_m / FA.REFERENCE_HEIGHT_M - 0.01
+    assert _steps(mended.pose_body, arm_joints(["right"])).max() <= FA.FREE_ARM_MAX_STEP_RAD + 1e-9
+    # the control: only the ways back, out and up
+    plain = FA._ways_out
+    monkeypatch.setattr(FA, "_ways_out", lambda ro, side: (plain(ro, side)[0][:6], plain(ro, side)[1]))
+    stuck = FA.keep_free_arms_out(body, clip, furniture)
+    assert _hand_depth(body, stuck, "right", cab)[FA.FREE_ARM_HOLD_FADE_FRAMES + 2:].max() > 0.02

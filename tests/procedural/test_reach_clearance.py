@@ -216,3 +216,48 @@ def test_reaching_bends_keep_out_of_the_object(monkeypatch, index, control):
     else:
         monkeypatch.setattr(I, "PRE_GRASP_OFFSETS_M", I.PRE_GRASP_OFFSETS_M[:3])
     assert _corpus_depth(index) > 0.02
+
+
+def test_a_hand_reaching_far_onto_a_table_rises_over_its_top(monkeypatch, body):
+    """A small box in the middle of a dining table, reached from the table's long side (the
+    dining example's plate box): the arms swung in step with the bend carry the hanging hand down
+    into the top's edge as the trunk leans in; the arms leading the bend keep the hands out."""
+    table = _mesh("large_table")
+    top = float(table.bounds[1, 2])
+    size = CATEGORIES["small_box"].default_size
+    box = _mesh("small_box", size)
+    yaw = np.radians(15.0)
+    obj_t = np.array([0.0, 0.0, top])
+    toward = rot_z(-yaw)[:2, :2] @ np.array([0.0, 1.0])  # the person comes from +y (object frame)
+    from hoigen.procedural.clearance import Furniture
+
+    furniture = Furniture().plus("table", table, MeshSDF(table), np.zeros(3), 0.0)
+    g = plan_grasp(body, box, size, "small_box", toward, object_z_m=top, support_z_m=top)
+    st = stand_for_grasp(g, body, obj_t, yaw, furniture=furniture)
+    from hoigen.conventions import facing_vector
+
+    # (7 cm behind the stand, where the hanging hands are clear of the top's edge)
+    start = standing_state(body, st.xy - facing_vector(st.yaw) * 0.07, st.yaw)
+
+    def hand_depth(clip) -> float:
+        joints, G = clip_fk(body, clip)
+        s, e = body.capsules.world(joints, G)
+        names = body.capsules.names
+        hands = np.array([any(k in n for k in ("forearm", "palm", "thumb", "index", "middle", "ring", "pinky"))
+                          for n in names])
+        w = np.linspace(0.0, 1.0, 5)[:, None]
+        r = np.repeat(body.capsules.radius.numpy()[hands].astype(float), len(w))
+        worst = -np.inf
+        for t in range(0, clip.num_frames - 10, 2):  # the swing, not the hands on the box
+            pts = (s[t, hands][:, None] + (e[t, hands] - s[t, hands])[:, None] * w[None]).reshape(-1, 3)
+            worst = max(worst, float((_inside(table, pts) + r).max()))
+        return worst
+
+    def reach():
+        m = Manipulation(body, "box", box, g, obj_t.copy(), rot_z(yaw), posture=st.posture, sdf=MeshSDF(box),
+                         furniture=furniture)
+        return m.reach(start)
+
+    assert hand_depth(reach()) <= 0.01
+    monkeypatch.setattr(I, "REACH_ARM_LEADS", (1.0,))  # the control: the swing in step only
+    assert hand_depth(reach()) > 0.02  # the bound of `hoigen eval motion`

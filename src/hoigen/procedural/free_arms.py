@@ -2,9 +2,9 @@
 where the walk, the stand and the release put it, and beside a table or a shelf that can be in
 its edge (fingers hanging into a tabletop at the end of a walk, a forearm in a desk while
 standing up). Each such stretch is mended after the fact: the hand is moved out the
-way that clears it soonest (back, out to the side, up) just far enough, eased in and out over a
-few frames, by swinging the whole arm about the shoulder; the body and its timing stay as they
-are.
+way that clears it soonest (back, out to the side, up, in toward the body) just far enough,
+eased in and out over a few frames, and the arm re-solved to it; the body and its timing stay
+as they are.
 """
 
 from __future__ import annotations
@@ -14,7 +14,8 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 
 from hoigen.body.skeleton import BodyModel
 from hoigen.clip import Clip
-from hoigen.conventions import FINGER_CHAINS, JOINT_INDEX, SIDES, WRIST, facing_vector
+from hoigen.conventions import FINGER_CHAINS, JOINT_INDEX, REFERENCE_HEIGHT_M, SIDES, WRIST, facing_vector
+from hoigen.geometry.interpolation import slerp_matrices
 from hoigen.geometry.rotations import axis_angle_to_matrix, heading_yaw_from_root, matrix_to_axis_angle
 from hoigen.procedural.clearance import Furniture, body_samples
 from hoigen.procedural.posture import clip_fk, ry
@@ -30,6 +31,9 @@ FREE_ARM_STEPS_M = np.array([0.015, 0.03, 0.045, 0.06, 0.08, 0.10, 0.12])
 # planned) and from a clip's first frame.
 FREE_ARM_EASE_FRAMES = 15
 FREE_ARM_HOLD_FADE_FRAMES = 12
+# A hand drawn in toward the body keeps its wrist at least this far out to its side of the
+# pelvis (a hand beside the thigh; scaled with the body's height).
+FREE_ARM_MIN_LATERAL_M = 0.2
 FREE_ARM_PASSES = 3  # moved, checked again, up to this often
 # Where a clip's arms go in at all is first looked at every few frames (a hand moves at most a
 # few millimetres more in between).
@@ -42,6 +46,8 @@ FREE_ARM_INIT_FLEX_RAD = 0.5
 # ... and a mend that turns an arm joint faster than this per frame (9 rad/s, a quick arm move;
 # the quality bound is 15), or than the arm turned there before, is not made.
 FREE_ARM_MAX_STEP_RAD = 0.3
+# The arm's IK is solved on every few frames of a mend; the frames between slerp its rotations.
+FREE_ARM_IK_EVERY = 3
 
 
 def _arm_samples(body: BodyModel, side: str) -> np.ndarray:
@@ -54,16 +60,41 @@ def _arm_samples(body: BodyModel, side: str) -> np.ndarray:
     return body.derived(("free_arm_samples", side), build)
 
 
-def _ways_out(root_orient: np.ndarray, side: str) -> np.ndarray:
-    """Unit directions (6, 3), world, a free hand may be drawn in out of furniture: back, out to
-    its side, up, and halfway between each two (never forward, down or across the body)."""
+def _arm_world(smp, mask: np.ndarray, joints: np.ndarray, G: np.ndarray) -> np.ndarray:
+    """World centres (..., M, 3) of the samples of `mask` (smp.world, for those samples alone)."""
+    j = smp.joint[mask]
+    return joints[..., j, :] + np.einsum("...sij,sj->...si", G[..., j, :, :], smp.local[mask])
+
+
+def _between(key_pose: np.ndarray, key: np.ndarray, pose: np.ndarray, joints) -> np.ndarray:
+    """pose (n, 63) with the local rotations of `joints` those of key_pose (K, 63) at the frames
+    `key` (K,) (increasing, from 0 to n - 1) and slerped between them on the frames between."""
+    n = len(pose)
+    out = pose.reshape(n, -1, 3).copy()
+    t = np.arange(n)
+    i = np.clip(np.searchsorted(key, t, "right") - 1, 0, max(len(key) - 2, 0))
+    j = np.minimum(i + 1, len(key) - 1)
+    span = np.maximum(key[j] - key[i], 1)
+    w = np.clip((t - key[i]) / span, 0.0, 1.0)
+    kp = key_pose.reshape(len(key), -1, 3)
+    sel = [jt - 1 for jt in joints]
+    A = axis_angle_to_matrix(kp[i][:, sel])
+    B = axis_angle_to_matrix(kp[j][:, sel])
+    out[:, sel] = matrix_to_axis_angle(slerp_matrices(A, B, np.broadcast_to(w[:, None], A.shape[:2])))
+    return out.reshape(n, -1)
+
+
+def _ways_out(root_orient: np.ndarray, side: str) -> tuple[np.ndarray, np.ndarray]:
+    """Unit directions (9, 3), world, a free hand may be drawn in out of furniture: back, out to
+    its side, up, and halfway between each two, then in toward the body, alone and halfway to up
+    and to back (never forward or down); and the unit direction (3,) out to the hand's side."""
     yaw = float(heading_yaw_from_root(axis_angle_to_matrix(np.asarray(root_orient, float))))
     fwd = np.append(facing_vector(yaw), 0.0)
     left = np.array([-fwd[1], fwd[0], 0.0])
     out = left if side == "left" else -left
     up = np.array([0.0, 0.0, 1.0])
-    ways = np.stack([-fwd, out, up, -fwd + out, -fwd + up, out + up])
-    return ways / np.linalg.norm(ways, axis=1, keepdims=True)
+    ways = np.stack([-fwd, out, up, -fwd + out, -fwd + up, out + up, -out, -out + up, -fwd - out])
+    return ways / np.linalg.norm(ways, axis=1, keepdims=True), out
 
 
 def _depth(spans, frames: np.ndarray, pts: np.ndarray, rad: np.ndarray) -> np.ndarray:
@@ -90,25 +121,30 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
         """How deep the samples of `mask` go on frames f posed with pose_body (len(f), 63)."""
         joints, G = clip_fk(body, Clip(clip.trans[f], clip.root_orient[f], pose_body, clip.pose_hand[f],
                                        clip.contacts[f]))
-        pts = smp.world(np.asarray(joints, float), np.asarray(G, float))[:, mask]
+        pts = _arm_world(smp, mask, np.asarray(joints, float), np.asarray(G, float))
         return float(_depth(spans, f, pts, smp.radius[mask]).max())  # (mask: the side's arm)
+
+    def _posed(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """FK joints and rotations of frames f as the arms are now."""
+        joints, G = clip_fk(body, Clip(clip.trans[f], clip.root_orient[f], pb[f], clip.pose_hand[f], clip.contacts[f]))
+        return np.asarray(joints, float), np.asarray(G, float)
 
     if not any(f for _, _, f in spans):
         return clip
     from hoigen.procedural.interaction import _steps, arm_joints, solve_arms
 
     smp = body_samples(body)
+    min_lateral = FREE_ARM_MIN_LATERAL_M * body.height_m / REFERENCE_HEIGHT_M
     idx = np.arange(T)
     pb = clip.pose_body.copy()
     # a first look every few frames for the arms that go in at all (most go nowhere near)
     sub = np.unique(np.append(np.arange(0, T, FREE_ARM_LOOK_EVERY), T - 1))
-    joints, G = clip_fk(body, Clip(clip.trans[sub], clip.root_orient[sub], pb[sub], clip.pose_hand[sub],
-                                   clip.contacts[sub]))
-    pts = smp.world(np.asarray(joints, float), np.asarray(G, float))
+    joints, G = _posed(sub)
     near = {}
     for sd in SIDES:
         m = _arm_samples(body, sd)
-        hit = sub[_depth(spans, sub, pts[:, m], smp.radius[m]).max(axis=1) > FREE_ARM_DEPTH_M - FREE_ARM_LOOK_SLACK_M]
+        pts = _arm_world(smp, m, joints, G)
+        hit = sub[_depth(spans, sub, pts, smp.radius[m]).max(axis=1) > FREE_ARM_DEPTH_M - FREE_ARM_LOOK_SLACK_M]
         if len(hit):  # the frames around those looked at where the arm goes in
             near[sd] = np.unique(np.clip(hit[:, None] + np.arange(-FREE_ARM_LOOK_EVERY, FREE_ARM_LOOK_EVERY + 1),
                                          0, T - 1))
@@ -124,12 +160,13 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
         fade = np.clip((to_hold - 1.0) / FREE_ARM_HOLD_FADE_FRAMES, 0.0, 1.0)
         look_at = look_at[fade[look_at] > 0.0]  # after the first pass, only where the arm was moved
         for _ in range(FREE_ARM_PASSES):
-            cur = Clip(clip.trans, clip.root_orient, pb, clip.pose_hand, clip.contacts)
-            joints, G = clip_fk(body, cur)
-            joints, G = np.asarray(joints, float), np.asarray(G, float)
-            pts = smp.world(joints, G)[:, mask]
+            # (posed on the frames looked at only: row[frame] is a frame's row)
+            joints, G = _posed(look_at)
+            pts = _arm_world(smp, mask, joints, G)
+            row = np.full(T, -1)
+            row[look_at] = np.arange(len(look_at))
             worst = np.full(T, -np.inf)
-            worst[look_at] = _depth(spans, look_at, pts[look_at], rad).max(axis=1)
+            worst[look_at] = _depth(spans, look_at, pts, rad).max(axis=1)
             need = (worst > FREE_ARM_DEPTH_M) & (fade > 0.0)
             if not need.any():
                 break
@@ -138,15 +175,18 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
             # that clears it there, eased in and out
             runs = np.flatnonzero(np.diff(np.concatenate([[0], need.astype(int), [0]])))
             delta = np.zeros((T, 3))
+            wr = WRIST[side]
             for a, b in zip(runs[::2], runs[1::2]):
-                ways = _ways_out(clip.root_orient[(a + b) // 2], side)
+                ways, out = _ways_out(clip.root_orient[(a + b) // 2], side)
                 # (looked at on a few frames of the stretch, the move held between them)
                 look = np.unique(np.linspace(a, b - 1, min(b - a, FREE_ARM_LOOK_FRAMES)).round().astype(int))
                 K = len(FREE_ARM_STEPS_M)
                 first = np.full((len(look), len(ways)), K)  # the first step that clears each frame, each way
+                # a hand drawn in toward the body stops short of the hip and thigh
+                lateral = (joints[row[look], wr, :2] - clip.trans[look, :2]) @ out[:2] - min_lateral
                 for k, step in enumerate(FREE_ARM_STEPS_M):  # (until a way clears every frame)
-                    f_, w_ = np.nonzero(first == K)
-                    moved = pts[look[f_]] + ways[w_][:, None] * step
+                    f_, w_ = np.nonzero((first == K) & (lateral[:, None] + step * (ways @ out)[None] >= 0.0))
+                    moved = pts[row[look[f_]]] + ways[w_][:, None] * step
                     ok = _depth(spans, look[f_], moved, rad).max(axis=-1) <= -FREE_ARM_CLEAR_M
                     first[f_[ok], w_[ok]] = k
                     if (first < K).all(axis=0).any():
@@ -163,9 +203,10 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
             frames = np.flatnonzero(np.linalg.norm(delta, axis=1) > 1e-4)
             if not len(frames):
                 break
-            wr = WRIST[side]
             cuts = np.flatnonzero(np.diff(frames) > 1) + 1
             arm = arm_joints([side])
+            fj, fG = _posed(frames)  # the wrists' targets: where they are, moved by delta
+            target = {side: (fj[:, wr] + delta[frames], fG[:, wr])}
             changed = False
             for f in np.split(frames, cuts):  # each stretch solved on its own, frame after frame
                 # IK from the elbow bent a little further, as much as the hand moves
@@ -180,9 +221,14 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
                 # each frame from its own pose, else frame after frame from the one before (an
                 # arm that would turn faster than allowed, or go deeper than it was, is left as it
                 # was there)
+                # (IK on every few frames and the last; the arm slerped between them)
+                key = np.unique(np.append(np.arange(0, len(f), FREE_ARM_IK_EVERY), len(f) - 1))
+                rows = np.searchsorted(frames, f[key])
                 for resolve in (False, True):
-                    sol, _ = solve_arms(body, clip.trans[f], clip.root_orient[f], init, clip.pose_hand[f],
-                                        {side: (joints[f, wr] + delta[f], G[f, wr])}, resolve_jumps=resolve)
+                    sol, _ = solve_arms(body, clip.trans[f[key]], clip.root_orient[f[key]], init[key],
+                                        clip.pose_hand[f[key]], {sd: (p[rows], R[rows]) for sd, (p, R) in target.items()},
+                                        resolve_jumps=resolve)
+                    sol = _between(sol, key, init, arm)
                     trial = pb[lo:hi].copy()
                     trial[f - lo] = sol
                     if _steps(trial, arm).max(initial=0.0) <= limit and \

@@ -190,6 +190,9 @@ PRE_GRASP_OFFSETS_M = (0.14, 0.20, 0.26, 0.08)
 # 14 cm out beyond a box's far side, out of reach unless the person folds over the table), the hand
 # comes in from nearer.
 PRE_GRASP_NEAR_OFFSETS_M = (0.08, 0.04)
+# The arms swing to the pre-grasp pose in step with the bend, or where that takes a hand into the
+# furniture, ahead of it: done at these fractions of the bend's time (the first that stays out).
+REACH_ARM_LEADS = (1.0, 0.85, 0.7, 0.5)
 RELEASE_OFFSET_M = 0.10  # ... and leaves along it this far, then draws back toward the body
 CLEAR_CHECK_EVERY = 3  # frames
 RETRACT_FORWARD_OF_STATURE = 0.12  # wrists this far in front of the shoulders before the arms relax
@@ -1302,9 +1305,9 @@ class Manipulation:
         u1 = minimum_jerk(np.linspace(0.0, 1.0, n1 + 1))
         bend_t = np.concatenate([bend * u1, np.full(n2, bend)])
         tr, ro, pb = bent_body(body, self.stance, bend_t, posture=self.posture)
-        arms = _slerp_pose(s0.pose_body[0], pre_arm, u1, self.arm_ids)
-        pb[: n1 + 1] = _splice(pb[: n1 + 1], arms, self.arm_ids)
         hands = self._fingers(s0.pose_hand[0], T, T - 1, None)
+        pb[: n1 + 1] = self._swing(s0.pose_body[0], pre_arm, tr[: n1 + 1], ro[: n1 + 1], pb[: n1 + 1],
+                                   hands[: n1 + 1])
         # frames n1..end: the hands move in along the normals (per-frame IK)
         u2 = minimum_jerk(np.linspace(0.0, 1.0, n2 + 1))
         tg = {s: (pre_tg[s][0][None] + (grasp_tg[s][0] - pre_tg[s][0])[None] * u2[:, None],
@@ -1321,6 +1324,28 @@ class Manipulation:
         return Clip(tr, ro, pb, hands, contacts, {self.name: (np.repeat(self.obj_t[None], T, 0),
                                                               np.repeat(self.obj_R[None], T, 0))},
                     [{"name": "reach", "start": 0, "end": T - 1}, {"name": "grasp", "start": T - 1, "end": T}])
+
+    def _swing(self, arm_from: np.ndarray, arm_to: np.ndarray, tr, ro, pb, hands) -> np.ndarray:
+        """pose_body (n, 63) of the bending body `pb` with the arms swung (local slerp) from
+        arm_from's to arm_to's over its frames, in step with the bend; or, where that takes a hand
+        or forearm into the furniture or the object (a hand hanging at a table's edge carried down
+        into its top as the trunk leans in), leading it (raised first, then the lean) by the first
+        lead that keeps them out; in step where none does (a lead that only lessens the depth
+        was tried and made other reaches worse: the later checks mend the in-step swing better)."""
+        n = len(pb)
+        u = np.linspace(0.0, 1.0, n)
+        around = self._around()
+        f = np.arange(1, n)
+        in_step = None
+        for lead in REACH_ARM_LEADS:
+            arms = _slerp_pose(arm_from, arm_to, minimum_jerk(np.clip(u / lead, 0.0, 1.0)), self.arm_ids)
+            cand = _splice(pb, arms, self.arm_ids)
+            in_step = cand if in_step is None else in_step
+            joints, G = self.body.fk(tr[f], ro[f], cand[f], hands[f])
+            if float(body_depth(self.body, around, joints, G, skip_joints=_NOT_ARM_CHAIN).max(initial=-np.inf)) \
+                    <= CLEARANCE_MARGIN_M:
+                return cand
+        return in_step
 
     def _carry_targets(self, stance: Stance) -> list[tuple[np.ndarray, dict]]:
         """Candidate carry poses (object translation (3,), wrist targets) in preference order."""
