@@ -93,10 +93,11 @@ class BodySamples:
     capsule: np.ndarray
     hand: np.ndarray
 
-    def world(self, joints: np.ndarray, global_R: np.ndarray) -> np.ndarray:
-        """Sample centres (..., S, 3) for FK joints (..., 55, 3) and rotations (..., 55, 3, 3)."""
-        R = global_R[..., self.joint, :, :]
-        return joints[..., self.joint, :] + np.einsum("...sij,sj->...si", R, self.local)
+    def world(self, joints: np.ndarray, global_R: np.ndarray, mask: np.ndarray | None = None) -> np.ndarray:
+        """Sample centres (..., S, 3) for FK joints (..., 55, 3) and rotations (..., 55, 3, 3);
+        of the samples of `mask` (S,) alone if given (..., M, 3)."""
+        joint, local = (self.joint, self.local) if mask is None else (self.joint[mask], self.local[mask])
+        return joints[..., joint, :] + np.einsum("...sij,sj->...si", global_R[..., joint, :, :], local)
 
 
 def body_samples(body: BodyModel) -> BodySamples:
@@ -134,7 +135,7 @@ def body_depth(body: BodyModel, furniture: Furniture, joints: np.ndarray, global
     keep = ~np.isin(smp.joint, list(skip_joints))
     for side in skip_hands:
         keep &= ~smp.hand[SIDES.index(side)][smp.capsule]
-    pts = smp.world(np.asarray(joints, float), np.asarray(global_R, float))[:, keep]
+    pts = smp.world(np.asarray(joints, float), np.asarray(global_R, float), keep)
     return furniture.depth(pts, np.broadcast_to(smp.radius[keep], pts.shape[:-1])).max(axis=1)
 
 

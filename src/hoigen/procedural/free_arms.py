@@ -15,7 +15,7 @@ from scipy.ndimage import gaussian_filter1d, maximum_filter1d
 from hoigen.body.skeleton import BodyModel
 from hoigen.clip import Clip
 from hoigen.conventions import FINGER_CHAINS, JOINT_INDEX, REFERENCE_HEIGHT_M, SIDES, WRIST, facing_vector
-from hoigen.geometry.interpolation import slerp_matrices
+from hoigen.geometry.interpolation import interpolate_rotations
 from hoigen.geometry.rotations import axis_angle_to_matrix, heading_yaw_from_root, matrix_to_axis_angle
 from hoigen.procedural.clearance import Furniture, body_samples
 from hoigen.procedural.posture import clip_fk, ry
@@ -60,27 +60,14 @@ def _arm_samples(body: BodyModel, side: str) -> np.ndarray:
     return body.derived(("free_arm_samples", side), build)
 
 
-def _arm_world(smp, mask: np.ndarray, joints: np.ndarray, G: np.ndarray) -> np.ndarray:
-    """World centres (..., M, 3) of the samples of `mask` (smp.world, for those samples alone)."""
-    j = smp.joint[mask]
-    return joints[..., j, :] + np.einsum("...sij,sj->...si", G[..., j, :, :], smp.local[mask])
-
-
 def _between(key_pose: np.ndarray, key: np.ndarray, pose: np.ndarray, joints) -> np.ndarray:
     """pose (n, 63) with the local rotations of `joints` those of key_pose (K, 63) at the frames
     `key` (K,) (increasing, from 0 to n - 1) and slerped between them on the frames between."""
     n = len(pose)
     out = pose.reshape(n, -1, 3).copy()
-    t = np.arange(n)
-    i = np.clip(np.searchsorted(key, t, "right") - 1, 0, max(len(key) - 2, 0))
-    j = np.minimum(i + 1, len(key) - 1)
-    span = np.maximum(key[j] - key[i], 1)
-    w = np.clip((t - key[i]) / span, 0.0, 1.0)
-    kp = key_pose.reshape(len(key), -1, 3)
     sel = [jt - 1 for jt in joints]
-    A = axis_angle_to_matrix(kp[i][:, sel])
-    B = axis_angle_to_matrix(kp[j][:, sel])
-    out[:, sel] = matrix_to_axis_angle(slerp_matrices(A, B, np.broadcast_to(w[:, None], A.shape[:2])))
+    keys = axis_angle_to_matrix(key_pose.reshape(len(key), -1, 3)[:, sel])
+    out[:, sel] = matrix_to_axis_angle(interpolate_rotations(key, keys, np.arange(n)))
     return out.reshape(n, -1)
 
 
@@ -121,7 +108,7 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
         """How deep the samples of `mask` go on frames f posed with pose_body (len(f), 63)."""
         joints, G = clip_fk(body, Clip(clip.trans[f], clip.root_orient[f], pose_body, clip.pose_hand[f],
                                        clip.contacts[f]))
-        pts = _arm_world(smp, mask, np.asarray(joints, float), np.asarray(G, float))
+        pts = smp.world(np.asarray(joints, float), np.asarray(G, float), mask)
         return float(_depth(spans, f, pts, smp.radius[mask]).max())  # (mask: the side's arm)
 
     def _posed(f: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
@@ -143,7 +130,7 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
     near = {}
     for sd in SIDES:
         m = _arm_samples(body, sd)
-        pts = _arm_world(smp, m, joints, G)
+        pts = smp.world(joints, G, m)
         hit = sub[_depth(spans, sub, pts, smp.radius[m]).max(axis=1) > FREE_ARM_DEPTH_M - FREE_ARM_LOOK_SLACK_M]
         if len(hit):  # the frames around those looked at where the arm goes in
             near[sd] = np.unique(np.clip(hit[:, None] + np.arange(-FREE_ARM_LOOK_EVERY, FREE_ARM_LOOK_EVERY + 1),
@@ -162,7 +149,7 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
         for _ in range(FREE_ARM_PASSES):
             # (posed on the frames looked at only: row[frame] is a frame's row)
             joints, G = _posed(look_at)
-            pts = _arm_world(smp, mask, joints, G)
+            pts = smp.world(joints, G, mask)
             row = np.full(T, -1)
             row[look_at] = np.arange(len(look_at))
             worst = np.full(T, -np.inf)

@@ -1335,15 +1335,22 @@ class Manipulation:
         n = len(pb)
         u = np.linspace(0.0, 1.0, n)
         around = self._around()
-        f = np.arange(1, n)
-        in_step = None
-        for lead in REACH_ARM_LEADS:
+
+        def swung(lead: float) -> np.ndarray:
             arms = _slerp_pose(arm_from, arm_to, minimum_jerk(np.clip(u / lead, 0.0, 1.0)), self.arm_ids)
-            cand = _splice(pb, arms, self.arm_ids)
-            in_step = cand if in_step is None else in_step
-            joints, G = self.body.fk(tr[f], ro[f], cand[f], hands[f])
-            if float(body_depth(self.body, around, joints, G, skip_joints=_NOT_ARM_CHAIN).max(initial=-np.inf)) \
-                    <= CLEARANCE_MARGIN_M:
+            return _splice(pb, arms, self.arm_ids)
+
+        def clear(cand: np.ndarray) -> bool:
+            joints, G = self.body.fk(tr[1:], ro[1:], cand[1:], hands[1:])  # (frame 0: where the walk left it)
+            return float(body_depth(self.body, around, joints, G, skip_joints=_NOT_ARM_CHAIN).max(initial=-np.inf)) \
+                <= CLEARANCE_MARGIN_M
+
+        in_step = swung(REACH_ARM_LEADS[0])
+        if clear(in_step):
+            return in_step
+        for lead in REACH_ARM_LEADS[1:]:  # (swung only when the one before went in)
+            cand = swung(lead)
+            if clear(cand):
                 return cand
         return in_step
 
