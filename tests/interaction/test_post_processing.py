@@ -14,8 +14,12 @@ from hoigen.interaction.pipeline import (
     ARM_MAX_REACH,
     ARM_MIN_REACH,
     BOUNDARY_BLEND_FRAMES,
+    HINGE_SHARE,
+    PELVIS_GRID_M,
     _at_least,
     _out_of_range,
+    hinge_trunk,
+    knee_safe_pelvis_z,
     lean_trunk,
     object_path,
 )
@@ -51,6 +55,67 @@ def test_lean_trunk_bends_the_chain_above_the_spine_by_the_lean(body):
     np.testing.assert_allclose(angle, lean, atol=1e-6)
     assert joints[2, neck, 2] > joints[1, neck, 2] > joints[0, neck, 2] - 1e-9  # forward: the body frame's +z
     np.testing.assert_allclose(joints[:, JOINT_INDEX["left_hip"]], rest[:, JOINT_INDEX["left_hip"]], atol=1e-9)
+
+
+def _trunk_tilt(body, root, pb) -> np.ndarray:
+    """(T,) radians between the pelvis-to-neck line and the vertical."""
+    T = len(root)
+    joints, _ = body.fk(np.zeros((T, 3)), root, pb, np.zeros((T, 90)))
+    v = joints[:, JOINT_INDEX["neck"]] - joints[:, 0]
+    return np.arccos(v[:, 2] / np.linalg.norm(v, axis=-1))
+
+
+def test_hinge_trunk_tips_the_pelvis_by_its_share_and_bends_the_trunk_further_than_the_spine_alone(body):
+    from hoigen.body.skeleton import standing_root_orient
+
+    T = 3
+    lean = np.array([0.0, 0.8, 1.6])
+    up = standing_root_orient(np.zeros(T))
+    root, pb = hinge_trunk(up, np.zeros((T, 63)), lean)
+    R = axis_angle_to_matrix(root)
+    # the pelvis' up axis (body +y) tipped forward by exactly its share, about its own lateral axis
+    tip = np.arccos(np.clip(R[:, 2, 1], -1.0, 1.0))
+    np.testing.assert_allclose(tip, HINGE_SHARE * lean, atol=1e-9)
+    np.testing.assert_allclose(R[:, :, 0], axis_angle_to_matrix(up)[:, :, 0], atol=1e-9)  # lateral axis kept
+    np.testing.assert_allclose(pb, lean_trunk(np.zeros((T, 63)), (1.0 - HINGE_SHARE) * lean), atol=1e-12)
+    hinged = _trunk_tilt(body, root, pb)
+    spine_only = _trunk_tilt(body, up, lean_trunk(np.zeros((T, 63)), lean))
+    assert hinged[0] == pytest.approx(spine_only[0], abs=1e-9)
+    assert np.all(hinged[1:] > spine_only[1:] + 0.2)  # the spine alone tips the trunk far less than its lean
+
+
+def test_the_knee_safe_pelvis_height_is_the_lowest_that_keeps_both_knees_out_of_the_floor(body):
+    from hoigen.body.skeleton import standing_root_orient
+    from hoigen.procedural.posture import flat_ankle_position, leg_geometry, leg_ik
+
+    g = leg_geometry(body)
+    root = standing_root_orient(np.zeros(2))  # facing +y
+    trans = np.zeros((2, 3))
+    hip = abs(float(g.hip["left"][0]))
+    # frame 0: feet beside each other under the hips; frame 1: the left foot 0.3 m behind.
+    ankles = {"left": np.array([[hip, 0.0], [hip, -0.3]]), "right": np.array([[-hip, 0.0], [-hip, 0.0]])}
+    low = 0.2
+    z = knee_safe_pelvis_z(body, trans, root, ankles, low)
+    assert z[1] > z[0] + 0.05  # a foot set back keeps the pelvis higher
+
+    caps = body.capsules
+    clear = float(max(caps.radius[caps.index("left_thigh")], caps.radius[caps.index("left_shank")]))
+    Rp = axis_angle_to_matrix(root)
+
+    def lowest_knee(frame: int, pelvis_z: float) -> float:
+        P = np.array([[0.0, 0.0, pelvis_z]])
+        out = []
+        for side, xy in ankles.items():
+            A = flat_ankle_position(body, xy[frame:frame + 1])
+            R_hip, _, _ = leg_ik(body, P, Rp[frame:frame + 1], side, A, Rp[frame:frame + 1])
+            knee = P + Rp[frame] @ g.hip[side] + (Rp[frame] @ R_hip[0]) @ g.knee[side]
+            out.append(float(knee[0, 2]))
+        return min(out)
+
+    for k in (0, 1):
+        assert lowest_knee(k, z[k]) - clear >= 0.0  # clear at the height given ...
+        if z[k] - PELVIS_GRID_M >= low:  # ... and not one step lower
+            assert lowest_knee(k, z[k] - PELVIS_GRID_M) - clear < 0.0
 
 
 def test_out_of_range_moves_the_shoulder_into_the_arms_range(body):

@@ -90,6 +90,21 @@ def test_body_far_from_furniture_has_no_depth(body):
     assert meets_bound("body_furniture_depth_max_m", nat.body_furniture_depth_max_m)
 
 
+def test_a_body_sunk_into_the_floor_is_as_deep_as_it_sank_below_its_lowest_leg_part(body):
+    trans, root, pb, ph = _standing(body)
+    standing = motion_naturalness(motion_from_params(body, trans, root, pb, ph), body)
+    assert standing.body_floor_depth_max_m == 0.0 and "body_floor_depth_max_m" not in standing.where
+    depths = []
+    for sink in (0.2, 0.3):  # the feet go under too, but they are quality's (min_foot_height_m)
+        low = trans.copy()
+        low[:, 2] -= sink
+        nat = motion_naturalness(motion_from_params(body, low, root, pb, ph), body)
+        depths.append(nat.body_floor_depth_max_m)
+        assert nat.where["body_floor_depth_max_m"]["part"] in ("left_shank", "right_shank")
+    assert depths[0] > 0.05 and not meets_bound("body_floor_depth_max_m", depths[0])
+    assert depths[1] - depths[0] == pytest.approx(0.1, abs=1e-6)  # every centimetre it sinks further (float32 motion)
+
+
 def test_capsule_spheres_agree_with_trimesh_signed_distance(body):
     """The exact MeshSDF the depths use gives trimesh's signed distance (opposite sign)."""
     mesh = trimesh.creation.box(extents=[0.4, 0.3, 0.2])

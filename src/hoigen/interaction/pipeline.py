@@ -32,9 +32,15 @@ import math
 import numpy as np
 
 from hoigen.clip import Clip, concat
-from hoigen.conventions import FPS, SHOULDER, WINDOW_FRAMES, WRIST, hand_slice
+from hoigen.conventions import ANKLE, FLOOR_Z, FPS, SHOULDER, WINDOW_FRAMES, WRIST, hand_slice
 from hoigen.geometry.interpolation import slerp_matrices, smoothstep
-from hoigen.geometry.rotations import axis_angle_to_matrix, heading_yaw_from_root, nearest_rotation, rot_z
+from hoigen.geometry.rotations import (
+    axis_angle_to_matrix,
+    heading_rotation,
+    heading_yaw_from_root,
+    nearest_rotation,
+    rot_z,
+)
 from hoigen.interaction.motion import (
     MIN_FOOT_RUN,
     SIDES,
@@ -53,6 +59,7 @@ from hoigen.interaction.motion import (
     smooth_rotations,
     stand_up,
 )
+from hoigen.procedural.posture import leg_geometry, place_feet
 
 STAGES = ("cnet", "cnet+rnet", "full")
 STEP = WINDOW_FRAMES - 1
@@ -76,8 +83,13 @@ SHIFT_EASE_FRAMES = 24  # the pelvis eases into such a move over this many frame
 BOUNDARY_BLEND_FRAMES = 30  # frames over which the object's offset at a contact boundary is blended in,
 BOUNDARY_BLEND_MPS = 0.8  # ... or more, so that the offset is made up at no more than this speed
 TRUNK_LEVER_M = 0.45  # pelvis to shoulders: how far a radian of trunk bend lowers the hands, about
-MAX_LEAN_RAD = 1.4  # the most trunk bend the post-processing adds (80 deg)
+MAX_LEAN_RAD = 1.6  # the most trunk bend the post-processing adds (92 deg) ...
+HINGE_SHARE = 0.65  # ... this share of it at the hips (the pelvis tipping forward, 60 deg at most), the rest
+# by the spine: bent over at the spine alone the trunk tips only about half as far as its joints
+# turn (the lowest spine segment does not turn at all), and the shoulders stay high over the pelvis.
 MIN_PELVIS_OF_STATURE = 0.18  # a deep squat's pelvis height (0.31 m at 1.70 m): the post-processing never goes lower
+PELVIS_GRID_M = 0.02  # the pelvis heights tried for a knee clear of the floor
+GROUNDED_ANKLE_M = 0.05  # an ankle at most this far above its flat-foot height has its foot down
 CARRY_SLACK_M = 0.10  # how far below the script's carry height the refined object may be carried
 OBJECT_SMOOTH_FRAMES = 5.0  # Gaussian sigma of the refined object path (frames): a carry is slow
 FINGER_FRAMES = 31
@@ -541,6 +553,51 @@ def lean_trunk(pose_body: np.ndarray, lean: np.ndarray) -> np.ndarray:
     return pose
 
 
+def hinge_trunk(root_orient: np.ndarray, pose_body: np.ndarray, lean: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """(root_orient, pose_body) (T, 3), (T, 63) with the trunk bent forward by `lean` (T,) radians
+    more: HINGE_SHARE of it by tipping the pelvis forward about its own lateral axis (a bend at
+    the hips: the legs must be placed again afterwards), the rest by the spine (lean_trunk)."""
+    from hoigen.geometry.rotations import matrix_to_axis_angle
+    from hoigen.procedural.posture import rx
+
+    lean = np.asarray(lean, float)
+    root = np.array(root_orient, float)
+    if np.any(lean > 0.0):
+        root = np.asarray(matrix_to_axis_angle(axis_angle_to_matrix(root) @ rx(HINGE_SHARE * lean)))
+    return root, lean_trunk(pose_body, (1.0 - HINGE_SHARE) * lean)
+
+
+def knee_safe_pelvis_z(body, trans: np.ndarray, root_orient: np.ndarray, ankles: dict, low: float) -> np.ndarray:
+    """(T,) the lowest pelvis height, from `low` up in PELVIS_GRID_M steps, at which both legs,
+    bent by leg IK to feet flat on the floor under `ankles` (side -> (T, 2) ankle xy) with the
+    pelvis at trans' xy and orientation root_orient, keep their knees out of the floor (by the
+    thigh's radius): a pelvis dropped straight down over feet set one before the other would put
+    the back knee through it. Where no height up to standing works, the standing height."""
+    from hoigen.procedural.posture import flat_ankle_position, leg_ik
+
+    g = leg_geometry(body)
+    T = len(trans)
+    zs = np.arange(low, g.standing_pelvis_height, PELVIS_GRID_M)
+    if not len(zs):
+        return np.full(T, low)
+    caps = body.capsules
+    clear = float(max(caps.radius[caps.index("left_thigh")], caps.radius[caps.index("left_shank")]))
+    Rp = np.broadcast_to(axis_angle_to_matrix(np.asarray(root_orient, float)), (len(zs), T, 3, 3)).reshape(-1, 3, 3)
+    P = np.broadcast_to(np.asarray(trans, float), (len(zs), T, 3)).copy()
+    P[..., 2] = zs[:, None]
+    P = P.reshape(-1, 3)
+    flat = heading_rotation(heading_yaw_from_root(Rp))
+    ok = np.ones(len(P), bool)
+    for side, xy in ankles.items():
+        A = np.broadcast_to(flat_ankle_position(body, np.asarray(xy, float)), (len(zs), T, 3)).reshape(-1, 3)
+        R_hip, _, _ = leg_ik(body, P, Rp, side, A, flat)
+        knee = P + np.einsum("tij,j->ti", Rp, g.hip[side]) + np.einsum("tij,j->ti", Rp @ R_hip, g.knee[side])
+        ok &= knee[:, 2] - clear >= FLOOR_Z
+    bad = ~ok.reshape(len(zs), T)
+    top = np.where(bad.any(0), len(zs) - 1 - np.argmax(bad[::-1], 0), -1)  # the highest failing height
+    return np.where(top + 1 < len(zs), zs[np.minimum(top + 1, len(zs) - 1)], g.standing_pelvis_height)
+
+
 def _at_least(z: np.ndarray, floor: float) -> np.ndarray:
     """z (T,) raised to `floor` wherever it is below, the raise smoothed over time so that it
     eases in and out rather than clipping."""
@@ -556,9 +613,11 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     its move across the floor kept) and the arms reach again, up to REACH_TRIES times (the first
     LEVEL_TRIES across the floor only, so that a hand far from the object is not met by
     crouching toward it); the pelvis never below a deep squat (MIN_PELVIS_OF_STATURE, the
-    models' own deeper crouches raised to it too), the trunk bent
-    over (lean_trunk) for what is still too low. Returns the clip and
-    the worst remaining wrist error in contact (metres)."""
+    models' own deeper crouches raised to it too) nor below the height that keeps the knees out
+    of the floor over the feet where the model set them (knee_safe_pelvis_z), the trunk bent
+    over at the hips and the spine (hinge_trunk) for what is still too low, the legs then
+    placed back on the feet. Returns the clip and the worst remaining wrist error in contact
+    (metres)."""
     n = clip.num_frames
     a, b = span
     lo, hi = max(a - HAND_BLEND_FRAMES, 1), min(b + HAND_BLEND_FRAMES, n)
@@ -578,14 +637,32 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
         wants = _from_first_hold(body, clip, grasp, obj_t, obj_R, lo, hi, wants)
     trans = np.array(clip.trans, float)
     held = (f >= a) & (f < b)
-    ro, ph = clip.root_orient[lo:hi], clip.pose_hand[lo:hi]
+    ph = clip.pose_hand[lo:hi]
     zmin = MIN_PELVIS_OF_STATURE * body.height_m
-    trans[:, 2] = _at_least(trans[:, 2], zmin)  # the models' deepest crouches, raised to a squat
+    # The feet where the model has them, moving with the pelvis across the floor (planted later).
+    joints0, _ = body.fk(trans, clip.root_orient, clip.pose_body, clip.pose_hand)
+    feet_rel = {side: joints0[:, ANKLE[side], :2] - trans[:, :2] for side in SIDES}
+
+    # The legs will be bent to the feet as they are: the pelvis no lower than keeps the knees out
+    # of the floor; in a step (a foot up, which that check would put down) no lower than that
+    # either, unless the model itself went lower.
+    flat_z = leg_geometry(body).flat_ankle_height
+    grounded = np.all(joints0[:, [ANKLE["left"], ANKLE["right"]], 2] < flat_z + GROUNDED_ANKLE_M, axis=1)
+    model_z = trans[:, 2].copy()
+
+    def floor_of(xy: np.ndarray) -> np.ndarray:
+        """The lowest the pelvis may be per frame: a squat, or higher for the knees."""
+        safe = knee_safe_pelvis_z(body, np.concatenate([xy, trans[:, 2:]], -1), clip.root_orient,
+                                  {side: xy + r for side, r in feet_rel.items()}, zmin)
+        return np.where(grounded, safe, np.maximum(np.minimum(safe, model_z), zmin))
+
+    trans[:, 2] = _at_least(trans[:, 2], floor_of(trans[:, :2]))  # the models' deepest crouches, raised
     shift = np.zeros((n, 3))
     lean = np.zeros(n)  # radians of trunk bend added where the pelvis can go no lower
     worst = 0.0
     for attempt in range(REACH_TRIES):
-        pb = lean_trunk(clip.pose_body, lean)[lo:hi]
+        root, pb = hinge_trunk(clip.root_orient, clip.pose_body, lean)
+        ro, pb = root[lo:hi], pb[lo:hi]
         tr = trans[lo:hi] + shift[lo:hi]
         joints, G = body.fk(tr, ro, pb, ph)
         targets = {side: (joints[:, WRIST[side]] + w[:, None] * (p - joints[:, WRIST[side]]),
@@ -609,13 +686,19 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
         # down; the next walk starts from there); up and down it eases out after the release.
         shift += _gauss(need, 2.5) * np.stack([ws_floor, ws_floor, ws], -1)
         wanted = trans[:, 2] + shift[:, 2]
-        shift[:, 2] = _at_least(wanted, zmin) - trans[:, 2]  # no lower than a squat ...
+        shift[:, 2] = _at_least(wanted, floor_of(trans[:, :2] + shift[:, :2])) - trans[:, 2]  # no lower than a squat ...
         # ... and what is still too low for the hands, reached by bending the trunk over.
         lean = np.clip(lean + _gauss((trans[:, 2] + shift[:, 2] - wanted) / TRUNK_LEVER_M, 3.0) * ws, 0.0, MAX_LEAN_RAD)
     trans += shift
-    pb = lean_trunk(clip.pose_body, lean)
+    # The legs placed again where they were before the pelvis tipped forward (they turned with it).
+    joints_u, G_u = body.fk(trans, clip.root_orient, clip.pose_body, clip.pose_hand)
+    root, pb = hinge_trunk(clip.root_orient, clip.pose_body, lean)
     pb[lo:hi] = pose
-    out = dataclasses.replace(clip, trans=trans, pose_body=pb, objects=dict(clip.objects), phases=list(clip.phases))
+    out = dataclasses.replace(clip, trans=trans, root_orient=root, pose_body=pb, objects=dict(clip.objects),
+                              phases=list(clip.phases))
+    if np.any(lean > 0.0):
+        out = place_feet(body, out, joints_u[:, ANKLE["left"]], joints_u[:, ANKLE["right"]], G_u[:, ANKLE["left"]],
+                         G_u[:, ANKLE["right"]])
     return out, worst
 
 

@@ -337,6 +337,7 @@ class Naturalness:
     body_furniture_depth_max_m: float = 0.0
     carried_object_furniture_depth_max_m: float = 0.0
     body_held_object_depth_max_m: float = 0.0
+    body_floor_depth_max_m: float = 0.0
     turn_excess_max_deg: float = 0.0
     turns_over_180_deg: int = 0
     turn_in_place_frame_fraction: float = 0.0
@@ -376,6 +377,12 @@ def describe_where(where: dict | None) -> str:
     return text.strip()
 
 
+def _foot_spheres(sph: BodySpheres) -> np.ndarray:
+    """(P,) True for the spheres of the heel, sole and toe capsules."""
+    feet = {sph.names.index(f"{s}_{p}") for s in SIDES for p in ("heel", "sole", "toes")}
+    return np.isin(sph.capsule, sorted(feet))
+
+
 def _deepest(depth: np.ndarray) -> tuple[float, int, int]:
     """(max depth, frame, column) of a (T, P) depth array."""
     if depth.size == 0:
@@ -402,7 +409,8 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
     motion.object_names follow their tracks (objects already moved stand where they were put),
     the others stand at their scene pose. The floor is never furniture. An object held by a hand
     (held_objects) is not furniture at that frame; body parts other than the hands inside it are
-    reported apart (body_held_object_depth_max_m, no bound).
+    reported apart (body_held_object_depth_max_m, no bound). body_floor_depth_max_m: the deepest
+    body sphere below the floor, the feet's (heel, sole, toes) left to quality's foot height.
     """
     from hoigen.body.hand import finger_tips
     from hoigen.scene.objects import object_geometry, pose_matrix
@@ -492,6 +500,14 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
     if best_held[1] >= 0:
         nat.where["body_held_object_depth_max_m"] = {"part": sph.names[sph.capsule[best_held[2]]],
                                                      "object": best_held[3], "frame": best_held[1]}
+
+    # Body through the floor (the feet have their own bound: quality's min_foot_height_m).
+    below = np.maximum(FLOOR_Z - (centres[..., 2] - sph.radius), 0.0)[:, ~_foot_spheres(sph)]
+    d, t, p = _deepest(below)
+    nat.body_floor_depth_max_m = d
+    if d > 0.0:
+        nat.where["body_floor_depth_max_m"] = {"part": sph.names[sph.capsule[~_foot_spheres(sph)][p]],
+                                               "frame": t}
 
     # Held objects into furniture, carry heights and fingertips.
     best = (0.0, -1, "", "")

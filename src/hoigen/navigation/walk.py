@@ -27,8 +27,14 @@ from hoigen.interaction.motion import (
 WALK_SPEED_MPS = 1.0
 SPEED_RANGE_MPS = (0.6, 1.3)  # a path is walked at a speed in this range that fills whole windows
 EASE_S = 0.5  # speeding up from standing and slowing down to it
-SETTLE_FRAMES = 20  # standing at the end, turning into the final heading
+SETTLE_FRAMES = 20  # standing at the end, turning into the final heading (at least)
 LOOK_AHEAD_M = 0.35  # the body faces where the path is this far on
+# The fastest the body turns into the path at the start and into the final heading at the end
+# (the peak of a smoothstep turn, whose mean is two thirds of it). The navigation model learned
+# from the procedural corpus, whose walks turn at most about 77 deg in any second (99 % of its
+# windows: 68 deg); conditions turning faster lie outside what it saw, and it drifts off them
+# (a 150 deg turn asked of it in half a second: the body walked sideways and ended 110 deg off).
+TURN_RATE_RAD_S = math.radians(75.0)
 STEP = WINDOW_FRAMES - 1  # frames a window adds (its first frame is the one before it)
 
 
@@ -52,46 +58,72 @@ def _ease(u: np.ndarray, ease: float) -> np.ndarray:
     return s
 
 
+def _turn_frames(turn_rad: float, least: float) -> int:
+    """Frames of a smoothstep turn by `turn_rad` peaking at TURN_RATE_RAD_S, at least `least`."""
+    return int(math.ceil(max(least, 1.5 * abs(turn_rad) / TURN_RATE_RAD_S * FPS)))
+
+
+def _wrap(a: float) -> float:
+    return (a + math.pi) % (2 * math.pi) - math.pi
+
+
 def timed_path(path: np.ndarray, end_yaw: float, start_yaw: float) -> tuple[np.ndarray, np.ndarray, int]:
     """(xy (n, 2), yaw (n,), windows) per frame of a walk along `path` (M, 2) (its first point is
-    where the person stands), ending facing `end_yaw`: n = windows * 119 + 1 frames, the walk
-    at a speed in SPEED_RANGE_MPS (WALK_SPEED_MPS where that fills whole windows), then
-    standing while the body turns into end_yaw over SETTLE_FRAMES."""
+    where the person stands), ending facing `end_yaw`: n = windows * 119 + 1 frames. The body
+    turns from `start_yaw` into the path over EASE_S, or, for a larger turn than that allows at
+    TURN_RATE_RAD_S, turns on the spot first and sets off as the turn ends; walks at a speed in
+    SPEED_RANGE_MPS (WALK_SPEED_MPS where that fills whole windows); then stands while it turns
+    into end_yaw over SETTLE_FRAMES, or longer for a larger turn (at TURN_RATE_RAD_S)."""
     path = np.asarray(path, float)
     L = path_length(path)
-    walk = L / WALK_SPEED_MPS * FPS
-    K = max(1, round((walk + SETTLE_FRAMES) / STEP))
-    n = K * STEP + 1
-    avail = n - 1 - SETTLE_FRAMES
-    speed = L * FPS / max(avail, 1)
-    if speed > SPEED_RANGE_MPS[1]:
-        K = math.ceil((L / SPEED_RANGE_MPS[1] * FPS + SETTLE_FRAMES) / STEP)
-        n = K * STEP + 1
-    walk_frames = max(round(L / min(max(speed, SPEED_RANGE_MPS[0]), SPEED_RANGE_MPS[1]) * FPS), 1)
-    walk_frames = min(walk_frames, n - 1 - SETTLE_FRAMES)
-    f = np.arange(n)
     cum = np.concatenate([[0.0], np.cumsum(np.linalg.norm(np.diff(path, axis=0), axis=1))]) if len(path) > 1 else \
         np.zeros(1)
-    s = L * _ease(f / walk_frames, EASE_S * FPS / walk_frames)
+
+    def facing(s: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Per arc length: the path's facing (where it is LOOK_AHEAD_M on) and whether it has one."""
+        if len(path) < 2:
+            return np.full(len(s), float(start_yaw)), np.zeros(len(s), bool)
+        d = _at(path, cum, np.minimum(s + LOOK_AHEAD_M, L)) - _at(path, cum, s)
+        return yaw_of_vector(d), np.linalg.norm(d, axis=1) > 1e-3
+
+    y0, m0 = facing(np.array([0.0]))
+    ease = EASE_S * FPS
+    start_turn = _wrap(float(y0[0]) - start_yaw) if m0[0] else 0.0
+    turn0 = _turn_frames(start_turn, ease)
+    lead = turn0 - int(round(ease)) if turn0 > ease else 0  # frames turning on the spot before setting off
+    ends = facing(np.array([max(L - 1e-6, 0.0)]))
+    walk_end_yaw = float(ends[0][0]) if ends[1][0] else float(y0[0] if m0[0] else start_yaw)
+    settle = _turn_frames(_wrap(end_yaw - walk_end_yaw) if L > 0 else _wrap(end_yaw - start_yaw), SETTLE_FRAMES)
+    walk = L / WALK_SPEED_MPS * FPS
+    K = max(1, round((lead + walk + settle) / STEP))
+    n = K * STEP + 1
+    speed = L * FPS / max(n - 1 - lead - settle, 1)
+    if speed > SPEED_RANGE_MPS[1] or n - 1 - lead - settle < 1:
+        K = math.ceil((lead + L / SPEED_RANGE_MPS[1] * FPS + settle) / STEP)
+        n = K * STEP + 1
+        speed = L * FPS / max(n - 1 - lead - settle, 1)
+    walk_frames = max(round(L / min(max(speed, SPEED_RANGE_MPS[0]), SPEED_RANGE_MPS[1]) * FPS), 1)
+    walk_frames = min(walk_frames, n - 1 - lead - settle)
+    f = np.arange(n)
+    s = L * _ease((f - lead) / walk_frames, ease / walk_frames)
     xy = _at(path, cum, s) if len(path) > 1 else np.repeat(path[:1], n, 0)
-    ahead = _at(path, cum, np.minimum(s + LOOK_AHEAD_M, L)) if len(path) > 1 else xy
-    d = ahead - xy
-    moving = np.linalg.norm(d, axis=1) > 1e-3
-    yaw = np.full(n, float(start_yaw))
+    yaw, moving = facing(s)
+    moving &= s < L - 1e-6
     if moving.any():
-        yaw[moving] = yaw_of_vector(d[moving])
         last = float(yaw[np.flatnonzero(moving)[-1]])
-        yaw[~moving & (f > 0)] = last
         first = np.flatnonzero(moving)[0]
+        yaw[~moving & (f > first)] = last
         yaw[:first] = yaw[first]
+    else:
+        yaw[:] = start_yaw
     yaw = np.unwrap(yaw)
-    # Turn into the final heading by the short way over the settle frames, and out of the
-    # starting heading over the first half second.
-    end = yaw[walk_frames] + (end_yaw - yaw[walk_frames] + np.pi) % (2 * np.pi) - np.pi
-    u = np.clip((f - walk_frames) / SETTLE_FRAMES, 0.0, 1.0)
-    yaw = np.where(f >= walk_frames, yaw[walk_frames] + (end - yaw[walk_frames]) * (3 * u**2 - 2 * u**3), yaw)
-    start = yaw[0] + (start_yaw - yaw[0] + np.pi) % (2 * np.pi) - np.pi
-    v = np.clip(f / (EASE_S * FPS), 0.0, 1.0)
+    # Into the final heading by the short way after the walk, out of the starting one before it.
+    stop = lead + walk_frames
+    end = yaw[stop] + _wrap(end_yaw - yaw[stop])
+    u = np.clip((f - stop) / settle, 0.0, 1.0)
+    yaw = np.where(f >= stop, yaw[stop] + (end - yaw[stop]) * (3 * u**2 - 2 * u**3), yaw)
+    start = yaw[0] + _wrap(start_yaw - yaw[0])
+    v = np.clip(f / turn0, 0.0, 1.0)
     yaw = start + (yaw - start) * (3 * v**2 - 2 * v**3)
     return xy, yaw, K
 
