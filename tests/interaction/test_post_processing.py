@@ -17,6 +17,7 @@ from hoigen.interaction.pipeline import (
     HINGE_SHARE,
     PELVIS_GRID_M,
     _at_least,
+    _eased_off,
     _out_of_range,
     hinge_trunk,
     knee_safe_pelvis_z,
@@ -116,6 +117,16 @@ def test_the_knee_safe_pelvis_height_is_the_lowest_that_keeps_both_knees_out_of_
         assert lowest_knee(k, z[k]) - clear >= 0.0  # clear at the height given ...
         if z[k] - PELVIS_GRID_M >= low:  # ... and not one step lower
             assert lowest_knee(k, z[k] - PELVIS_GRID_M) - clear < 0.0
+
+
+def test_eased_off_lets_go_no_faster_than_its_step_after_the_release():
+    x = np.zeros(12)
+    x[4:8] = 1.0  # held over [4, 8), let go at once on both sides
+    out = _eased_off(x, 8, 0.25)
+    np.testing.assert_allclose(out[:8], x[:8])  # up to the release as it was (the first frame is given)
+    np.testing.assert_allclose(out[8:], [0.75, 0.5, 0.25, 0.0])  # then let go a step a frame
+    slow = np.linspace(1.0, 0.0, 12)  # already slower than the step: kept as it is
+    np.testing.assert_allclose(_eased_off(slow, 0, 0.25), slow)
 
 
 def test_out_of_range_moves_the_shoulder_into_the_arms_range(body):

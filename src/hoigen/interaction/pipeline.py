@@ -83,13 +83,16 @@ SHIFT_EASE_FRAMES = 24  # the pelvis eases into such a move over this many frame
 BOUNDARY_BLEND_FRAMES = 30  # frames over which the object's offset at a contact boundary is blended in,
 BOUNDARY_BLEND_MPS = 0.8  # ... or more, so that the offset is made up at no more than this speed
 TRUNK_LEVER_M = 0.45  # pelvis to shoulders: how far a radian of trunk bend lowers the hands, about
-MAX_LEAN_RAD = 1.6  # the most trunk bend the post-processing adds (92 deg) ...
-HINGE_SHARE = 0.65  # ... this share of it at the hips (the pelvis tipping forward, 60 deg at most), the rest
+MAX_LEAN_RAD = 1.8  # the most trunk bend the post-processing adds (103 deg) ...
+HINGE_SHARE = 0.65  # ... this share of it at the hips (the pelvis tipping forward, 67 deg at most), the rest
 # by the spine: bent over at the spine alone the trunk tips only about half as far as its joints
 # turn (the lowest spine segment does not turn at all), and the shoulders stay high over the pelvis.
 MIN_PELVIS_OF_STATURE = 0.18  # a deep squat's pelvis height (0.31 m at 1.70 m): the post-processing never goes lower
 PELVIS_GRID_M = 0.02  # the pelvis heights tried for a knee clear of the floor
+MAX_LEAN_RATE_RAD_S = 2.5  # the added bend comes and goes no faster than this ...
+MAX_RISE_MPS = 0.8  # ... nor the added crouch (head under 2.5 m/s with a 0.6 m pelvis-to-head lever)
 GROUNDED_ANKLE_M = 0.05  # an ankle at most this far above its flat-foot height has its foot down
+FLOOR_HOLD_FRAMES = 6  # the pelvis floor is the highest within this many frames, then smoothed
 CARRY_SLACK_M = 0.10  # how far below the script's carry height the refined object may be carried
 OBJECT_SMOOTH_FRAMES = 5.0  # Gaussian sigma of the refined object path (frames): a carry is slow
 FINGER_FRAMES = 31
@@ -598,6 +601,16 @@ def knee_safe_pelvis_z(body, trans: np.ndarray, root_orient: np.ndarray, ankles:
     return np.where(top + 1 < len(zs), zs[np.minimum(top + 1, len(zs) - 1)], g.standing_pelvis_height)
 
 
+def _eased_off(x: np.ndarray, b: int, step: float) -> np.ndarray:
+    """x (T,) >= 0 kept from falling by more than `step` per frame from frame b on: what is held
+    at the release is let go no faster (before the grasp the clip's first frame is given, and the
+    ease-in stays as it is)."""
+    x = np.array(x, float)
+    for f in range(max(b, 1), len(x)):
+        x[f] = max(x[f], x[f - 1] - step)
+    return x
+
+
 def _at_least(z: np.ndarray, floor: float) -> np.ndarray:
     """z (T,) raised to `floor` wherever it is below, the raise smoothed over time so that it
     eases in and out rather than clipping."""
@@ -610,6 +623,7 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     pelvis moves toward the grasp by what the arms miss (and away from it where an arm would have
     to fold shut, ARM_MIN_REACH, and toward it where it would be nearly straight,
     ARM_MAX_REACH; smoothed, eased in over the reach; its height eased out after the release,
+    no faster than MAX_RISE_MPS,
     its move across the floor kept) and the arms reach again, up to REACH_TRIES times (the first
     LEVEL_TRIES across the floor only, so that a hand far from the object is not met by
     crouching toward it); the pelvis never below a deep squat (MIN_PELVIS_OF_STATURE, the
@@ -654,7 +668,11 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
         """The lowest the pelvis may be per frame: a squat, or higher for the knees."""
         safe = knee_safe_pelvis_z(body, np.concatenate([xy, trans[:, 2:]], -1), clip.root_orient,
                                   {side: xy + r for side, r in feet_rel.items()}, zmin)
-        return np.where(grounded, safe, np.maximum(np.minimum(safe, model_z), zmin))
+        floor = np.where(grounded, safe, np.maximum(np.minimum(safe, model_z), zmin))
+        # Smooth in time, and no lower than the raw floor nearby: it changes with every step.
+        from scipy.ndimage import maximum_filter1d
+
+        return np.maximum(_gauss(maximum_filter1d(floor, 2 * FLOOR_HOLD_FRAMES + 1, mode="nearest"), 3.0), zmin)
 
     trans[:, 2] = _at_least(trans[:, 2], floor_of(trans[:, :2]))  # the models' deepest crouches, raised
     shift = np.zeros((n, 3))
@@ -670,7 +688,8 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
         pose = reach_arms(body, tr, ro, pb, ph, targets)
         joints2, _ = body.fk(tr, ro, pose, ph)
         miss = np.stack([targets[s][0] - joints2[:, WRIST[s]]
-                         + _out_of_range(body, targets[s][0] - joints2[:, SHOULDER[s]]) for s in wants]).mean(0)  # (F, 3)
+                         + _out_of_range(body, targets[s][0] - joints2[:, SHOULDER[s]])
+                         for s in wants]).mean(0)  # (F, 3)
         worst = float(np.linalg.norm(miss[held], axis=-1).max()) if held.any() else 0.0
         if worst <= REACH_TOLERANCE_M or attempt == REACH_TRIES - 1:
             break
@@ -689,6 +708,20 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
         shift[:, 2] = _at_least(wanted, floor_of(trans[:, :2] + shift[:, :2])) - trans[:, 2]  # no lower than a squat ...
         # ... and what is still too low for the hands, reached by bending the trunk over.
         lean = np.clip(lean + _gauss((trans[:, 2] + shift[:, 2] - wanted) / TRUNK_LEVER_M, 3.0) * ws, 0.0, MAX_LEAN_RAD)
+    # Straightening up after the release no faster than a person does (a deep bend eased out
+    # over more frames): the frames held are as they were, the arms reach again.
+    eased = _eased_off(lean, b, MAX_LEAN_RATE_RAD_S / FPS)
+    low = np.maximum(-shift[:, 2], 0.0)
+    lowered = _eased_off(low, b, MAX_RISE_MPS / FPS)
+    if np.any(eased > lean) or np.any(lowered > low):
+        lean, shift[:, 2] = eased, np.minimum(shift[:, 2], -lowered)
+        root, pb = hinge_trunk(clip.root_orient, clip.pose_body, lean)
+        ro, pb = root[lo:hi], pb[lo:hi]
+        tr = trans[lo:hi] + shift[lo:hi]
+        joints, G = body.fk(tr, ro, pb, ph)
+        targets = {side: (joints[:, WRIST[side]] + w[:, None] * (p - joints[:, WRIST[side]]),
+                          slerp_matrices(G[:, WRIST[side]], Rw, w)) for side, (p, Rw) in wants.items()}
+        pose = reach_arms(body, tr, ro, pb, ph, targets)
     trans += shift
     # The legs placed again where they were before the pelvis tipped forward (they turned with it).
     joints_u, G_u = body.fk(trans, clip.root_orient, clip.pose_body, clip.pose_hand)
