@@ -678,14 +678,19 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     shift = np.zeros((n, 3))
     lean = np.zeros(n)  # radians of trunk bend added where the pelvis can go no lower
     worst = 0.0
-    for attempt in range(REACH_TRIES):
+
+    def reach(lean, shift):
+        """(pelvis, root, arm targets, pose_body) over frames lo..hi, the arms reaching."""
         root, pb = hinge_trunk(clip.root_orient, clip.pose_body, lean)
         ro, pb = root[lo:hi], pb[lo:hi]
         tr = trans[lo:hi] + shift[lo:hi]
         joints, G = body.fk(tr, ro, pb, ph)
         targets = {side: (joints[:, WRIST[side]] + w[:, None] * (p - joints[:, WRIST[side]]),
                           slerp_matrices(G[:, WRIST[side]], Rw, w)) for side, (p, Rw) in wants.items()}
-        pose = reach_arms(body, tr, ro, pb, ph, targets)
+        return tr, ro, targets, reach_arms(body, tr, ro, pb, ph, targets)
+
+    for attempt in range(REACH_TRIES):
+        tr, ro, targets, pose = reach(lean, shift)
         joints2, _ = body.fk(tr, ro, pose, ph)
         miss = np.stack([targets[s][0] - joints2[:, WRIST[s]]
                          + _out_of_range(body, targets[s][0] - joints2[:, SHOULDER[s]])
@@ -715,13 +720,7 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     lowered = _eased_off(low, b, MAX_RISE_MPS / FPS)
     if np.any(eased > lean) or np.any(lowered > low):
         lean, shift[:, 2] = eased, np.minimum(shift[:, 2], -lowered)
-        root, pb = hinge_trunk(clip.root_orient, clip.pose_body, lean)
-        ro, pb = root[lo:hi], pb[lo:hi]
-        tr = trans[lo:hi] + shift[lo:hi]
-        joints, G = body.fk(tr, ro, pb, ph)
-        targets = {side: (joints[:, WRIST[side]] + w[:, None] * (p - joints[:, WRIST[side]]),
-                          slerp_matrices(G[:, WRIST[side]], Rw, w)) for side, (p, Rw) in wants.items()}
-        pose = reach_arms(body, tr, ro, pb, ph, targets)
+        pose = reach(lean, shift)[3]
     trans += shift
     # The legs placed again where they were before the pelvis tipped forward (they turned with it).
     joints_u, G_u = body.fk(trans, clip.root_orient, clip.pose_body, clip.pose_hand)
