@@ -30,6 +30,7 @@ import dataclasses
 import math
 
 import numpy as np
+from scipy.ndimage import maximum_filter1d
 
 from hoigen.clip import Clip, concat
 from hoigen.conventions import ANKLE, FLOOR_Z, FPS, SHOULDER, WINDOW_FRAMES, WRIST, hand_slice
@@ -653,9 +654,8 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     held = (f >= a) & (f < b)
     ph = clip.pose_hand[lo:hi]
     zmin = MIN_PELVIS_OF_STATURE * body.height_m
-    # The feet where the model has them, moving with the pelvis across the floor (planted later).
+    # The feet where the model has them (they move with the pelvis across the floor until planted).
     joints0, _ = body.fk(trans, clip.root_orient, clip.pose_body, clip.pose_hand)
-    feet_rel = {side: joints0[:, ANKLE[side], :2] - trans[:, :2] for side in SIDES}
 
     # The legs will be bent to the feet as they are: the pelvis no lower than keeps the knees out
     # of the floor; in a step (a foot up, which that check would put down) no lower than that
@@ -664,17 +664,15 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
     grounded = np.all(joints0[:, [ANKLE["left"], ANKLE["right"]], 2] < flat_z + GROUNDED_ANKLE_M, axis=1)
     model_z = trans[:, 2].copy()
 
-    def floor_of(xy: np.ndarray) -> np.ndarray:
-        """The lowest the pelvis may be per frame: a squat, or higher for the knees."""
-        safe = knee_safe_pelvis_z(body, np.concatenate([xy, trans[:, 2:]], -1), clip.root_orient,
-                                  {side: xy + r for side, r in feet_rel.items()}, zmin)
-        floor = np.where(grounded, safe, np.maximum(np.minimum(safe, model_z), zmin))
-        # Smooth in time, and no lower than the raw floor nearby: it changes with every step.
-        from scipy.ndimage import maximum_filter1d
+    # The lowest the pelvis may be per frame: a squat, or higher for the knees. (The same
+    # wherever the pelvis moves across the floor: the feet move with it until they are planted.)
+    safe = knee_safe_pelvis_z(body, trans, clip.root_orient, {side: joints0[:, ANKLE[side], :2] for side in SIDES},
+                              zmin)
+    floor = np.where(grounded, safe, np.maximum(np.minimum(safe, model_z), zmin))
+    # Smooth in time, and no lower than the raw floor nearby: it changes with every step.
+    floor = np.maximum(_gauss(maximum_filter1d(floor, 2 * FLOOR_HOLD_FRAMES + 1, mode="nearest"), 3.0), zmin)
 
-        return np.maximum(_gauss(maximum_filter1d(floor, 2 * FLOOR_HOLD_FRAMES + 1, mode="nearest"), 3.0), zmin)
-
-    trans[:, 2] = _at_least(trans[:, 2], floor_of(trans[:, :2]))  # the models' deepest crouches, raised
+    trans[:, 2] = _at_least(trans[:, 2], floor)  # the models' deepest crouches, raised
     shift = np.zeros((n, 3))
     lean = np.zeros(n)  # radians of trunk bend added where the pelvis can go no lower
     worst = 0.0
@@ -710,7 +708,7 @@ def attach_hands(body, clip: Clip, grasp, obj_t, obj_R, span) -> tuple[Clip, flo
         # down; the next walk starts from there); up and down it eases out after the release.
         shift += _gauss(need, 2.5) * np.stack([ws_floor, ws_floor, ws], -1)
         wanted = trans[:, 2] + shift[:, 2]
-        shift[:, 2] = _at_least(wanted, floor_of(trans[:, :2] + shift[:, :2])) - trans[:, 2]  # no lower than a squat ...
+        shift[:, 2] = _at_least(wanted, floor) - trans[:, 2]  # no lower than a squat ...
         # ... and what is still too low for the hands, reached by bending the trunk over.
         lean = np.clip(lean + _gauss((trans[:, 2] + shift[:, 2] - wanted) / TRUNK_LEVER_M, 3.0) * ws, 0.0, MAX_LEAN_RAD)
     # Straightening up after the release no faster than a person does (a deep bend eased out

@@ -502,12 +502,11 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
                                                      "object": best_held[3], "frame": best_held[1]}
 
     # Body through the floor (the feet have their own bound: quality's min_foot_height_m).
-    below = np.maximum(FLOOR_Z - (centres[..., 2] - sph.radius), 0.0)[:, ~_foot_spheres(sph)]
-    d, t, p = _deepest(below)
+    legs = ~_foot_spheres(sph)
+    d, t, p = _deepest(np.maximum(FLOOR_Z - (centres[:, legs, 2] - sph.radius[legs]), 0.0))
     nat.body_floor_depth_max_m = d
     if d > 0.0:
-        nat.where["body_floor_depth_max_m"] = {"part": sph.names[sph.capsule[~_foot_spheres(sph)][p]],
-                                               "frame": t}
+        nat.where["body_floor_depth_max_m"] = {"part": sph.names[sph.capsule[legs][p]], "frame": t}
 
     # Held objects into furniture, carry heights and fingertips.
     best = (0.0, -1, "", "")

@@ -12,6 +12,8 @@ import numpy as np
 
 from hoigen.clip import Clip, concat
 from hoigen.conventions import FPS, WINDOW_FRAMES, yaw_of_vector
+from hoigen.geometry.interpolation import smoothstep
+from hoigen.geometry.rotations import wrap_angle
 from hoigen.interaction.motion import (
     clip_sequence,
     calm,
@@ -63,10 +65,6 @@ def _turn_frames(turn_rad: float, least: float) -> int:
     return int(math.ceil(max(least, 1.5 * abs(turn_rad) / TURN_RATE_RAD_S * FPS)))
 
 
-def _wrap(a: float) -> float:
-    return (a + math.pi) % (2 * math.pi) - math.pi
-
-
 def timed_path(path: np.ndarray, end_yaw: float, start_yaw: float) -> tuple[np.ndarray, np.ndarray, int]:
     """(xy (n, 2), yaw (n,), windows) per frame of a walk along `path` (M, 2) (its first point is
     where the person stands), ending facing `end_yaw`: n = windows * 119 + 1 frames. The body
@@ -88,12 +86,12 @@ def timed_path(path: np.ndarray, end_yaw: float, start_yaw: float) -> tuple[np.n
 
     y0, m0 = facing(np.array([0.0]))
     ease = EASE_S * FPS
-    start_turn = _wrap(float(y0[0]) - start_yaw) if m0[0] else 0.0
+    start_turn = wrap_angle(float(y0[0]) - start_yaw) if m0[0] else 0.0
     turn0 = _turn_frames(start_turn, ease)
     lead = turn0 - int(round(ease)) if turn0 > ease else 0  # frames turning on the spot before setting off
     ends = facing(np.array([max(L - 1e-6, 0.0)]))
     walk_end_yaw = float(ends[0][0]) if ends[1][0] else float(y0[0] if m0[0] else start_yaw)
-    settle = _turn_frames(_wrap(end_yaw - walk_end_yaw) if L > 0 else _wrap(end_yaw - start_yaw), SETTLE_FRAMES)
+    settle = _turn_frames(wrap_angle(end_yaw - walk_end_yaw) if L > 0 else wrap_angle(end_yaw - start_yaw), SETTLE_FRAMES)
     walk = L / WALK_SPEED_MPS * FPS
     K = max(1, round((lead + walk + settle) / STEP))
     n = K * STEP + 1
@@ -119,12 +117,12 @@ def timed_path(path: np.ndarray, end_yaw: float, start_yaw: float) -> tuple[np.n
     yaw = np.unwrap(yaw)
     # Into the final heading by the short way after the walk, out of the starting one before it.
     stop = lead + walk_frames
-    end = yaw[stop] + _wrap(end_yaw - yaw[stop])
+    end = yaw[stop] + wrap_angle(end_yaw - yaw[stop])
     u = np.clip((f - stop) / settle, 0.0, 1.0)
-    yaw = np.where(f >= stop, yaw[stop] + (end - yaw[stop]) * (3 * u**2 - 2 * u**3), yaw)
-    start = yaw[0] + _wrap(start_yaw - yaw[0])
+    yaw = np.where(f >= stop, yaw[stop] + (end - yaw[stop]) * smoothstep(u), yaw)
+    start = yaw[0] + wrap_angle(start_yaw - yaw[0])
     v = np.clip(f / turn0, 0.0, 1.0)
-    yaw = start + (yaw - start) * (3 * v**2 - 2 * v**3)
+    yaw = start + (yaw - start) * smoothstep(v)
     return xy, yaw, K
 
 
