@@ -8,6 +8,7 @@ import contextlib
 import io
 import json
 import os
+import secrets
 import shutil
 import signal
 import socket
@@ -54,18 +55,26 @@ def _free_port() -> int:
 def head_process():
     """(process, log file, port) of a Ray head with 2 CPUs, `ray start --head --block` started for
     this module (it boots while the local reference runs) and stopped by SIGTERM to that process,
-    which stops the processes it started."""
+    which stops the processes it started. Ray 2.61 turns token authentication on for every
+    cluster and `ray start` needs the token made beforehand: a fresh one, in a file that
+    RAY_AUTH_TOKEN_PATH names for the head and for this process while the module runs."""
     temp_dir = tempfile.mkdtemp(prefix="ray", dir="/tmp")  # short: Ray's socket paths must fit 107 bytes
     log_path = Path(temp_dir) / "head.log"
+    token = Path(temp_dir) / "auth_token"
+    token.write_text(secrets.token_hex(32))
+    token.chmod(0o600)
     port = _free_port()
     command = [str(Path(sys.executable).parent / "ray"), "start", "--head", "--block", f"--port={port}",
                "--num-cpus=2", "--include-dashboard=false", f"--temp-dir={temp_dir}",
                f"--ray-client-server-port={_free_port()}", "--disable-usage-stats"]
+    env = pytest.MonkeyPatch()
+    env.setenv("RAY_AUTH_TOKEN_PATH", str(token))
     with open(log_path, "w") as log:
         proc = subprocess.Popen(command, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     try:
         yield proc, log_path, port
     finally:
+        env.undo()
         proc.send_signal(signal.SIGTERM)
         try:
             proc.wait(timeout=60)
