@@ -231,3 +231,28 @@ def test_an_object_put_up_onto_a_high_shelf_goes_up_first_then_over(body, tmp_pa
     arms_and_body = tuple(range(20, 55))  # the wrists and fingers hold the box at the top
     depth = _capsule_depth(body, res.clip, geo["shelf"].posed_mesh(shelf_t, np.pi), skip_joints=arms_and_body)
     assert depth <= 0.02, depth
+
+
+def test_an_object_going_onto_a_table_is_carried_over_its_edge(body, tmp_path):
+    """A monitor from the floor onto a table: carried at the usual low height its bottom is
+    below the tabletop, and walking up to the table its edge runs into the top (1.99 cm); it is
+    carried with its bottom above the top instead and stays out (depth measured by trimesh)."""
+    scene = parse_scene({"name": "desk", "room": {"size": [5.0, 5.0]}, "human": {"position": [2.5, 0.4], "yaw": 0},
+                         "objects": [{"name": "table", "category": "large_table", "position": [2.5, 3.0, 0.0], "yaw": 0},
+                                     {"name": "monitor", "category": "monitor", "position": [2.5, 1.2, 0.0],
+                                      "yaw": 180}]}, tmp_path)
+    table, monitor = object_geometry(scene, "table"), object_geometry(scene, "monitor")
+    t_table = np.array([2.5, 3.0, 0.0])
+    top = float(table.mesh.bounds[1, 2])
+    goal = np.array([2.5, 2.75, top])
+    res = interaction_sequence(body, standing_state(body, np.array([2.5, 0.4]), 0.0), ObjectInfo.from_geometry(monitor),
+                               np.array([2.5, 1.2, 0.0]), np.pi, goal, np.pi, rng=np.random.default_rng(0),
+                               furniture=Furniture((Obstacle.of(table, t_table, 0.0),)), start_keep_out=None,
+                               goal_keep_out=table.footprint(t_table, 0.0), room=scene.room.outline())
+    obj_t, obj_R = res.clip.objects["monitor"]
+    verts = np.asarray(monitor.mesh.vertices, float)
+    world = table.posed_mesh(t_table, 0.0)
+    depth = max(float(trimesh.proximity.signed_distance(world, verts @ obj_R[t].T + obj_t[t]).max())
+                for t in range(0, len(obj_t), 3))
+    assert depth <= 0.005, depth
+    assert np.linalg.norm(obj_t[-1] - goal) < 0.01  # and it landed on the table at its goal

@@ -4,6 +4,8 @@ leading turns and a lean-back under load."""
 
 from __future__ import annotations
 
+import itertools
+
 import numpy as np
 import pytest
 
@@ -114,6 +116,45 @@ def test_a_path_behind_starts_with_back_steps_and_turns_the_short_way(body, turn
     assert np.sign(rotation) == turn_sign  # the short way
     assert abs(rotation) < np.radians(170.0 + 45.0)
     assert np.linalg.norm(clip.trans[-1, :2] - path[-1]) < 0.1
+
+
+def test_the_longest_turn_in_one_go_has_the_known_answer():
+    from hoigen.geometry.rotations import heading_rotation, matrix_to_axis_angle
+    from hoigen.procedural.locomotion import _longest_turn
+
+    def orient(*legs_deg):
+        yaw = np.concatenate([np.linspace(a, b, 40) for a, b in itertools.pairwise(legs_deg)])
+        return matrix_to_axis_angle(heading_rotation(np.radians(yaw)))
+
+    # 200 deg, then 15 deg back (a turn back of 10 deg or more ends a turn), then 65 deg on.
+    assert np.degrees(_longest_turn(orient(0.0, 200.0, 185.0, 250.0))) == pytest.approx(200.0, abs=1e-6)
+    # A 5 deg wobble does not end it: one turn of 250 deg.
+    assert np.degrees(_longest_turn(orient(0.0, 200.0, 195.0, 250.0))) == pytest.approx(250.0, abs=1e-6)
+    assert np.degrees(_longest_turn(orient(30.0, -90.0, -80.0))) == pytest.approx(120.0, abs=1e-6)
+    assert _longest_turn(orient(10.0, 15.0)) == 0.0  # less than the deadband: no turn
+
+
+@pytest.mark.parametrize("turn_sign", [1.0, -1.0])
+def test_a_path_behind_that_curves_on_is_turned_into_the_way_that_does_not_circle(body, turn_sign):
+    """A path leaving 175 deg off the facing (a little to one side) and then curving 90 deg further
+    the same way: the short way into it at the start (175 deg) would make one turn of 265 deg, most
+    of a circle, ending where a 95 deg turn the other way would; the walk turns the other way into
+    it (185 deg), then with the path, so no turn in one go goes 90 deg beyond the shortest."""
+    from hoigen.metrics.naturalness import turns
+
+    start = standing_state(body, [0.0, 0.0], 0.0)
+    h0 = np.radians(175.0) * turn_sign
+    out = np.linspace(0.3, 2.0, 4)[:, None] * facing_vector(h0)[None]
+    h1 = h0 + np.radians(90.0) * turn_sign
+    on = out[-1] + np.linspace(0.5, 2.0, 4)[:, None] * facing_vector(h1)[None]
+    path = np.vstack([[0.0, 0.0], out, on])
+    clip = walk(body, start, path, end_yaw_rad=float(h1), rng=5)
+    assert_quality(body, clip, start)
+    assert abs(wrap_angle(final_yaw(clip) - h1)) < np.radians(10.0)
+    assert np.linalg.norm(clip.trans[-1, :2] - path[-1]) < 0.1
+    assert max(t.excess_deg for t in turns(pelvis_yaw(clip), FPS)) <= 90.0
+    yaw = pelvis_yaw(clip)
+    assert np.sign(yaw[np.argmax(np.abs(yaw - yaw[0]))] - yaw[0]) == -turn_sign  # the other way first
 
 
 @pytest.mark.parametrize("wraps", [-1, 1])

@@ -1354,8 +1354,9 @@ class Manipulation:
                 return cand
         return in_step
 
-    def _carry_targets(self, stance: Stance) -> list[tuple[np.ndarray, dict]]:
-        """Candidate carry poses (object translation (3,), wrist targets) in preference order."""
+    def _carry_targets(self, stance: Stance, over_z: float | None = None) -> list[tuple[np.ndarray, dict]]:
+        """Candidate carry poses (object translation (3,), wrist targets) in preference order;
+        over_z: the object's bottom (its origin) is carried no lower than this."""
         body = self.body
         H = body.height_m
         fwd = facing_vector(stance.yaw)
@@ -1365,6 +1366,8 @@ class Manipulation:
         if self.grasp.style == "one_hand":
             forward0 = max(forward0, ONE_HAND_CARRY_FORWARD_OF_STATURE * H)
         lift_z = float(hands_mid[2]) + MIN_LIFT_M
+        if over_z is not None:
+            lift_z = max(lift_z, float(hands_mid[2]) + float(over_z) - float(self.obj_t[2]))
         pel = stance.trans[:2]
         legs, leg_r = swing_leg_points(body)
         legs = legs @ rot_z(stance.yaw).T + np.array([pel[0], pel[1], 0.0])  # world, at this stance
@@ -1382,13 +1385,14 @@ class Manipulation:
                 (out if clear else hit).append((t, self.grasp.wrists_world(t, self.obj_R)))
         return out + hit
 
-    def lift(self, start: Clip) -> Clip:
+    def lift(self, start: Clip, over_z: float | None = None) -> Clip:
         """Hold a moment, then lift the object to the carry pose while standing up; the object
-        follows the hands. Sets `hold` (object in the lead wrist's frame) for carrying."""
+        follows the hands. Sets `hold` (object in the lead wrist's frame) for carrying. over_z:
+        the object's bottom is carried no lower than this (above the top it goes onto)."""
         body = self.body
         s0 = start.frame(-1)
         stance = self.stance or Stance.of(body, s0)
-        cands = self._carry_targets(stance)
+        cands = self._carry_targets(stance, over_z)
         tr1, ro1, pb1 = bent_body(body, stance, np.zeros(1), posture=self.posture)
         joints, _ = body.fk(tr1, ro1, pb1, None)
         arm = reach_table(body, self.posture).arm_length

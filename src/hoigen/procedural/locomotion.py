@@ -36,6 +36,7 @@ from hoigen.conventions import (
 )
 from hoigen.geometry.interpolation import slerp_matrices, smoothstep
 from hoigen.geometry.rotations import (
+    axis_angle_to_matrix,
     heading_rotation,
     heading_yaw_from_root,
     matrix_to_axis_angle,
@@ -92,7 +93,7 @@ PELVIS_TILT_OSC_RAD = np.radians(2.5)  # pelvic obliquity amplitude (swing side 
 # Footstep planning.
 MAX_TURN_PER_STEP_RAD = np.radians(30.0)  # heading change between consecutive walking footprints
 MAX_FOOT_SPLAY_RAD = np.radians(50.0)  # yaw between the two feet while walking
-CUSP_TURN_RAD = np.radians(110.0)  # the path turns this much within CUSP_WINDOW_M: stop and turn
+CUSP_TURN_RAD = np.radians(130.0)  # the path turns this much within CUSP_WINDOW_M: stop and turn
 CUSP_WINDOW_M = 0.6
 MAX_TURN_PER_PAIR_RAD = np.radians(75.0)  # turning in place: yaw change per pair of steps
 TURN_BEFORE_WALK_RAD = np.radians(40.0)  # a path starting further off the facing starts with a turn
@@ -117,6 +118,11 @@ RETREAT_MIN_RAD = np.radians(120.0)
 RETREAT_MIN_PATH_M = 1.0
 RETREAT_M = 0.3
 RETREAT_TURN_RAD = np.radians(45.0)
+# ... and one starting within EITHER_WAY_RAD of straight behind is walked both ways round and the
+# one whose longest turn in one go (_longest_turn) is shorter taken (walk).
+EITHER_WAY_RAD = np.radians(30.0)
+EITHER_WAY_GAIN_RAD = np.radians(20.0)  # (the other way only where it saves this much rotation)
+TURN_BACK_DEADBAND_RAD = np.radians(10.0)  # a turn goes on until the heading turns back this much
 SHUFFLE_MAX_M = 1.3  # a short move (body of REFERENCE_HEIGHT_M) ...
 SHUFFLE_MIN_ANGLE_RAD = np.radians(60.0)  # ... this far off the facing is side-stepped / back-stepped
 SHUFFLE_MAX_TURN_RAD = np.radians(180.0)  # yaw change folded into side / back steps
@@ -456,6 +462,22 @@ def _turn_steps(body, gait: GaitParams, feet, yaw_from: float, yaw_to: float) ->
                                   clearance_m=STEP_IN_PLACE_CLEARANCE_M * gait.scale, amp=AMP_TURN))
             feet[side] = (stance[side], yaw)
     return steps, yaw_from + delta
+
+
+def _longest_turn(root_orient: np.ndarray, deadband: float = TURN_BACK_DEADBAND_RAD) -> float:
+    """The largest rotation (radians) of the heading of `root_orient` (T, 3) made without
+    turning back by `deadband` or more in between."""
+    h = np.unwrap(np.asarray(heading_yaw_from_root(axis_angle_to_matrix(np.asarray(root_orient, float))), float))
+    best, start, extreme, way = 0.0, h[0], h[0], 0.0
+    for x in h[1:]:
+        if way == 0.0:
+            if abs(x - start) >= deadband:
+                way, extreme = float(np.sign(x - start)), x
+        elif way * (x - extreme) > 0.0:
+            extreme = x
+        elif way * (extreme - x) >= deadband:
+            best, start, extreme, way = max(best, abs(extreme - start)), extreme, x, -way
+    return max(best, abs(extreme - start))
 
 
 def _join(steps: list[Footstep], more: list[Footstep]) -> list[Footstep]:
@@ -988,9 +1010,11 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
 
     Plans: a path starting more than 10 deg off the facing is entered on an arc tangent to the
     facing (radius 0.45 m, the short way round), turning within the first steps; one starting
-    more than 120 deg off (behind) begins with a pair of back steps turning 45 deg; a move under
-    1.3 m more than 60 deg off the facing is done with side- or back-steps (turning up to 100 deg
-    within them); where the path doubles back (turns > 110 deg within 0.6 m) the walk stops and
+    more than 120 deg off (behind) begins with a pair of back steps turning 45 deg, and one
+    within 30 deg of straight behind is made both ways round, the one turning less in one go
+    taken (the other only where it saves 20 deg); a move under 1.3 m more than 60 deg off the
+    facing is done with side- or back-steps (turning up to 100 deg within them); where the path
+    doubles back (turns > 130 deg within 0.6 m) the walk stops and
     the next piece again starts on an arc; an end_yaw up to 120 deg off the path's end heading is
     turned into over the last metre of footprints, beyond that with a turn in place. The turn on
     the spot remains only where no arc fits. The head turns toward the heading 0.25 s ahead.
@@ -1001,19 +1025,43 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     state = None if rng is None else rng.bit_generator.state
     kw = dict(end_yaw_rad=end_yaw_rad, speed_mps=speed_mps, stride_m=stride_m, upper_body_hold=upper_body_hold,
               carry=carry, carry_mass_kg=carry_mass_kg, rng=rng, room_scale=room_scale)
-    clip = _walk(body, start, path_xy, end_in_steps_rad=END_YAW_IN_STEPS_RAD, **kw)
-    sink = float(start.trans[-1, 2] - clip.trans[:, 2].min())
-    if end_yaw_rad is not None and sink > MAX_WALK_SINK_OF_STATURE * body.height_m:
-        # Turning into the end facing within the last steps left a foot out of the legs' reach
-        # (the pelvis had to sink to it): end with a turn on the spot instead.
+
+    def make(end_in_steps: float, flip: bool = False, behind: list | None = None, check: bool = True) -> Clip | None:
         if state is not None:
             rng.bit_generator.state = state
-        clip = _walk(body, start, path_xy, end_in_steps_rad=SAFE_END_YAW_IN_STEPS_RAD, **kw)
+        clip = _walk(body, start, path_xy, end_in_steps_rad=end_in_steps, flip=flip, behind=behind, **kw)
+        sink = float(start.trans[-1, 2] - clip.trans[:, 2].min())
+        # Turning into the end facing within the last steps can leave a foot out of the legs'
+        # reach (the pelvis had to sink to it).
+        return None if check and end_yaw_rad is not None and sink > MAX_WALK_SINK_OF_STATURE * body.height_m \
+            else clip
+
+    behind = [False]
+    end_in_steps = END_YAW_IN_STEPS_RAD
+    clip = make(end_in_steps, behind=behind)
+    if clip is None:  # end with a turn on the spot instead
+        end_in_steps = SAFE_END_YAW_IN_STEPS_RAD
+        clip = make(end_in_steps, behind=behind, check=False)
+    if behind[0]:
+        # Either way round is about as short at the start; the walk then curves one way or the
+        # other: the way that turns less in one go (not most of a circle) is taken.
+        after = None if rng is None else rng.bit_generator.state
+        other = make(end_in_steps, flip=True)
+        if other is not None and \
+                _longest_turn(other.root_orient) < _longest_turn(clip.root_orient) - EITHER_WAY_GAIN_RAD:
+            return other
+        if after is not None:  # the random draws as after the walk taken
+            rng.bit_generator.state = after
     return clip
 
 
 def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stride_m, upper_body_hold, carry,
-          carry_mass_kg, rng, end_in_steps_rad: float, room_scale: float = 1.0) -> Clip:
+          carry_mass_kg, rng, end_in_steps_rad: float, room_scale: float = 1.0, flip: bool = False,
+          behind: list | None = None) -> Clip:
+    """walk()'s walk; flip: a path starting within EITHER_WAY_RAD of straight behind is turned
+    into the long way round (the back steps' turn sets the way for the rest); behind[0] is set
+    True when the path starts so (a list, if given)."""
+    behind = [False] if behind is None else behind
     st = _start_state(body, start)
     gait = gait_params(body, speed_mps, stride_m, rng)
     sigma = PATH_SMOOTH_SIGMA_M * max(room_scale, MIN_SMOOTH_SCALE) * gait.scale
@@ -1044,6 +1092,10 @@ def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stri
     start_xy = st.pelvis[:2]
     arc_side = None
     if abs(turn0) > RETREAT_MIN_RAD and path.length > RETREAT_MIN_PATH_M * gait.scale:
+        if abs(turn0) > np.pi - EITHER_WAY_RAD:
+            behind[0] = True
+            if flip:
+                turn0 -= float(np.sign(turn0)) * 2.0 * np.pi
         back_turn = float(np.sign(turn0)) * RETREAT_TURN_RAD
         back_xy = start_xy - facing_vector(yaw_now) * RETREAT_M * gait.scale
         lead = "left" if turn0 > 0 else "right"

@@ -65,6 +65,12 @@ CARRY_CHECK_EVERY = 2  # frames
 # A walk that goes into furniture is re-made keeping closer to its path (locomotion.walk's
 # room_scale: tighter turns and corners; 0: turning on the spot before walking straight off).
 ROOM_SCALE_TRIES = (1.0, 0.5, 0.25, 0.0)
+# A carrying walk that goes into the furniture though, its object going onto a top (a goal this far
+# off the floor), is tried again with the object carried at least CARRY_OVER_TOP_M above that top.
+CARRY_OVER_TOP_M = 0.03
+MIN_SUPPORT_TOP_M = 0.05
+# A carry waypoint where the pelvis path would turn further than this is left out (without_cusps).
+CARRY_CUSP_TURN_RAD = np.radians(100.0)
 DETOUR_COST_M_PER_S = 0.02  # a walk into furniture: each second longer counts as this much deeper
 
 @dataclass
@@ -187,6 +193,30 @@ def carry_waypoints(carry_path, hold_offset_xy: np.ndarray) -> np.ndarray | None
         left = np.array([-fwd[1], fwd[0]])
         out.append(cp[i] - fwd * hold_offset_xy[1] - left * hold_offset_xy[0])
     return np.array(out) if out else None
+
+
+def without_cusps(here: np.ndarray, waypoints, end_xy: np.ndarray,
+                  max_turn_rad: float = CARRY_CUSP_TURN_RAD) -> np.ndarray | None:
+    """`waypoints` (N, 2) (or None) less each one at which the polyline from `here` through them
+    to `end_xy` would turn by more than max_turn_rad (a carry path's point pulled back by the
+    hold offset beside the person's start: walking to it and back is a loop), dropped one at a
+    time, the sharpest first; None when none is left."""
+    if waypoints is None:
+        return None
+    pts = [np.asarray(p, float) for p in np.asarray(waypoints, float)]
+    while pts:
+        poly = [np.asarray(here, float)] + pts + [np.asarray(end_xy, float)]
+        turn = []
+        for a, b, c in zip(poly, poly[1:], poly[2:]):
+            u, v = b - a, c - b
+            nu, nv = np.linalg.norm(u), np.linalg.norm(v)
+            turn.append(0.0 if nu < 1e-9 or nv < 1e-9 else
+                        float(np.arccos(np.clip(u @ v / (nu * nv), -1.0, 1.0))))
+        k = int(np.argmax(turn))
+        if turn[k] <= max_turn_rad:
+            break
+        del pts[k]
+    return np.array(pts) if pts else None
 
 
 # --- the three parts of one step: grasp choice, navigation, interaction --------------------------
@@ -444,34 +474,47 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     m = Manipulation(body, obj.name, obj.mesh, grasp, start_t.copy(), rot_z(float(start_yaw)), speed=motion_speed,
                      posture=approach.posture, furniture=furniture, sdf=obj.sdf)
     reach = m.reach(start)
-    lift = m.lift(reach)
     end = stand_for_grasp(grasp, body, goal_t, goal_yaw, goal_keep_out,
                           furniture_with(furniture, obj, goal_t, goal_yaw),
                           _posture_for(body, grasp, obj, float(goal_t[2]), rng))
     end_xy, end_yaw = end.xy, end.yaw
-    # Standing close in front of furniture (the table the object came off), step back with the
-    # object before turning away, so the legs do not sweep through it; if the walk off still
-    # brushes the furniture (body or the carried object), back off further and walk again.
-    lifted = lift
-    best = None
-    first = None
-    for extra in (0.0, 1.0, 2.0):
-        back = _retreat(body, lifted, furniture, speed_mps * CARRY_SPEED_OF_WALK, rng, obj.mass_kg,
-                        force_m=extra * RETREAT_M)
-        start_clip = concat([lifted, m.carry(back)]) if back is not None else lifted
-        for wide in (False, True):
-            walk_clip, cost, first = clear_walk(
-                lambda scale, c=start_clip, w=wide: _carry_walk(
-                    body, m, c, carry_path, route, end_xy, end_yaw, goal_keep_out, speed_mps * CARRY_SPEED_OF_WALK,
-                    rng, obj.mass_kg, wide=w, room_scale=scale),
-                lambda clip: _carry_depths(body, m, furniture, clip), rng, enabled=bool(furniture),
-                first_frames=first, before_frames=len(start_clip.trans) - len(lifted.trans))
-            if best is None or cost < best[0]:
-                best = (cost, start_clip, walk_clip)
-            if cost <= 0.0 or route is None:
+
+    def carried(m: Manipulation, lifted: Clip) -> tuple[float, Clip, Clip]:
+        # Standing close in front of furniture (the table the object came off), step back with
+        # the object before turning away, so the legs do not sweep through it; if the walk off
+        # still brushes the furniture (body or the carried object), back off further and walk
+        # again. Returns the least cost (<= 0: clear), the lift (with any back steps), the walk.
+        best = None
+        first = None
+        for extra in (0.0, 1.0, 2.0):
+            back = _retreat(body, lifted, furniture, speed_mps * CARRY_SPEED_OF_WALK, rng, obj.mass_kg,
+                            force_m=extra * RETREAT_M)
+            start_clip = concat([lifted, m.carry(back)]) if back is not None else lifted
+            for wide in (False, True):
+                walk_clip, cost, first = clear_walk(
+                    lambda scale, c=start_clip, w=wide: _carry_walk(
+                        body, m, c, carry_path, route, end_xy, end_yaw, goal_keep_out, speed_mps * CARRY_SPEED_OF_WALK,
+                        rng, obj.mass_kg, wide=w, room_scale=scale),
+                    lambda clip: _carry_depths(body, m, furniture, clip), rng, enabled=bool(furniture),
+                    first_frames=first, before_frames=len(start_clip.trans) - len(lifted.trans))
+                if best is None or cost < best[0]:
+                    best = (cost, start_clip, walk_clip)
+                if cost <= 0.0 or route is None:
+                    break
+            if best[0] <= 0.0:
                 break
-        if best[0] <= 0.0:
-            break
+        return best
+
+    before_lift = replace(m)
+    best = carried(m, m.lift(reach))
+    if best[0] > 0.0 and goal_t[2] > MIN_SUPPORT_TOP_M:
+        # Carried low, it (or the body) goes into something: going onto a top (a table), carry it
+        # with its bottom above that top, so that it does not run into the top's edge as the
+        # person walks up to it.
+        high = replace(before_lift)
+        other = carried(high, high.lift(reach, over_z=float(goal_t[2]) + CARRY_OVER_TOP_M))
+        if other[0] < best[0]:
+            best, m = other, high
     _, lift, carry_walk = best
     carry = m.carry(carry_walk)
     m.posture = end.posture
@@ -505,7 +548,7 @@ def _carry_walk(body: BodyModel, m: Manipulation, start: Clip, carry_path, route
     obj_t = m.attached_object(start.frame(-1))[0][0]
     rel = obj_t[:2] - pelvis_xy
     hold_offset = np.array([float(rel @ left), float(rel @ fwd)])
-    planned = carry_waypoints(carry_path, hold_offset)
+    planned = without_cusps(pelvis_xy, carry_waypoints(carry_path, hold_offset), end_xy)
     if route is not None:
         reach = None
         if wide:
