@@ -261,3 +261,15 @@ def test_a_hand_reaching_far_onto_a_table_rises_over_its_top(monkeypatch, body):
     assert hand_depth(reach()) <= 0.01
     monkeypatch.setattr(I, "REACH_ARM_LEADS", (1.0,))  # the control: the swing in step only
     assert hand_depth(reach()) > 0.02  # the bound of `hoigen eval motion`
+
+
+def test_a_free_hand_drawn_out_too_quickly_is_drawn_out_more_slowly(monkeypatch):
+    """Corpus sequence 22: after putting a plastic box on a table the person stands up beside
+    its edge and the right palm, hanging, goes 2.9 cm into it. Drawing it out 10 cm within the
+    usual half second would turn the arm 0.42 rad in a frame (over the 0.3 allowed), so that
+    mend is refused; eased over twice as long it is made and the hand stays out."""
+    from hoigen.procedural import free_arms
+
+    assert _corpus_depth(22) <= 0.02
+    monkeypatch.setattr(free_arms, "FREE_ARM_EASES_FRAMES", (free_arms.FREE_ARM_EASE_FRAMES,))
+    assert _corpus_depth(22) > 0.02

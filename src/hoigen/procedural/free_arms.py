@@ -30,6 +30,8 @@ FREE_ARM_STEPS_M = np.array([0.015, 0.03, 0.045, 0.06, 0.08, 0.10, 0.12])
 # many toward a frame where the hand holds something (its grasp stays exactly where it was
 # planned) and from a clip's first frame.
 FREE_ARM_EASE_FRAMES = 15
+# A mend refused as too quick for the arm (FREE_ARM_MAX_STEP_RAD) is tried again eased over more.
+FREE_ARM_EASES_FRAMES = (FREE_ARM_EASE_FRAMES, 2 * FREE_ARM_EASE_FRAMES)
 FREE_ARM_HOLD_FADE_FRAMES = 12
 # A hand drawn in toward the body keeps its wrist at least this far out to its side of the
 # pelvis (a hand beside the thigh; scaled with the body's height).
@@ -146,50 +148,21 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
             to_hold = np.minimum(to_hold, np.where(idx < g, g - idx, np.where(idx >= r, idx - r + 1, 0)))
         fade = np.clip((to_hold - 1.0) / FREE_ARM_HOLD_FADE_FRAMES, 0.0, 1.0)
         look_at = look_at[fade[look_at] > 0.0]  # after the first pass, only where the arm was moved
-        for _ in range(FREE_ARM_PASSES):
-            # (posed on the frames looked at only: row[frame] is a frame's row)
-            joints, G = _posed(look_at)
-            pts = smp.world(joints, G, mask)
-            row = np.full(T, -1)
-            row[look_at] = np.arange(len(look_at))
-            worst = np.full(T, -np.inf)
-            worst[look_at] = _depth(spans, look_at, pts, rad).max(axis=1)
-            need = (worst > FREE_ARM_DEPTH_M) & (fade > 0.0)
-            if not need.any():
-                break
-            # per stretch that needs a move, the one way out (back, out to the side, up or
-            # between) that clears the hand with the least move; its size per frame the least
-            # that clears it there, eased in and out
-            runs = np.flatnonzero(np.diff(np.concatenate([[0], need.astype(int), [0]])))
+        frames_moved = [look_at]
+
+        def mend(moves, ease: int, fade: np.ndarray, worst: np.ndarray) -> tuple[bool, bool]:
+            """Move the hand by `moves`, each eased in and out over about `ease` frames, where the
+            arm's IK allows; (whether any stretch was mended, whether there was a move at all)."""
             delta = np.zeros((T, 3))
-            wr = WRIST[side]
-            for a, b in zip(runs[::2], runs[1::2]):
-                ways, out = _ways_out(clip.root_orient[(a + b) // 2], side)
-                # (looked at on a few frames of the stretch, the move held between them)
-                look = np.unique(np.linspace(a, b - 1, min(b - a, FREE_ARM_LOOK_FRAMES)).round().astype(int))
-                K = len(FREE_ARM_STEPS_M)
-                first = np.full((len(look), len(ways)), K)  # the first step that clears each frame, each way
-                # a hand drawn in toward the body stops short of the hip and thigh
-                lateral = (joints[row[look], wr, :2] - clip.trans[look, :2]) @ out[:2] - min_lateral
-                for k, step in enumerate(FREE_ARM_STEPS_M):  # (until a way clears every frame)
-                    f_, w_ = np.nonzero((first == K) & (lateral[:, None] + step * (ways @ out)[None] >= 0.0))
-                    moved = pts[row[look[f_]]] + ways[w_][:, None] * step
-                    ok = _depth(spans, look[f_], moved, rad).max(axis=-1) <= -FREE_ARM_CLEAR_M
-                    first[f_[ok], w_[ok]] = k
-                    if (first < K).all(axis=0).any():
-                        break
-                w = int(np.argmin(first.max(axis=0) * (K + 1) * len(first) + first.sum(axis=0)))
-                if (first[:, w] == K).all():  # no way out this short: left as it is
-                    continue
-                m = np.zeros(T)
-                m[a:b] = FREE_ARM_STEPS_M[np.minimum(first[:, w], K - 1)][np.searchsorted(look, idx[a:b], "right") - 1]
-                m = maximum_filter1d(m, FREE_ARM_EASE_FRAMES)
-                m = gaussian_filter1d(m, FREE_ARM_EASE_FRAMES / 3.0)
-                delta += ways[w][None] * m[:, None]
+            for way, m in moves:
+                m = gaussian_filter1d(maximum_filter1d(m, ease), ease / 3.0)
+                delta += way[None] * m[:, None]
             delta *= fade[:, None]
             frames = np.flatnonzero(np.linalg.norm(delta, axis=1) > 1e-4)
             if not len(frames):
-                break
+                return False, False
+            frames_moved[0] = frames
+            wr = WRIST[side]
             cuts = np.flatnonzero(np.diff(frames) > 1) + 1
             arm = arm_joints([side])
             fj, fG = _posed(frames)  # the wrists' targets: where they are, moved by delta
@@ -223,7 +196,53 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
                         pb[f] = sol
                         changed = True
                         break
+            return changed, True
+
+        for _ in range(FREE_ARM_PASSES):
+            # (posed on the frames looked at only: row[frame] is a frame's row)
+            joints, G = _posed(look_at)
+            pts = smp.world(joints, G, mask)
+            row = np.full(T, -1)
+            row[look_at] = np.arange(len(look_at))
+            worst = np.full(T, -np.inf)
+            worst[look_at] = _depth(spans, look_at, pts, rad).max(axis=1)
+            need = (worst > FREE_ARM_DEPTH_M) & (fade > 0.0)
+            if not need.any():
+                break
+            # per stretch that needs a move, the one way out (back, out to the side, up or
+            # between) that clears the hand with the least move; its size per frame the least
+            # that clears it there, eased in and out
+            runs = np.flatnonzero(np.diff(np.concatenate([[0], need.astype(int), [0]])))
+            moves = []  # (way (3,), size per frame (T,)) of each stretch
+            wr = WRIST[side]
+            for a, b in zip(runs[::2], runs[1::2]):
+                ways, out = _ways_out(clip.root_orient[(a + b) // 2], side)
+                # (looked at on a few frames of the stretch, the move held between them)
+                look = np.unique(np.linspace(a, b - 1, min(b - a, FREE_ARM_LOOK_FRAMES)).round().astype(int))
+                K = len(FREE_ARM_STEPS_M)
+                first = np.full((len(look), len(ways)), K)  # the first step that clears each frame, each way
+                # a hand drawn in toward the body stops short of the hip and thigh
+                lateral = (joints[row[look], wr, :2] - clip.trans[look, :2]) @ out[:2] - min_lateral
+                for k, step in enumerate(FREE_ARM_STEPS_M):  # (until a way clears every frame)
+                    f_, w_ = np.nonzero((first == K) & (lateral[:, None] + step * (ways @ out)[None] >= 0.0))
+                    moved = pts[row[look[f_]]] + ways[w_][:, None] * step
+                    ok = _depth(spans, look[f_], moved, rad).max(axis=-1) <= -FREE_ARM_CLEAR_M
+                    first[f_[ok], w_[ok]] = k
+                    if (first < K).all(axis=0).any():
+                        break
+                w = int(np.argmin(first.max(axis=0) * (K + 1) * len(first) + first.sum(axis=0)))
+                if (first[:, w] == K).all():  # no way out this short: left as it is
+                    continue
+                m = np.zeros(T)
+                m[a:b] = FREE_ARM_STEPS_M[np.minimum(first[:, w], K - 1)][np.searchsorted(look, idx[a:b], "right") - 1]
+                moves.append((ways[w], m))
+            changed = False
+            for ease in FREE_ARM_EASES_FRAMES:  # a move refused as too quick is eased in more slowly
+                changed, moved_any = mend(moves, ease, fade, worst)
+                if changed or not moved_any:
+                    break
             if not changed:  # every move was refused: looking again finds the same
                 break
-            look_at = frames
+            look_at = frames_moved[0]
     return Clip(clip.trans, clip.root_orient, pb, clip.pose_hand, clip.contacts, clip.objects, clip.phases)
+
