@@ -148,11 +148,12 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
             to_hold = np.minimum(to_hold, np.where(idx < g, g - idx, np.where(idx >= r, idx - r + 1, 0)))
         fade = np.clip((to_hold - 1.0) / FREE_ARM_HOLD_FADE_FRAMES, 0.0, 1.0)
         look_at = look_at[fade[look_at] > 0.0]  # after the first pass, only where the arm was moved
-        frames_moved = [look_at]
+        wr = WRIST[side]
+        arm = arm_joints([side])
 
-        def mend(moves, ease: int, fade: np.ndarray, worst: np.ndarray) -> tuple[bool, bool]:
+        def mend(moves, ease: int, worst: np.ndarray) -> tuple[bool, np.ndarray]:
             """Move the hand by `moves`, each eased in and out over about `ease` frames, where the
-            arm's IK allows; (whether any stretch was mended, whether there was a move at all)."""
+            arm's IK allows; (whether any stretch was mended, the frames moved)."""
             delta = np.zeros((T, 3))
             for way, m in moves:
                 m = gaussian_filter1d(maximum_filter1d(m, ease), ease / 3.0)
@@ -160,11 +161,8 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
             delta *= fade[:, None]
             frames = np.flatnonzero(np.linalg.norm(delta, axis=1) > 1e-4)
             if not len(frames):
-                return False, False
-            frames_moved[0] = frames
-            wr = WRIST[side]
+                return False, frames
             cuts = np.flatnonzero(np.diff(frames) > 1) + 1
-            arm = arm_joints([side])
             fj, fG = _posed(frames)  # the wrists' targets: where they are, moved by delta
             target = {side: (fj[:, wr] + delta[frames], fG[:, wr])}
             changed = False
@@ -196,7 +194,7 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
                         pb[f] = sol
                         changed = True
                         break
-            return changed, True
+            return changed, frames
 
         for _ in range(FREE_ARM_PASSES):
             # (posed on the frames looked at only: row[frame] is a frame's row)
@@ -214,7 +212,6 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
             # that clears it there, eased in and out
             runs = np.flatnonzero(np.diff(np.concatenate([[0], need.astype(int), [0]])))
             moves = []  # (way (3,), size per frame (T,)) of each stretch
-            wr = WRIST[side]
             for a, b in zip(runs[::2], runs[1::2]):
                 ways, out = _ways_out(clip.root_orient[(a + b) // 2], side)
                 # (looked at on a few frames of the stretch, the move held between them)
@@ -236,13 +233,12 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
                 m = np.zeros(T)
                 m[a:b] = FREE_ARM_STEPS_M[np.minimum(first[:, w], K - 1)][np.searchsorted(look, idx[a:b], "right") - 1]
                 moves.append((ways[w], m))
-            changed = False
             for ease in FREE_ARM_EASES_FRAMES:  # a move refused as too quick is eased in more slowly
-                changed, moved_any = mend(moves, ease, fade, worst)
-                if changed or not moved_any:
+                changed, frames = mend(moves, ease, worst)
+                if changed or not len(frames):
                     break
             if not changed:  # every move was refused: looking again finds the same
                 break
-            look_at = frames_moved[0]
+            look_at = frames
     return Clip(clip.trans, clip.root_orient, pb, clip.pose_hand, clip.contacts, clip.objects, clip.phases)
 

@@ -1026,27 +1026,26 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     kw = dict(end_yaw_rad=end_yaw_rad, speed_mps=speed_mps, stride_m=stride_m, upper_body_hold=upper_body_hold,
               carry=carry, carry_mass_kg=carry_mass_kg, rng=rng, room_scale=room_scale)
 
-    def make(end_in_steps: float, flip: bool = False, behind: list | None = None, check: bool = True) -> Clip | None:
+    def make(end_in_steps: float, flip: bool = False, check: bool = True) -> tuple[Clip | None, bool]:
         if state is not None:
             rng.bit_generator.state = state
-        clip = _walk(body, start, path_xy, end_in_steps_rad=end_in_steps, flip=flip, behind=behind, **kw)
+        clip, behind = _walk(body, start, path_xy, end_in_steps_rad=end_in_steps, flip=flip, **kw)
         sink = float(start.trans[-1, 2] - clip.trans[:, 2].min())
         # Turning into the end facing within the last steps can leave a foot out of the legs'
         # reach (the pelvis had to sink to it).
-        return None if check and end_yaw_rad is not None and sink > MAX_WALK_SINK_OF_STATURE * body.height_m \
-            else clip
+        sunk = check and end_yaw_rad is not None and sink > MAX_WALK_SINK_OF_STATURE * body.height_m
+        return (None if sunk else clip), behind
 
-    behind = [False]
     end_in_steps = END_YAW_IN_STEPS_RAD
-    clip = make(end_in_steps, behind=behind)
+    clip, behind = make(end_in_steps)
     if clip is None:  # end with a turn on the spot instead
         end_in_steps = SAFE_END_YAW_IN_STEPS_RAD
-        clip = make(end_in_steps, behind=behind, check=False)
-    if behind[0]:
+        clip, behind = make(end_in_steps, check=False)
+    if behind:
         # Either way round is about as short at the start; the walk then curves one way or the
         # other: the way that turns less in one go (not most of a circle) is taken.
         after = None if rng is None else rng.bit_generator.state
-        other = make(end_in_steps, flip=True)
+        other, _ = make(end_in_steps, flip=True)
         if other is not None and \
                 _longest_turn(other.root_orient) < _longest_turn(clip.root_orient) - EITHER_WAY_GAIN_RAD:
             return other
@@ -1056,12 +1055,12 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
 
 
 def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stride_m, upper_body_hold, carry,
-          carry_mass_kg, rng, end_in_steps_rad: float, room_scale: float = 1.0, flip: bool = False,
-          behind: list | None = None) -> Clip:
-    """walk()'s walk; flip: a path starting within EITHER_WAY_RAD of straight behind is turned
-    into the long way round (the back steps' turn sets the way for the rest); behind[0] is set
-    True when the path starts so (a list, if given)."""
-    behind = [False] if behind is None else behind
+          carry_mass_kg, rng, end_in_steps_rad: float, room_scale: float = 1.0,
+          flip: bool = False) -> tuple[Clip, bool]:
+    """walk()'s walk, and whether its path starts within EITHER_WAY_RAD of straight behind;
+    flip: such a path is turned into the long way round (the back steps' turn sets the way for
+    the rest)."""
+    behind = False
     st = _start_state(body, start)
     gait = gait_params(body, speed_mps, stride_m, rng)
     sigma = PATH_SMOOTH_SIGMA_M * max(room_scale, MIN_SMOOTH_SCALE) * gait.scale
@@ -1073,7 +1072,7 @@ def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stri
     yaw_now = st.yaw
     if path.length < MIN_MOVE_M * gait.scale:
         steps = [] if end_yaw_rad is None else _turn_steps(body, gait, feet, yaw_now, end_yaw_rad)[0]
-        return _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg)
+        return _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg), behind
     off_facing = abs(float(wrap_angle(yaw_of_vector(direct) - yaw_now)))
     if dist < SHUFFLE_MAX_M * gait.scale and off_facing > SHUFFLE_MIN_ANGLE_RAD and path.length < 1.3 * dist + 0.1:
         target_yaw = yaw_now if end_yaw_rad is None else float(end_yaw_rad)
@@ -1083,7 +1082,7 @@ def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stri
         steps = _shuffle_steps(body, gait, feet, st.pelvis[:2], end_xy, yaw_now, yaw_now + in_steps, first)
         if abs(delta - in_steps) > MIN_TURN_RAD:
             steps = _join(steps, _turn_steps(body, gait, feet, yaw_now + in_steps, target_yaw)[0])
-        return _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg)
+        return _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg), behind
     # A path starting behind: a pair of back steps first, turning partly toward it (a person
     # who stands at a table steps back before turning away from it).
     steps: list[Footstep] = []
@@ -1093,7 +1092,7 @@ def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stri
     arc_side = None
     if abs(turn0) > RETREAT_MIN_RAD and path.length > RETREAT_MIN_PATH_M * gait.scale:
         if abs(turn0) > np.pi - EITHER_WAY_RAD:
-            behind[0] = True
+            behind = True
             if flip:
                 turn0 -= float(np.sign(turn0)) * 2.0 * np.pi
         back_turn = float(np.sign(turn0)) * RETREAT_TURN_RAD
@@ -1148,7 +1147,7 @@ def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stri
         yaw_now = final_yaw
         if end_turn is not None:
             steps = _join(steps, _turn_steps(body, gait, feet, final_yaw, end_turn)[0])
-    return _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg)
+    return _finish(body, st, steps, gait, upper_body_hold, carry, carry_mass_kg), behind
 
 
 def turn_in_place(body: BodyModel, start: Clip, target_yaw_rad: float, *, upper_body_hold: bool = False,

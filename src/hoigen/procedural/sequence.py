@@ -12,7 +12,7 @@ import trimesh
 
 from hoigen.body.skeleton import BodyModel
 from hoigen.clip import Clip, concat
-from hoigen.conventions import FPS, REFERENCE_HEIGHT_M, facing_vector
+from hoigen.conventions import FPS, REFERENCE_HEIGHT_M, facing_vector, yaw_of_vector
 from hoigen.errors import NoGraspError
 from hoigen.geometry.rotations import (
     heading_yaw_from_root,
@@ -203,20 +203,17 @@ def without_cusps(here: np.ndarray, waypoints, end_xy: np.ndarray,
     time, the sharpest first; None when none is left."""
     if waypoints is None:
         return None
-    pts = [np.asarray(p, float) for p in np.asarray(waypoints, float)]
-    while pts:
-        poly = [np.asarray(here, float)] + pts + [np.asarray(end_xy, float)]
-        turn = []
-        for a, b, c in zip(poly, poly[1:], poly[2:]):
-            u, v = b - a, c - b
-            nu, nv = np.linalg.norm(u), np.linalg.norm(v)
-            turn.append(0.0 if nu < 1e-9 or nv < 1e-9 else
-                        float(np.arccos(np.clip(u @ v / (nu * nv), -1.0, 1.0))))
+    pts = np.asarray(waypoints, float).reshape(-1, 2)
+    while len(pts):
+        seg = np.diff(np.vstack([here, pts, end_xy]), axis=0)
+        turn = np.abs(wrap_angle(np.diff(yaw_of_vector(seg))))  # at each waypoint
+        short = np.linalg.norm(seg, axis=1) < 1e-9
+        turn[short[:-1] | short[1:]] = 0.0  # (no heading where two points coincide)
         k = int(np.argmax(turn))
         if turn[k] <= max_turn_rad:
             break
-        del pts[k]
-    return np.array(pts) if pts else None
+        pts = np.delete(pts, k, axis=0)
+    return pts if len(pts) else None
 
 
 # --- the three parts of one step: grasp choice, navigation, interaction --------------------------
