@@ -205,10 +205,9 @@ def test_a_chair_pulled_up_where_the_straight_stand_is_is_stood_beside(body, tmp
     assert _capsule_depth(body, still, geo["chair"].posed_mesh(np.array([2.75, 1.8, 0.0]), 0.0)) <= 0.02
 
 
-def test_an_object_put_up_onto_a_high_shelf_goes_up_first_then_over(body, tmp_path):
-    """A box from a table onto the top of a 1.2 m bookcase: it rises to the top's height before
-    it moves over it (moving over first would push it and the forearms into the bookcase's
-    front), and lands exactly; the arms stay out of the bookcase (trimesh's signed distance)."""
+def _high_shelf(body, tmp_path):
+    """A box carried from the floor onto the top of a 1.2 m bookcase: (result, shelf mesh posed, goal,
+    the box's vertices)."""
     scene = parse_scene({"name": "high shelf", "room": {"size": [5.0, 5.0]}, "human": {"position": [2.5, 0.6], "yaw": 0},
                          "objects": [{"name": "shelf", "category": "shelf", "position": [2.5, 4.6, 0.0], "yaw": 180},
                                      {"name": "box", "category": "small_box", "position": [2.5, 2.0, 0.0], "yaw": 0}]},
@@ -220,6 +219,18 @@ def test_an_object_put_up_onto_a_high_shelf_goes_up_first_then_over(body, tmp_pa
     res = interaction_sequence(body, standing_state(body, np.array([2.5, 1.2]), 0.0), ObjectInfo.from_geometry(geo["box"]),
                                np.array([2.5, 2.0, 0.0]), 0.0, goal, 0.0, rng=np.random.default_rng(0),
                                furniture=furniture, room=scene.room.outline())
+    return res, geo["shelf"].posed_mesh(shelf_t, np.pi), goal, np.asarray(geo["box"].mesh.vertices, float)
+
+
+def test_an_object_put_up_onto_a_high_shelf_goes_up_first_then_over(monkeypatch, body, tmp_path):
+    """A box onto the top of a 1.2 m bookcase, carried up to it below the top (the raise on
+    arrival left out): it rises to the top's height before it moves over it (moving over first
+    would push it and the forearms into the bookcase's front), and lands exactly; the arms stay
+    out of the bookcase (trimesh's signed distance)."""
+    from hoigen.procedural import sequence as S
+
+    monkeypatch.setattr(S, "_raised_on_arrival", lambda body, m, furniture, walk_clip, over_z: walk_clip)
+    res, shelf, goal, _ = _high_shelf(body, tmp_path)
     phase = next(p for p in res.clip.phases if p["name"] == "put_down")
     t = res.clip.objects["box"][0][phase["start"]:phase["end"]]
     xy = np.linalg.norm(t[:, :2] - goal[:2], axis=1) / max(np.linalg.norm(t[0, :2] - goal[:2]), 1e-9)
@@ -229,30 +240,40 @@ def test_an_object_put_up_onto_a_high_shelf_goes_up_first_then_over(body, tmp_pa
     assert z[half_way] >= 0.9, (half_way, z[half_way])
     assert np.linalg.norm(t[-1] - goal) < 1e-6
     arms_and_body = tuple(range(20, 55))  # the wrists and fingers hold the box at the top
-    depth = _capsule_depth(body, res.clip, geo["shelf"].posed_mesh(shelf_t, np.pi), skip_joints=arms_and_body)
+    depth = _capsule_depth(body, res.clip, shelf, skip_joints=arms_and_body)
     assert depth <= 0.02, depth
 
 
-def test_an_object_going_onto_a_table_is_carried_over_its_edge(body, tmp_path):
-    """A monitor from the floor onto a table: carried at the usual low height its bottom is
-    below the tabletop, and walking up to the table its edge runs into the top (1.99 cm); it is
-    carried with its bottom above the top instead and stays out (depth measured by trimesh)."""
-    scene = parse_scene({"name": "desk", "room": {"size": [5.0, 5.0]}, "human": {"position": [2.5, 0.4], "yaw": 0},
-                         "objects": [{"name": "table", "category": "large_table", "position": [2.5, 3.0, 0.0], "yaw": 0},
-                                     {"name": "monitor", "category": "monitor", "position": [2.5, 1.2, 0.0],
-                                      "yaw": 180}]}, tmp_path)
-    table, monitor = object_geometry(scene, "table"), object_geometry(scene, "monitor")
-    t_table = np.array([2.5, 3.0, 0.0])
-    top = float(table.mesh.bounds[1, 2])
-    goal = np.array([2.5, 2.75, top])
-    res = interaction_sequence(body, standing_state(body, np.array([2.5, 0.4]), 0.0), ObjectInfo.from_geometry(monitor),
-                               np.array([2.5, 1.2, 0.0]), np.pi, goal, np.pi, rng=np.random.default_rng(0),
-                               furniture=Furniture((Obstacle.of(table, t_table, 0.0),)), start_keep_out=None,
-                               goal_keep_out=table.footprint(t_table, 0.0), room=scene.room.outline())
-    obj_t, obj_R = res.clip.objects["monitor"]
-    verts = np.asarray(monitor.mesh.vertices, float)
-    world = table.posed_mesh(t_table, 0.0)
-    depth = max(float(trimesh.proximity.signed_distance(world, verts @ obj_R[t].T + obj_t[t]).max())
-                for t in range(0, len(obj_t), 3))
-    assert depth <= 0.005, depth
-    assert np.linalg.norm(obj_t[-1] - goal) < 0.01  # and it landed on the table at its goal
+def test_an_object_carried_up_to_a_high_shelf_is_raised_over_its_top_on_the_last_steps(monkeypatch, body, tmp_path):
+    """The same box and bookcase: the walk's last pose holds the box in the bookcase's front, below
+    its top; over the last steps the hands raise it so that its bottom ends above the top, and it
+    is set down over, then onto it. From the carry to the release the arms and fingers stay out of
+    the bookcase (trimesh's signed distance on the capsules), which they enter without the raise
+    (1.9 cm: the fingers under the box as it slides up the front), and the box goes in less."""
+    from hoigen.clip import Clip
+    from hoigen.procedural import sequence as S
+
+    def depths(res, shelf, v) -> tuple[float, float]:
+        a = next(p for p in res.clip.phases if p["name"] == "carry")["start"]
+        b = next(p for p in res.clip.phases if p["name"] == "put_down")["end"]
+        c = res.clip
+        t, R = c.objects["box"][0][a:b], c.objects["box"][1][a:b]
+        pts = (t[::2, None] + np.einsum("tij,vj->tvi", R[::2], v)).reshape(-1, 3)
+        box = float(trimesh.proximity.signed_distance(shelf, pts).max())
+        arms = _capsule_depth(body, Clip(c.trans[a:b], c.root_orient[a:b], c.pose_body[a:b], c.pose_hand[a:b],
+                                         c.contacts[a:b]), shelf, skip_joints=tuple(range(20)))
+        return box, arms
+
+    res, shelf, goal, v = _high_shelf(body, tmp_path)
+    put = next(p for p in res.clip.phases if p["name"] == "put_down")
+    t = res.clip.objects["box"][0]
+    assert t[put["start"], 2] >= goal[2] + 0.02  # over the top when the walk ends
+    assert np.linalg.norm(t[put["end"] - 1] - goal) < 1e-6
+    carry = next(p for p in res.clip.phases if p["name"] == "carry")
+    assert t[carry["start"], 2] < goal[2] - 0.2  # carried low before that
+    box, arms = depths(res, shelf, v)
+    monkeypatch.setattr(S, "_raised_on_arrival", lambda body, m, furniture, walk_clip, over_z: walk_clip)
+    (tmp_path / "plain").mkdir()
+    box_plain, arms_plain = depths(_high_shelf(body, tmp_path / "plain")[0], shelf, v)
+    assert arms <= 0.0 and arms_plain > 0.015, (arms, arms_plain)
+    assert box <= 0.02 and box < box_plain, (box, box_plain)

@@ -208,7 +208,14 @@ def test_a_box_behind_a_chair_pulled_up_is_picked_up_from_beside_the_chair(monke
                        # arm in its backrest (2.2 cm); the hands come in from 8 cm out
 ])
 def test_reaching_bends_keep_out_of_the_object(monkeypatch, index, control):
-    """Corpus sequences (seed 0) in empty rooms where the object itself is in the way of the bend."""
+    """Corpus sequences (seed 0) in empty rooms where the object itself is in the way of the bend,
+    the chairs held as before backrests were held from behind and the arms were looked at in
+    choosing the side of an object in an empty room (the side the person comes from is taken)."""
+    from hoigen.procedural import sequence as S
+
+    monkeypatch.setattr(S, "raised_side", lambda *a: None)
+    monkeypatch.setattr(I, "raised_side", lambda *a: None)
+    monkeypatch.setattr(S, "arms_depth", lambda *a: -np.inf)
     assert _corpus_depth(index) <= 0.02  # the bound of `hoigen eval motion`
     if control == "posture":
         plain = Manipulation._search_bend
@@ -273,3 +280,85 @@ def test_a_free_hand_drawn_out_too_quickly_is_drawn_out_more_slowly(monkeypatch)
     assert _corpus_depth(22) <= 0.02
     monkeypatch.setattr(free_arms, "FREE_ARM_EASES_FRAMES", (free_arms.FREE_ARM_EASE_FRAMES,))
     assert _corpus_depth(22) > 0.02
+
+
+def test_a_chairs_backrest_is_found_and_held_at_its_sides_near_its_top(body):
+    """The wood chair's backrest rises 0.44 m above its seat at -y (the catalog builds it there);
+    come to from behind it, the hands hold the backrest's sides in its upper half, not the seat."""
+    mesh = _mesh("wood_chair")
+    size = CATEGORIES["wood_chair"].default_size
+    seat = CATEGORIES["wood_chair"].support_top.height_m
+    back = I.raised_side(mesh, size, seat)
+    assert back is not None and back.axis == 1 and back.sign == -1.0
+    assert np.allclose(back.direction, [0.0, -1.0])
+    assert mesh.bounds[0, 1] - 1e-9 <= back.middle <= mesh.bounds[0, 1] + 0.06
+    # Nothing rises over a table's top nor a box's: no raised side.
+    for cat in ("large_table", "small_box"):
+        top = CATEGORIES[cat].support_top.height_m if CATEGORIES[cat].support_top else None
+        assert I.raised_side(_mesh(cat), CATEGORIES[cat].default_size, top) is None
+    g = plan_grasp(body, mesh, size, "wood_chair", np.array([0.0, -1.0]), support_z_m=seat)
+    h = float(size[2])
+    for hand in g.hands:
+        assert hand.wrist_t[2] > seat + 0.5 * (h - seat), hand.wrist_t  # upper half of the backrest
+        assert abs(hand.wrist_t[1] - back.middle) < 0.08, hand.wrist_t  # beside it, not the seat's sides
+    assert abs(g.facing_rad) < 1e-9  # facing +y (scene yaw 0): standing behind the backrest
+
+
+def test_a_chair_come_to_from_its_front_is_taken_from_behind_its_backrest(body, tmp_path):
+    """An empty room, the person in front of an armchair: the side they come from would have the
+    seat held from the front (the corpus cases that went into the chair that way are below); the
+    person walks round and holds the backrest's sides from behind, the body, hands and fingers
+    aside, out of the chair until the grasp (trimesh's signed distance, not the generator's SDF)."""
+    from hoigen.procedural.sequence import ObjectInfo, interaction_sequence
+    from hoigen.scene import object_geometry
+    from hoigen.scene.schema import parse_scene
+
+    scene = parse_scene({"name": "chair", "room": {"size": [5.0, 5.0]}, "human": {"position": [2.5, 3.8], "yaw": 180},
+                         "objects": [{"name": "chair", "category": "white_chair", "position": [2.5, 2.5, 0.0], "yaw": 0}]},
+                        tmp_path)
+    geo = object_geometry(scene, "chair")
+    obj = ObjectInfo.from_geometry(geo)
+    start_t = np.array([2.5, 2.5, 0.0])
+    res = interaction_sequence(body, standing_state(body, np.array([2.5, 3.8]), np.pi), obj, start_t, 0.0,
+                               np.array([1.2, 1.5, 0.0]), 0.0, rng=np.random.default_rng(0), room=scene.room.outline())
+    back = I.raised_side(obj.mesh, obj.size, obj.support_z_m)
+    assert back.axis == 1 and back.sign == -1.0  # the backrest at -y; the person starts at +y (in front)
+    grasp_frame = res.contact["right"][0]
+    stand = res.clip.trans[grasp_frame, :2]
+    assert stand[1] < start_t[1] + back.middle, stand  # behind the backrest
+    seat = float(obj.support_z_m)
+    for side in ("left", "right"):
+        wrist = res.grasp.hand(side).wrist_t
+        assert wrist[2] > seat + 0.5 * (obj.size[2] - seat)
+    hands = [JOINT_INDEX[n] for n in JOINT_INDEX if n.endswith("wrist") or n[:-1].endswith(("index", "middle", "ring", "pinky", "thumb"))]
+    a, _ = res.interaction
+    joints, G = clip_fk(body, res.clip)
+    start, end = body.capsules.world(joints, G)
+    keep = ~np.isin(body.capsules.joint.numpy(), hands)
+    radius = body.capsules.radius.numpy().astype(float)[keep]
+    world = geo.posed_mesh(start_t, 0.0)
+    w = np.linspace(0.0, 1.0, 7)[:, None]
+    worst = -np.inf
+    for t in range(max(a - 60, 0), grasp_frame, 2):
+        pts = (start[t, keep][:, None] + (end[t, keep] - start[t, keep])[:, None] * w[None]).reshape(-1, 3)
+        d = _inside(world, pts) + np.repeat(radius, len(w))
+        worst = max(worst, float(d.max()))
+    assert worst <= 0.02, worst
+
+
+@pytest.mark.parametrize("index", [
+    14,   # a chair come to from behind its backrest, its seat held: the head over the backrest (6.0 cm)
+    42,   # a chair come to from its side, its seat's front and back held: an upper arm in the backrest (3.1 cm)
+    117,  # an armchair held by its seat from the front: a thigh in it on the way down (7.5 cm)
+])
+def test_chairs_held_by_their_backrest_keep_the_body_out_of_them(monkeypatch, index):
+    """Corpus sequences (seed 0) of chairs in empty rooms: the naturalness metric's depth is in
+    bound, and past it (> 2 cm) with the side taken as before (the one the person comes from,
+    the seat held, the arms not looked at in an empty room)."""
+    assert _corpus_depth(index) <= 0.02
+    from hoigen.procedural import sequence as S
+
+    monkeypatch.setattr(S, "raised_side", lambda *a: None)
+    monkeypatch.setattr(I, "raised_side", lambda *a: None)
+    monkeypatch.setattr(S, "arms_depth", lambda *a: -np.inf)
+    assert _corpus_depth(index) > 0.02

@@ -78,6 +78,12 @@ GRASP_INSET_OF_DEPTH = 0.3
 BELOW_TOP_OF_HEIGHT = 0.25
 BELOW_TOP_RANGE_M = (0.06, 0.15)
 BELOW_TOP_M = 0.02  # objects with a top (tables, chairs): hands just below it, on the edge
+# A part rising this far above an object's own top (a chair's backrest) whose upper vertices (the
+# top RAISED_PART_TOP_SHARE of its rise: not armrests) lie on average this far (fraction of the
+# depth) toward the person from the centre is held at its sides near its top instead of the top's edge.
+RAISED_PART_ABOVE_TOP_M = 0.1
+RAISED_PART_TOP_SHARE = 0.3
+RAISED_PART_NEAR_OF_DEPTH = 0.15
 MIN_FACE_ALIGNMENT = np.cos(np.radians(35.0))  # a hit face's normal vs. the grasp axis
 TOP_GRASP_SPREAD_M = 0.4  # hands this far apart on the top of a flat thing
 # One-handed pole grasp: the palm faces the pole from the side, turned this far from the body's
@@ -219,6 +225,9 @@ RETRACT_S = 0.4
 # A release whose arms or hands go into the object or the furniture on the way off is done
 # again with the hands leaving along the surface normals this far (Manipulation._release).
 RELEASE_FAR_OFFSET_M = 0.20
+# ... or, where leaving along the normals meets something close beside the object (a bin set down
+# against a sideboard), with the hands coming this far off it and rising RELEASE_OFFSET_M.
+RELEASE_UP_NORMAL_M = 0.015
 STAND_UP_S = (0.6, 0.5)
 
 
@@ -682,6 +691,42 @@ class RuleGraspProvider:
                           finger_pitch_deg=request.finger_pitch_deg, sdf=request.sdf)
 
 
+class RaisedSide(NamedTuple):
+    """Where a part rising above an object's own top stands (a chair's backrest): off the centre
+    along object-frame `axis` (0 x, 1 y) on the `sign` side, its top spanning `middle` +- its
+    half thickness along that axis."""
+
+    axis: int
+    sign: float
+    middle: float
+
+    @property
+    def direction(self) -> np.ndarray:
+        """(2,) object-frame unit vector from the centre toward the part."""
+        d = np.zeros(2)
+        d[self.axis] = self.sign
+        return d
+
+
+def raised_side(mesh: trimesh.Trimesh, size, support_z: float | None) -> RaisedSide | None:
+    """The side of an object's raised part (a backrest rising RAISED_PART_ABOVE_TOP_M or more over
+    the seat at `support_z`): the top RAISED_PART_TOP_SHARE of its rise (not armrests) lying off
+    the centre by RAISED_PART_NEAR_OF_DEPTH of the depth along one axis. None if there is none."""
+    h = float(size[2])
+    if support_z is None or not support_z < 0.97 * h or h - support_z < RAISED_PART_ABOVE_TOP_M:
+        return None
+    v = np.asarray(mesh.vertices, float)
+    v = v[v[:, 2] > h - RAISED_PART_TOP_SHARE * (h - support_z)]
+    if not len(v):
+        return None
+    mean = v[:, :2].mean(axis=0)
+    off = np.abs(mean) / np.maximum(np.asarray(size[:2], float), 1e-9)
+    axis = int(np.argmax(off))
+    if off[axis] <= RAISED_PART_NEAR_OF_DEPTH:
+        return None
+    return RaisedSide(axis, float(np.sign(mean[axis])), 0.5 * float(v[:, axis].min() + v[:, axis].max()))
+
+
 def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_frac, pitch_deg, sdf) -> Grasp:
     h = float(size[2])
     span_max = MAX_TWO_HAND_SPAN_OF_STATURE * body.height_m
@@ -701,6 +746,7 @@ def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_f
     # Something stands above the object's own top (a chair's backrest above its seat): the upper
     # body may meet it (an open bin's near wall, between the hands and the body, does not count).
     raised_part = support_z is not None and support_z < 0.97 * h
+    back = raised_side(mesh, size, support_z)
     short = None  # the first placement whose fingers stop short of the object
     tries_after_short = 0
     for too_wide, _, a, sgn in options:
@@ -712,11 +758,19 @@ def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_f
         inset = min(inset, depth / 2)
         near = sgn * depth / 2
         b_list = [near - sgn * inset, near - sgn * inset * 0.5, near - sgn * min(1.8 * inset, depth / 2), 0.0]
+        z_side = z_list
+        if back is not None and back.axis == b and back.sign == sgn:
+            # The raised part stands on the near side (a chair come to from behind its backrest):
+            # the hands hold its sides near its top, the body upright behind it, rather than
+            # reaching round it for the seat with the head over it.
+            z_side = [z_box if height_frac is None else max(float(height_frac) * h, support_z + 0.5 * (h - support_z)),
+                      h - BELOW_TOP_M] + z_list
+            b_list = [back.middle] + b_list
         facing2 = np.zeros(2)
         facing2[b] = -sgn  # the body faces the object
         facing3 = np.array([facing2[0], facing2[1], 0.0])
         left2 = np.array([-facing2[1], facing2[0]])
-        for z in z_list:
+        for z in z_side:
             if not 0.01 < z < h:
                 continue
             bend = _bend_for_height(body, object_z + z)
@@ -1551,7 +1605,7 @@ class Manipulation:
             n_leg = next(p["end"] for p in clip.phases if p["name"] == "release")
             leg = depths[frames < n_leg - 1].max(initial=-np.inf) > CLEARANCE_MARGIN_M
             up = depths[frames >= n_leg - 1].max(initial=-np.inf) > CLEARANCE_MARGIN_M
-            return (["far", "far+back", "back", "keep"] if up else ["far"]) if leg else ["back", "keep"]
+            return (["far", "up", "far+back", "back", "keep"] if up else ["far", "up"]) if leg else ["back", "keep"]
 
         return self._clearest(lambda way: self._release(start, way, legs), ("leave",), slice(0, 2), then)
 
@@ -1559,15 +1613,20 @@ class Manipulation:
         """release() one way: "leave" (the wrists leave along the surface normals by
         RELEASE_OFFSET_M as the fingers open), "far" (they leave to RELEASE_FAR_OFFSET_M, at the
         same speed, before drawing back: drawing back does not then cut across the object's side),
-        "back" (the arms relax by way of the hands drawn back to the body, _relax_back, rather
-        than across a table's corner), "far+back", or "keep" (the hands are drawn back to the
-        body and held there: hanging at rest, they would be in the furniture in front)."""
+        "up" (they come RELEASE_UP_NORMAL_M off the surfaces and rise RELEASE_OFFSET_M: something
+        stands close beside the object), "back" (the arms relax by way of the hands drawn back to
+        the body, _relax_back, rather than across a table's corner), "far+back", or "keep" (the
+        hands are drawn back to the body and held there: hanging at rest, they would be in the
+        furniture in front)."""
         body = self.body
         s0 = start.frame(-1)
         stance = self.stance or Stance.of(body, s0)
         tg = self.grasp.wrists_world(self.obj_t, self.obj_R)
         off = RELEASE_FAR_OFFSET_M if "far" in way else RELEASE_OFFSET_M
         no = _frames(RELEASE_S * off / RELEASE_OFFSET_M, self.speed)  # as fast either way
+        rise = RELEASE_OFFSET_M + 0.02 if way == "up" else 0.02
+        if way == "up":
+            off = RELEASE_UP_NORMAL_M
         nu = _frames(STAND_UP_S[0] + STAND_UP_S[1] * self.bend, self.speed)
         T = no + nu + 1
         hand0 = s0.pose_hand[0]
@@ -1593,7 +1652,7 @@ class Manipulation:
         shoulder_fwd = float(np.interp(self.bend, BEND_CANDIDATES, reach_table(body, self.posture).forward))
         away = {}
         for sd, (p, R) in tg.items():
-            p1 = p + (self.obj_R @ self.grasp.hand(sd).normal) * off + np.array([0.0, 0.0, 0.02])
+            p1 = p + (self.obj_R @ self.grasp.hand(sd).normal) * off + np.array([0.0, 0.0, rise])
             ahead = float((p1 - stance.trans) @ fwd)
             p2 = p1 - fwd * max(0.0, ahead - shoulder_fwd - RETRACT_FORWARD_OF_STATURE * body.height_m)
             away[sd] = (p[None] + (p1 - p)[None] * u1[:, None] + (p2 - p1)[None] * u2[:, None],
@@ -1603,12 +1662,12 @@ class Manipulation:
         hands = np.concatenate([hands, np.repeat(hands[-1:], T - len(hands), 0)])
         bend_t = np.concatenate([np.full(n_ik, self.bend), self.bend * (1.0 - u3[1:])])
         tr, ro, pb = bent_body(body, stance, bend_t, posture=self.posture)
-        if off not in legs:  # the hands' way off is the same whichever way the arms then relax
+        if (off, rise) not in legs:  # the hands' way off is the same whichever way the arms then relax
             init = _splice(pb[:n_ik], np.broadcast_to(s0.pose_body[0], (n_ik, 63)), self.arm_ids)
             # (re-solving an arm that flips on the far way is not worth it: that way is dropped)
-            legs[off] = solve_arms(body, tr[:n_ik], ro[:n_ik], init, hands[:n_ik], away,
-                                   resolve_jumps=off == RELEASE_OFFSET_M)[0]
-        sol = legs[off].copy()
+            legs[off, rise] = solve_arms(body, tr[:n_ik], ro[:n_ik], init, hands[:n_ik], away,
+                                         resolve_jumps=off != RELEASE_FAR_OFFSET_M)[0]
+        sol = legs[off, rise].copy()
         pb[:n_ik] = sol
         arms = _slerp_pose(sol[-1], self.arm_rest, u3, self.arm_ids)
         pb[n_ik - 1:] = _splice(pb[n_ik - 1:], arms, self.arm_ids)

@@ -12,8 +12,9 @@ import trimesh
 
 from hoigen.body.skeleton import BodyModel
 from hoigen.clip import Clip, concat
-from hoigen.conventions import FPS, REFERENCE_HEIGHT_M, facing_vector, yaw_of_vector
+from hoigen.conventions import FPS, REFERENCE_HEIGHT_M, WRIST, facing_vector, yaw_of_vector
 from hoigen.errors import NoGraspError
+from hoigen.geometry.interpolation import minimum_jerk
 from hoigen.geometry.rotations import (
     heading_yaw_from_root,
     rot_z,
@@ -27,14 +28,18 @@ from hoigen.procedural.free_arms import keep_free_arms_out
 from hoigen.procedural.interaction import (
     BODY_RADIUS_OF_STATURE,
     DEFAULT_POSTURE,
+    REACH_OK_M,
     Manipulation,
     Stand,
     arms_depth,
     choose_posture,
+    raised_side,
+    solve_arms,
     stand_depths,
     stand_for_grasp,
 )
 from hoigen.procedural.locomotion import walk
+from hoigen.procedural.posture import clip_fk
 from hoigen.scene.mesh import MeshSDF
 
 # Carrying is slower than walking free.
@@ -69,6 +74,9 @@ ROOM_SCALE_TRIES = (1.0, 0.5, 0.25, 0.0)
 # off the floor), is tried again with the object carried at least CARRY_OVER_TOP_M above that top.
 CARRY_OVER_TOP_M = 0.03
 MIN_SUPPORT_TOP_M = 0.05
+# A carrying walk that ends with the object inside the furniture it goes onto raises it over the
+# top during its last steps, over one of these spans (seconds: _raised_on_arrival).
+RAISE_ON_ARRIVAL_S = (1.0, 1.5, 2.0)
 # A carry waypoint where the pelvis path would turn further than this is left out (without_cusps).
 CARRY_CUSP_TURN_RAD = np.radians(100.0)
 DETOUR_COST_M_PER_S = 0.02  # a walk into furniture: each second longer counts as this much deeper
@@ -368,7 +376,6 @@ def walk_depths(body: BodyModel, furniture: Furniture | None, clip: Clip, skip_h
     if not furniture:
         return np.full(len(sub.trans), -np.inf)
     from hoigen.procedural.clearance import body_depth
-    from hoigen.procedural.posture import clip_fk
 
     joints, G = clip_fk(body, sub)
     return body_depth(body, furniture, joints, G, skip_hands=skip_hands)
@@ -513,6 +520,8 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
         if other[0] < best[0]:
             best, m = other, high
     _, lift, carry_walk = best
+    if goal_t[2] > MIN_SUPPORT_TOP_M and furniture:
+        carry_walk = _raised_on_arrival(body, m, furniture, carry_walk, float(goal_t[2]) + CARRY_OVER_TOP_M)
     carry = m.carry(carry_walk)
     m.posture = end.posture
     put = m.put_down(carry, goal_t, rot_z(float(goal_yaw)))
@@ -531,6 +540,44 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     spans = [(0, g, furniture_with(furniture, obj, start_t, start_yaw)), (g, r, furniture),
              (r, clip.num_frames, furniture_with(furniture, obj, goal_t, goal_yaw))]
     return replace(inter, clip=keep_free_arms_out(body, clip, spans, inter.contact))
+
+
+def _raised_on_arrival(body: BodyModel, m: Manipulation, furniture: Furniture, walk_clip: Clip, over_z: float) -> Clip:
+    """A carrying walk whose object ends inside the furniture it goes onto (a box carried below a
+    sideboard's top, walked up to it: its far side and the fingers beside it in the sideboard's
+    front) with the hands raised over its last steps so that the object's bottom ends at `over_z`
+    (above that top), as people lift a box onto a shelf while they step up to it: the raise of
+    RAISE_ON_ARRIVAL_S that keeps the body and the object out best, if it does better than none
+    and the arms reach. walk_clip: the walk made with the upper body holding; frames unchanged."""
+    depths = _carry_depths(body, m, furniture, walk_clip)
+    if float(depths[-1]) <= CLEARANCE_MARGIN_M:
+        return walk_clip
+    obj_t, _ = m.attached_object(walk_clip.frame(-1))
+    rise = over_z - float(obj_t[0, 2])
+    if rise <= 0.0:
+        return walk_clip
+    best, best_depth = walk_clip, float(depths.max())
+    T = walk_clip.num_frames
+    for seconds in RAISE_ON_ARRIVAL_S:
+        n = min(T - 1, int(round(seconds * FPS)))
+        if n < 2:
+            continue
+        tr, ro = walk_clip.trans[T - n:], walk_clip.root_orient[T - n:]
+        pb, ph = walk_clip.pose_body[T - n:], walk_clip.pose_hand[T - n:]
+        joints, G = clip_fk(body, Clip(tr, ro, pb, ph, walk_clip.contacts[T - n:]))
+        up = minimum_jerk(np.linspace(0.0, 1.0, n)) * rise
+        targets = {sd: (joints[:, WRIST[sd]] + up[:, None] * np.array([0.0, 0.0, 1.0]), G[:, WRIST[sd]])
+                   for sd in m.grasp.sides}
+        sol, err = solve_arms(body, tr, ro, pb, ph, targets)
+        if float(err.max()) >= REACH_OK_M:
+            continue
+        pose_body = walk_clip.pose_body.copy()
+        pose_body[T - n:] = sol
+        raised = replace(walk_clip, pose_body=pose_body)
+        d = float(_carry_depths(body, m, furniture, raised).max())
+        if d < best_depth - 1e-4:
+            best, best_depth = raised, d
+    return best
 
 
 def _carry_walk(body: BodyModel, m: Manipulation, start: Clip, carry_path, route, end_xy, end_yaw, keep_out,
@@ -674,9 +721,13 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
     # The furniture plus the object itself, at the pick-up and at the goal (the same for every side).
     around0 = furniture_with(furniture, obj, start_t, start_yaw)
     around1 = furniture_with(furniture, obj, goal_t, goal_yaw)
-    for k in range(4):
-        c, s_ = np.cos(k * np.pi / 2), np.sin(k * np.pi / 2)
-        t = np.array([c * toward[0] - s_ * toward[1], s_ * toward[0] + c * toward[1]])
+    turned = [np.array([np.cos(k * np.pi / 2) * toward[0] - np.sin(k * np.pi / 2) * toward[1],
+                        np.sin(k * np.pi / 2) * toward[0] + np.cos(k * np.pi / 2) * toward[1]]) for k in range(4)]
+    back = raised_side(obj.mesh, obj.size, obj.support_z_m)
+    if back is not None:  # a chair is held by its backrest from behind it first (if that side is clear)
+        first = int(np.argmax([t @ back.direction for t in turned]))
+        turned = [turned[first]] + turned[:first] + turned[first + 1:]
+    for t in turned:
         request = GraspRequest(obj.mesh, obj.size, obj.category, t, object_z_m=float(start_t[2]),
                                support_z_m=obj.support_z_m, style=variation.style, side=variation.side,
                                height_frac=variation.height_frac, finger_pitch_deg=variation.finger_pitch_deg,
@@ -690,7 +741,15 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
             posture = _posture_for(body, g, obj, float(start_t[2]), rng)
         st0 = stand_for_grasp(g, body, start_t, start_yaw, start_keep_out, around0, posture, swing)
         if start_keep_out is None and goal_keep_out is None and room is None and not furniture:
-            return g, st0
+            # Nothing around but the object itself: the side is ruled out only by arms that would
+            # pass through it (a chair's seat held from its side, an arm through the backrest).
+            arms = arms_depth(body, g, st0, around0, start_t, start_yaw)
+            if arms <= ARM_CLEARANCE_M:
+                return g, st0
+            key = (round(-(arms - ARM_CLEARANCE_M) * 10.0, 6), 0.0)
+            if key > best_score:
+                best, best_score = (g, st0), key
+            continue
         st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, around1, posture, swing)
         # With the furniture known in 3D its stand depths decide; the flat keep-out only without it.
         k0, k1 = (None, None) if furniture is not None else (start_keep_out, goal_keep_out)
