@@ -362,3 +362,28 @@ def test_chairs_held_by_their_backrest_keep_the_body_out_of_them(monkeypatch, in
     monkeypatch.setattr(I, "raised_side", lambda *a: None)
     monkeypatch.setattr(S, "arms_depth", lambda *a: -np.inf)
     assert _corpus_depth(index) > 0.02
+
+
+def test_a_pedestal_side_table_is_held_by_its_tops_rim_not_its_column(monkeypatch):
+    """Corpus seq 10 of seed 0: a round side table on a central column (fingers pitched 11 degrees
+    down, the seq's grasp variation), held by the column 12 cm apart under the top (the forearms then rise through the top: 4.6 cm as it is let go); held by
+    the top's rim instead. Checked with trimesh: nothing of the table straight above either hand."""
+    body = default_body(height_m=1.6219, shoulder_width=0.3665, leg_ratio=0.5209, arm_ratio=0.2997, hand_scale=1.0181)
+    size = np.array([0.5884, 0.5135, 0.4366])
+    mesh = _mesh("small_table", size)
+    top = float(mesh.bounds[1, 2])
+    toward = np.array([0.63, -0.77])
+
+    def under_top(g) -> bool:
+        for h in g.hands:
+            up = h.wrist_t[None] + np.linspace(0.03, 0.3, 10)[:, None] * np.array([0.0, 0.0, 1.0])
+            if (_inside(mesh, up) > 0.0).any():
+                return True
+        return False
+
+    g = plan_grasp(body, mesh, size, "small_table", toward, support_z_m=top, finger_pitch_deg=10.686)
+    assert not under_top(g)
+    assert min(abs(h.wrist_t[0]) for h in g.hands) > 0.2  # out at the rim, not at the column
+    monkeypatch.setattr(I, "UNDER_TOP_PROBE_M", 5.0)  # the probe far out of the table: the check off
+    naive = plan_grasp(body, mesh, size, "small_table", toward, support_z_m=top, finger_pitch_deg=10.686)
+    assert under_top(naive) and max(abs(h.wrist_t[0]) for h in naive.hands) < 0.1

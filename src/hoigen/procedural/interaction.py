@@ -85,6 +85,9 @@ RAISED_PART_ABOVE_TOP_M = 0.1
 RAISED_PART_TOP_SHARE = 0.3
 RAISED_PART_NEAR_OF_DEPTH = 0.15
 MIN_FACE_ALIGNMENT = np.cos(np.radians(35.0))  # a hit face's normal vs. the grasp axis
+# A table's hand place is under its top when a line straight up from this far out of the face
+# there meets the table (a pedestal table's column, a leg or an apron under the top's edge).
+UNDER_TOP_PROBE_M = 0.01
 TOP_GRASP_SPREAD_M = 0.4  # hands this far apart on the top of a flat thing
 # One-handed pole grasp: the palm faces the pole from the side, turned this far from the body's
 # forward direction toward the midline (a hammer grip with the thumb up).
@@ -747,6 +750,8 @@ def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_f
     # body may meet it (an open bin's near wall, between the hands and the body, does not count).
     raised_part = support_z is not None and support_z < 0.97 * h
     back = raised_side(mesh, size, support_z)
+    # The object's own top is its top (a table): it is held by the top's edge, never under it.
+    is_table = support_z is not None and support_z >= 0.97 * h
     short = None  # the first placement whose fingers stop short of the object
     tries_after_short = 0
     for too_wide, _, a, sgn in options:
@@ -789,6 +794,8 @@ def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_f
                     hit = _ray_hit(mesh, origin, direction)
                     if hit is None or hit[1][a] * s_a < MIN_FACE_ALIGNMENT:
                         break
+                    if is_table and _ray_hit(mesh, hit[0] + hit[1] * UNDER_TOP_PROBE_M, np.array([0.0, 0.0, 1.0])) is not None:
+                        break  # under the table's top (its column or a leg): the arms would rise through it
                     hits[s_a] = hit
                 if len(hits) < 2:
                     continue
