@@ -40,6 +40,11 @@ class Clip:
     def duration_s(self) -> float:
         return self.num_frames / FPS
 
+    def frames(self, index) -> "Clip":
+        """The body at frames `index` (a slice or an index array), without objects or phases."""
+        return Clip(self.trans[index], self.root_orient[index], self.pose_body[index], self.pose_hand[index],
+                    self.contacts[index])
+
     def frame(self, i: int) -> "Clip":
         """A one-frame clip holding frame i (negative indices allowed): a start state."""
         sl = slice(i, i + 1 if i != -1 else None)

@@ -231,6 +231,7 @@ RELEASE_FAR_OFFSET_M = 0.20
 # ... or, where leaving along the normals meets something close beside the object (a bin set down
 # against a sideboard), with the hands coming this far off it and rising RELEASE_OFFSET_M.
 RELEASE_UP_NORMAL_M = 0.015
+RELEASE_RISE_M = 0.02  # on every way off the hands rise this much as well
 STAND_UP_S = (0.6, 0.5)
 
 
@@ -751,7 +752,7 @@ def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_f
     raised_part = support_z is not None and support_z < 0.97 * h
     back = raised_side(mesh, size, support_z)
     # The object's own top is its top (a table): it is held by the top's edge, never under it.
-    is_table = support_z is not None and support_z >= 0.97 * h
+    is_table = support_z is not None and not raised_part
     short = None  # the first placement whose fingers stop short of the object
     tries_after_short = 0
     for too_wide, _, a, sgn in options:
@@ -1629,11 +1630,12 @@ class Manipulation:
         s0 = start.frame(-1)
         stance = self.stance or Stance.of(body, s0)
         tg = self.grasp.wrists_world(self.obj_t, self.obj_R)
-        off = RELEASE_FAR_OFFSET_M if "far" in way else RELEASE_OFFSET_M
-        no = _frames(RELEASE_S * off / RELEASE_OFFSET_M, self.speed)  # as fast either way
-        rise = RELEASE_OFFSET_M + 0.02 if way == "up" else 0.02
-        if way == "up":
-            off = RELEASE_UP_NORMAL_M
+        far = "far" in way
+        travel = RELEASE_FAR_OFFSET_M if far else RELEASE_OFFSET_M
+        no = _frames(RELEASE_S * travel / RELEASE_OFFSET_M, self.speed)  # as fast either way
+        # off the surfaces along their normals, and up
+        off = RELEASE_UP_NORMAL_M if way == "up" else travel
+        rise = RELEASE_RISE_M + (RELEASE_OFFSET_M if way == "up" else 0.0)
         nu = _frames(STAND_UP_S[0] + STAND_UP_S[1] * self.bend, self.speed)
         T = no + nu + 1
         hand0 = s0.pose_hand[0]
@@ -1673,7 +1675,7 @@ class Manipulation:
             init = _splice(pb[:n_ik], np.broadcast_to(s0.pose_body[0], (n_ik, 63)), self.arm_ids)
             # (re-solving an arm that flips on the far way is not worth it: that way is dropped)
             legs[off, rise] = solve_arms(body, tr[:n_ik], ro[:n_ik], init, hands[:n_ik], away,
-                                         resolve_jumps=off != RELEASE_FAR_OFFSET_M)[0]
+                                         resolve_jumps=not far)[0]
         sol = legs[off, rise].copy()
         pb[:n_ik] = sol
         arms = _slerp_pose(sol[-1], self.arm_rest, u3, self.arm_ids)

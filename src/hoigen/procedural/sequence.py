@@ -384,7 +384,7 @@ def walk_depths(body: BodyModel, furniture: Furniture | None, clip: Clip, skip_h
 def _every(clip: Clip) -> Clip:
     """Every CARRY_CHECK_EVERY-th frame of `clip` and its last."""
     f = np.unique(np.append(np.arange(0, len(clip.trans), CARRY_CHECK_EVERY), len(clip.trans) - 1))
-    return Clip(clip.trans[f], clip.root_orient[f], clip.pose_body[f], clip.pose_hand[f], clip.contacts[f])
+    return clip.frames(f)
 
 
 def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndarray, stand_yaw: float,
@@ -549,26 +549,25 @@ def _raised_on_arrival(body: BodyModel, m: Manipulation, furniture: Furniture, w
     (above that top), as people lift a box onto a shelf while they step up to it: the raise of
     RAISE_ON_ARRIVAL_S that keeps the body and the object out best, if it does better than none
     and the arms reach. walk_clip: the walk made with the upper body holding; frames unchanged."""
-    depths = _carry_depths(body, m, furniture, walk_clip)
-    if float(depths[-1]) <= CLEARANCE_MARGIN_M:
+    if float(_carry_depths(body, m, furniture, walk_clip.frame(-1))[0]) <= CLEARANCE_MARGIN_M:
         return walk_clip
     obj_t, _ = m.attached_object(walk_clip.frame(-1))
     rise = over_z - float(obj_t[0, 2])
     if rise <= 0.0:
         return walk_clip
-    best, best_depth = walk_clip, float(depths.max())
+    best, best_depth = walk_clip, float(_carry_depths(body, m, furniture, walk_clip).max())
     T = walk_clip.num_frames
-    for seconds in RAISE_ON_ARRIVAL_S:
-        n = min(T - 1, int(round(seconds * FPS)))
-        if n < 2:
-            continue
-        tr, ro = walk_clip.trans[T - n:], walk_clip.root_orient[T - n:]
-        pb, ph = walk_clip.pose_body[T - n:], walk_clip.pose_hand[T - n:]
-        joints, G = clip_fk(body, Clip(tr, ro, pb, ph, walk_clip.contacts[T - n:]))
+    spans = [n for n in (min(T - 1, int(round(s * FPS))) for s in RAISE_ON_ARRIVAL_S) if n >= 2]
+    if not spans:
+        return walk_clip
+    # (the wrists where the walk holds them, over the longest span; the shorter ones its tail)
+    joints, G = clip_fk(body, walk_clip.frames(slice(T - max(spans), T)))
+    for n in spans:
+        last = walk_clip.frames(slice(T - n, T))
         up = minimum_jerk(np.linspace(0.0, 1.0, n)) * rise
-        targets = {sd: (joints[:, WRIST[sd]] + up[:, None] * np.array([0.0, 0.0, 1.0]), G[:, WRIST[sd]])
+        targets = {sd: (joints[-n:, WRIST[sd]] + up[:, None] * np.array([0.0, 0.0, 1.0]), G[-n:, WRIST[sd]])
                    for sd in m.grasp.sides}
-        sol, err = solve_arms(body, tr, ro, pb, ph, targets)
+        sol, err = solve_arms(body, last.trans, last.root_orient, last.pose_body, last.pose_hand, targets)
         if float(err.max()) >= REACH_OK_M:
             continue
         pose_body = walk_clip.pose_body.copy()
@@ -721,8 +720,8 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
     # The furniture plus the object itself, at the pick-up and at the goal (the same for every side).
     around0 = furniture_with(furniture, obj, start_t, start_yaw)
     around1 = furniture_with(furniture, obj, goal_t, goal_yaw)
-    turned = [np.array([np.cos(k * np.pi / 2) * toward[0] - np.sin(k * np.pi / 2) * toward[1],
-                        np.sin(k * np.pi / 2) * toward[0] + np.cos(k * np.pi / 2) * toward[1]]) for k in range(4)]
+    quarter_turns = ((np.cos(k * np.pi / 2), np.sin(k * np.pi / 2)) for k in range(4))
+    turned = [np.array([c * toward[0] - s_ * toward[1], s_ * toward[0] + c * toward[1]]) for c, s_ in quarter_turns]
     back = raised_side(obj.mesh, obj.size, obj.support_z_m)
     if back is not None:  # a chair is held by its backrest from behind it first (if that side is clear)
         first = int(np.argmax([t @ back.direction for t in turned]))
@@ -743,26 +742,24 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
         if start_keep_out is None and goal_keep_out is None and room is None and not furniture:
             # Nothing around but the object itself: the side is ruled out only by arms that would
             # pass through it (a chair's seat held from its side, an arm through the backrest).
-            arms = arms_depth(body, g, st0, around0, start_t, start_yaw)
-            if arms <= ARM_CLEARANCE_M:
-                return g, st0
-            key = (round(-(arms - ARM_CLEARANCE_M) * 10.0, 6), 0.0)
-            if key > best_score:
-                best, best_score = (g, st0), key
-            continue
-        st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, around1, posture, swing)
-        # With the furniture known in 3D its stand depths decide; the flat keep-out only without it.
-        k0, k1 = (None, None) if furniture is not None else (start_keep_out, goal_keep_out)
-        score = min(_clearance(st0.xy, k0, room, radius), _clearance(st1.xy, k1, room, radius),
-                    -max(st0.depth_m - CLEARANCE_MARGIN_M, st1.depth_m - CLEARANCE_MARGIN_M, 0.0) * 10.0)
-        if score >= 0.0 and furniture is not None:
+            score, tie = 0.0, 0.0
+            check_arms = True
+        else:
+            st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, around1, posture, swing)
+            # With the furniture known in 3D its stand depths decide; the flat keep-out only without it.
+            k0, k1 = (None, None) if furniture is not None else (start_keep_out, goal_keep_out)
+            score = min(_clearance(st0.xy, k0, room, radius), _clearance(st1.xy, k1, room, radius),
+                        -max(st0.depth_m - CLEARANCE_MARGIN_M, st1.depth_m - CLEARANCE_MARGIN_M, 0.0) * 10.0)
+            # Ties (the put-down stand as deep for every side) go to the side whose other stand is
+            # clearer: the pick-up need not be made worse for a put-down that no side improves.
+            tie = -(max(st0.depth_m - CLEARANCE_MARGIN_M, 0.0) + max(st1.depth_m - CLEARANCE_MARGIN_M, 0.0))
+            check_arms = score >= 0.0 and furniture is not None
+        if check_arms:
             arms = arms_depth(body, g, st0, around0, start_t, start_yaw)
             score = min(score, -max(arms - ARM_CLEARANCE_M, 0.0) * 10.0)
         if score >= 0.0:
             return g, st0
-        # Ties (the put-down stand as deep for every side) go to the side whose other stand is
-        # clearer: the pick-up need not be made worse for a put-down that no side improves.
-        key = (round(score, 6), -(max(st0.depth_m - CLEARANCE_MARGIN_M, 0.0) + max(st1.depth_m - CLEARANCE_MARGIN_M, 0.0)))
+        key = (round(score, 6), tie)
         if key > best_score:
             best, best_score = (g, st0), key
     if best is None:
