@@ -11,6 +11,7 @@ from hoigen.body.ik import (
     default_free_joints,
     limb_ik,
     solve_ik,
+    swivel_arm,
     two_bone_ik,
     two_bone_rotations,
 )
@@ -211,3 +212,30 @@ def test_limb_ik_places_the_end_joint_and_keeps_its_orientation(body, limb):
         limb_joints |= set(range(40, 55))
     others = [j for j in range(NUM_JOINTS) if j not in limb_joints]
     assert np.abs(joints[:, others] - before[:, others]).max() < 1e-9
+
+
+def test_swivel_arm_swings_the_elbow_round_the_shoulder_wrist_line_and_keeps_the_hand(body):
+    """An arm bent 90 deg at the elbow, swivelled by 0.5 rad: the hand (wrist and fingertips)
+    keeps its world pose exactly, the shoulder, elbow and wrist stay as far apart, the elbow stays
+    as far from the shoulder-wrist line and turns about it by exactly 0.5 rad (right-handed,
+    shoulder to wrist); nothing but the right arm's shoulder and wrist joints change."""
+    pose = np.zeros((2, 63))
+    pose[:, (J["right_elbow"] - 1) * 3 + 1] = np.pi / 2
+    pose[:, (J["right_shoulder"] - 1) * 3 + 2] = 0.4
+    tr, ro = np.zeros((2, 3)), np.array([[0.0, 0.0, 0.3], [0.2, 0.1, -0.5]])
+    out = swivel_arm(body, tr, ro, pose, "right", np.array([0.5, -0.5]))
+    j0, G0 = (np.asarray(x, float) for x in body.fk(tr, ro, pose, None))
+    j1, G1 = (np.asarray(x, float) for x in body.fk(tr, ro, out, None))
+    sh, el, wr, tip = J["right_shoulder"], J["right_elbow"], J["right_wrist"], J["right_middle3"]
+    np.testing.assert_allclose(j1[:, [wr, tip]], j0[:, [wr, tip]], atol=1e-9)
+    np.testing.assert_allclose(G1[:, wr], G0[:, wr], atol=1e-9)
+    np.testing.assert_allclose(j1[:, sh], j0[:, sh], atol=1e-12)
+    axis = (j0[:, wr] - j0[:, sh]) / np.linalg.norm(j0[:, wr] - j0[:, sh], axis=-1, keepdims=True)
+    for t, want in enumerate((0.5, -0.5)):
+        a, b = j0[t, el] - j0[t, sh], j1[t, el] - j1[t, sh]
+        a, b = a - axis[t] * (a @ axis[t]), b - axis[t] * (b @ axis[t])  # off the line
+        assert np.linalg.norm(a) > 0.05 and abs(np.linalg.norm(a) - np.linalg.norm(b)) < 1e-9
+        got = np.arctan2(np.cross(a, b) @ axis[t], a @ b)
+        assert abs(got - want) < 1e-9, (got, want)
+    changed = np.flatnonzero(np.abs(out - pose).reshape(2, 21, 3).max(axis=(0, 2)) > 1e-12) + 1
+    assert set(changed) <= {sh, wr}

@@ -277,3 +277,50 @@ def test_an_object_carried_up_to_a_high_shelf_is_raised_over_its_top_on_the_last
     box_plain, arms_plain = depths(_high_shelf(body, tmp_path / "plain")[0], shelf, v)
     assert arms <= 0.0 and arms_plain > 0.015, (arms, arms_plain)
     assert box <= 0.02 and box < box_plain, (box, box_plain)
+
+
+
+def test_arms_that_would_end_a_high_put_down_across_the_box_swing_their_elbows_out(monkeypatch, tmp_path):
+    """The dining room's plate box put from the table onto the 1.2 m sideboard: kept as the carry
+    had them, the arms end the put-down with the right forearm across the box's near edge, 1.7 cm
+    inside it as the hands let go (trimesh's signed distance on the capsules, 7 points each); the
+    arms swing their elbows round the shoulder-wrist line over the put-down instead (the hands stay
+    on the grasp: the box lands on its goal) and end it at most 1.2 cm inside (a forearm touching
+    the edge)."""
+    import json
+    import shutil
+    from pathlib import Path
+
+    from hoigen.clip import Clip
+    from hoigen.conventions import JOINT_INDEX
+    from hoigen.io.motion import load_motion
+    from hoigen.io.rundir import body_for_motion
+    from hoigen.planner.pipeline import plan_scene
+    from hoigen.procedural import interaction as I
+    from hoigen.scene import load_scene
+    from hoigen.synthesis import synthesize
+
+    upper_arms = [JOINT_INDEX[f"{s}_{j}"] for s in ("left", "right") for j in ("shoulder", "elbow")]
+
+    def arms_in_box(run) -> float:
+        shutil.copy(Path(__file__).resolve().parents[2] / "examples" / "dining_room.json", run / "scene.json")
+        plan = json.loads(plan_scene(run / "scene.json", "put the plate box on the sideboard", out_dir=run).read_text())
+        goal = plan["steps"][0]["goal"]
+        motion = load_motion(synthesize(run))
+        seg = next(s for s in motion.segments if s["kind"] == "interaction")
+        k = next(p for p in seg["phases"] if p["name"] == "put_down")["frames"][1]  # the release's first frame
+        i = motion.object_names.index("plate_box")
+        assert np.linalg.norm(motion.object_trans[i, k] - np.array(goal["position"])) < 1e-4
+        box = object_geometry(load_scene(run / "scene.json"), "plate_box").posed_mesh(
+            np.array(goal["position"]), np.radians(goal["yaw"]))
+        last = Clip(*(np.asarray(a[k:k + 1], float) for a in (motion.trans, motion.root_orient, motion.pose_body,
+                                                               motion.pose_hand, motion.contacts)))
+        return _capsule_depth(body_for_motion(motion), last, box,
+                              skip_joints=tuple(j for j in range(55) if j not in upper_arms))
+
+    (tmp_path / "swung").mkdir()
+    swung = arms_in_box(tmp_path / "swung")
+    monkeypatch.setattr(I, "PUT_DOWN_SWIVEL_RAD", ())
+    (tmp_path / "plain").mkdir()
+    plain = arms_in_box(tmp_path / "plain")
+    assert plain > 0.015 and swung <= 0.0125, (swung, plain)

@@ -138,9 +138,10 @@ def _corpus_depth(index: int) -> float:
 
 
 @pytest.mark.parametrize("index", [
-    13,  # a large table put down by its long edges near a corner, the person at its end: arms
-         # relaxed in joint space while standing up swing the hands across the corner (2.4 cm);
-         # they are drawn back to the body first instead
+    57,  # a large table put down by its long edges, the person at its end: arms relaxed in
+         # joint space while standing up swing a hand's fingers into the table (2.4 cm; seq 13
+         # showed this until the put-down's arms swung their elbows out); they are drawn back to
+         # the body first instead
     12,  # a small box put on a table: the hands hanging at rest beside the thighs would be in the
          # table's edge (3.0 cm); they are held beside the body until the step back
 ])

@@ -462,3 +462,23 @@ def limb_ik(
         pose[..., end - 1, :] = matrix_to_axis_angle(G_mid.transpose(-1, -2) @ G[..., end, :, :])
     pose = pose.reshape(*pose.shape[:-2], 63)
     return pose.numpy() if is_np else pose
+
+
+def swivel_arm(body: BodyModel, trans, root_orient, pose_body, side: str, angle_rad) -> np.ndarray:
+    """pose_body (T, 63) with the `side` arm turned by `angle_rad` (T,) about the line from its
+    shoulder to its wrist (the elbow swinging round it; positive: right-handed about that line,
+    shoulder to wrist), the hand keeping its world pose exactly: the shoulder turns, the elbow
+    keeps its bend and the wrist takes the turn back. The null-space motion of an arm whose hand
+    is placed (elbow out or in), with no IK."""
+    trans, root_orient = np.asarray(trans, float), np.asarray(root_orient, float)
+    pose = np.array(pose_body, dtype=float).reshape(len(pose_body), NUM_BODY_JOINTS, 3)
+    sh, el, wr = (JOINT_INDEX[f"{side}_{n}"] for n in ("shoulder", "elbow", "wrist"))
+    joints, G = body.fk(trans, root_orient, pose.reshape(len(pose), -1), None)
+    joints, G = np.asarray(joints, float), np.asarray(G, float)
+    axis = joints[:, wr] - joints[:, sh]
+    axis /= np.maximum(np.linalg.norm(axis, axis=-1, keepdims=True), _MIN_REACH_M)
+    Q = axis_angle_to_matrix(axis * np.broadcast_to(np.asarray(angle_rad, float), (len(pose),))[:, None])
+    G_sh, G_el, G_wr, G_parent = G[:, sh], G[:, el], G[:, wr], G[:, PARENTS[sh]]
+    pose[:, sh - 1] = matrix_to_axis_angle(np.einsum("tba,tbc,tcd->tad", G_parent, Q, G_sh))
+    pose[:, wr - 1] = matrix_to_axis_angle(np.einsum("tba,tcb,tcd->tad", G_el, Q, G_wr))
+    return pose.reshape(len(pose), -1)

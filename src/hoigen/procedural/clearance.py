@@ -19,8 +19,12 @@ from hoigen.geometry.rotations import rot_z
 from hoigen.scene.mesh import MeshSDF
 
 # Points per capsule axis (both ends included): with capsule radii of 3-9 cm, 4 samples leave
-# at most a few millimetres of the surface between the sample spheres uncovered.
+# at most a few millimetres of the surface between the sample spheres uncovered against a flat
+# face, but a forearm crossing an edge or corner can reach ~2 cm past it between two samples
+# (8 cm apart on a forearm) ...
 AXIS_SAMPLES = 4
+# ... which FINE_AXIS_SAMPLES (~2.5 cm apart on a forearm) sees, for the few poses checked that way.
+FINE_AXIS_SAMPLES = 10
 # A body part this close to furniture counts as touching it; deeper is in the way.
 CLEARANCE_MARGIN_M = 0.01
 
@@ -100,38 +104,40 @@ class BodySamples:
         return joints[..., joint, :] + np.einsum("...sij,sj->...si", global_R[..., joint, :, :], local)
 
 
-def body_samples(body: BodyModel) -> BodySamples:
-    """The body's BodySamples (built once, kept on the body)."""
-    return body.derived("clearance_samples", lambda: _build_samples(body))
+def body_samples(body: BodyModel, per_axis: int = AXIS_SAMPLES) -> BodySamples:
+    """The body's BodySamples, `per_axis` per capsule (built once per count, kept on the body)."""
+    key = "clearance_samples" if per_axis == AXIS_SAMPLES else ("clearance_samples", int(per_axis))
+    return body.derived(key, lambda: _build_samples(body, int(per_axis)))
 
 
-def _build_samples(body: BodyModel) -> BodySamples:
+def _build_samples(body: BodyModel, per_axis: int) -> BodySamples:
     caps = body.capsules
     start = caps.start.detach().cpu().double().numpy()
     end = caps.end.detach().cpu().double().numpy()
     joint = caps.joint.detach().cpu().numpy()
     radius = caps.radius.detach().cpu().double().numpy()
-    w = np.linspace(0.0, 1.0, AXIS_SAMPLES)
+    w = np.linspace(0.0, 1.0, per_axis)
     local = start[:, None] + (end - start)[:, None] * w[None, :, None]  # (L, A, 3)
     L = len(radius)
     hand = np.zeros((2, L), bool)
     for k, side in enumerate(SIDES):
         js = {WRIST[side], *(j for chain in FINGER_CHAINS[side].values() for j in chain)}
         hand[k] = np.isin(joint, sorted(js))
-    return BodySamples(np.repeat(joint, AXIS_SAMPLES), local.reshape(-1, 3), np.repeat(radius, AXIS_SAMPLES),
-                       np.repeat(np.arange(L), AXIS_SAMPLES), hand)
+    return BodySamples(np.repeat(joint, per_axis), local.reshape(-1, 3), np.repeat(radius, per_axis),
+                       np.repeat(np.arange(L), per_axis), hand)
 
 
 def body_depth(body: BodyModel, furniture: Furniture, joints: np.ndarray, global_R: np.ndarray,
-               skip_hands: tuple[str, ...] = (), skip_joints: tuple[int, ...] = ()) -> np.ndarray:
+               skip_hands: tuple[str, ...] = (), skip_joints: tuple[int, ...] = (),
+               per_axis: int = AXIS_SAMPLES) -> np.ndarray:
     """Deepest penetration (T,) (metres; <= 0 clear) of the body posed by FK output joints
-    (T, 55, 3), global_R (T, 55, 3, 3) into `furniture`. Not counted: the capsules of the hands
-    in `skip_hands` (they are meant to touch what they hold or lean on) and those held by the
-    joints in `skip_joints`."""
+    (T, 55, 3), global_R (T, 55, 3, 3) into `furniture`, sampled `per_axis` times along each
+    capsule. Not counted: the capsules of the hands in `skip_hands` (they are meant to touch what
+    they hold or lean on) and those held by the joints in `skip_joints`."""
     T = len(joints)
     if not furniture:
         return np.full(T, -np.inf)
-    smp = body_samples(body)
+    smp = body_samples(body, per_axis)
     keep = ~np.isin(smp.joint, list(skip_joints))
     for side in skip_hands:
         keep &= ~smp.hand[SIDES.index(side)][smp.capsule]

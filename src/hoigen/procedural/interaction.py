@@ -18,7 +18,7 @@ import numpy as np
 import trimesh
 
 from hoigen.body.hand import hand_model, hand_points_from_angles, palm_contact_point
-from hoigen.body.ik import solve_ik
+from hoigen.body.ik import solve_ik, swivel_arm
 from hoigen.body.skeleton import BodyModel
 from hoigen.clip import Clip
 from hoigen.conventions import (
@@ -45,7 +45,7 @@ from hoigen.geometry.rotations import (
 )
 from hoigen.grasp.provider import GraspRequest
 from hoigen.grasp.types import Grasp, HandGrasp
-from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, Furniture, body_depth, swing_leg_points
+from hoigen.procedural.clearance import CLEARANCE_MARGIN_M, FINE_AXIS_SAMPLES, Furniture, body_depth, swing_leg_points
 from hoigen.procedural.fingers import (
     HAND_REACH_M,
     close_fingers,
@@ -571,6 +571,10 @@ FOREARM_SAMPLES = 16  # (1.6 cm apart: a 4 cm tabletop is not stepped over)
 # Arm IK that puts an arm into the object is tried again from the arms raised this much of the
 # way from the pose before the reach to straight out to the sides (the rest pose's arms).
 ARMS_OUT_INIT_FRACTIONS = (0.5, 1.0)
+# An arm that ends a put-down in the object or the furniture (a forearm across a box's near edge
+# as it goes onto a high top) swings its elbow round the shoulder-wrist line by up to this much
+# over the put-down, the hand where it is (body.ik.swivel_arm): the least deep of these angles.
+PUT_DOWN_SWIVEL_RAD = tuple(np.radians(a) * s for a in (8.0, 16.0, 24.0, 32.0) for s in (1.0, -1.0))
 FOREARM_AXIS_RADIUS_M = 0.01
 
 
@@ -1235,7 +1239,8 @@ class Manipulation:
         def depth(cands: list[np.ndarray]) -> float:
             joints, G = body.fk(np.repeat(tr[None], len(cands), 0), np.repeat(ro[None], len(cands), 0),
                                 np.stack(cands), None)
-            return float(body_depth(body, around, joints, G, skip_joints=_NOT_UPPER_ARMS).max())
+            return float(body_depth(body, around, joints, G, skip_joints=_NOT_UPPER_ARMS,
+                                    per_axis=FINE_AXIS_SAMPLES).max())
 
         best = depth(sols)
         for w in ARMS_OUT_INIT_FRACTIONS:
@@ -1564,7 +1569,7 @@ class Manipulation:
         init = _splice(pb, _slerp_pose(s0.pose_body[0], goal_arm, w, self.arm_ids), self.arm_ids)
         hands = np.repeat(hand[None], T, 0)
         sol, _ = solve_arms(body, tr, ro, init, hands, self.grasp.wrists_world(obj_t, obj_R))
-        pb = sol
+        pb = self._swivelled_out(tr, ro, sol, w, self._around(goal_t, goal_R))
         tr[0], ro[0], pb[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0]
         obj_t[0], obj_R[0] = t_now, R_now
         contacts = np.ones((T, 4))
@@ -1576,6 +1581,34 @@ class Manipulation:
         self.obj_t, self.obj_R = goal_t.copy(), goal_R.copy()
         return Clip(tr, ro, pb, hands, contacts, {self.name: (obj_t, obj_R)},
                     [{"name": "put_down", "start": 0, "end": T}])
+
+    def _swivelled_out(self, tr, ro, pb, w, around) -> np.ndarray:
+        """pose_body (T, 63) of a put-down whose last frame holds an upper arm or forearm deeper
+        than CLEARANCE_MARGIN_M in `around` (the furniture and the object at its goal; finely
+        sampled): that arm swung round its shoulder-wrist line, by w (T,) of the least deep of
+        PUT_DOWN_SWIVEL_RAD (the hands stay on their targets); else pb."""
+        body = self.body
+        out = pb
+        for sd in self.grasp.sides:
+            skip = tuple(j for j in range(NUM_JOINTS) if j not in ARM_JOINTS[sd][1:3])
+
+            def depth(pose: np.ndarray) -> float:
+                joints, G = body.fk(tr[-1:], ro[-1:], pose[-1:], None)
+                return float(body_depth(body, around, joints, G, skip_joints=skip, per_axis=FINE_AXIS_SAMPLES)[0])
+
+            best, best_d = None, depth(out)
+            if best_d <= CLEARANCE_MARGIN_M:
+                continue
+            for a in PUT_DOWN_SWIVEL_RAD:
+                cand = swivel_arm(body, tr[-1:], ro[-1:], out[-1:], sd, np.array([a]))
+                d = depth(cand)
+                if d < best_d - 1e-3:
+                    best, best_d = a, d
+                if best_d <= CLEARANCE_MARGIN_M:
+                    break
+            if best is not None:
+                out = swivel_arm(body, tr, ro, out, sd, best * np.asarray(w, float))
+        return out
 
     def _relax_back(self, tr, ro, pb, hands, sides, fwd: np.ndarray, keep: bool = False) -> np.ndarray:
         """pose_body (N, 63) of arms relaxing while standing up (pb: the joint-space relax, its
