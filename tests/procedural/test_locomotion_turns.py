@@ -308,3 +308,52 @@ def test_a_walk_that_cannot_step_into_its_end_facing_turns_on_the_spot_instead()
     assert m.trans[:, 2].min() > 0.6
     assert joint_speed_violations(m.joints.astype(float)) == []
     assert angular_speed_violations(m.pose_body.reshape(len(m.pose_body), -1, 3).astype(float)) == []
+
+
+def _corpus_naturalness(index: int):
+    """The naturalness figures (hoigen.metrics.naturalness, not the generator's own checks) of
+    corpus sequence `index` (seed 0)."""
+    from hoigen.data.synth import make_sequence
+    from hoigen.metrics.naturalness import motion_naturalness
+    from hoigen.scene.schema import parse_scene
+
+    (_, motion), *_ = make_sequence(index, 0)[0]
+    return motion_naturalness(motion, default_body(**motion.meta["body"]["proportions"]),
+                              parse_scene(motion.meta["scene"]))
+
+
+def test_a_way_into_the_lead_in_that_loops_is_not_walked(monkeypatch):
+    """Corpus sequence 67 (seed 0): 1.4 m to the end of a large table, to stand there facing back
+    across the way. The tight swing into the lead-in doubled back twice (18 % of the frames turning
+    on the spot at the eighth stop); an arrival arc from where the person stands, the waypoint
+    before the stand being too close for one, loops 289 deg. Neither is walked: the walk goes
+    straight there and turns at the table, within the bounds of `hoigen eval motion` on turning
+    (which the loop breaks)."""
+    from hoigen.metrics.bounds import NATURALNESS_BOUNDS
+    from hoigen.procedural import sequence
+
+    excess = NATURALNESS_BOUNDS["turn_excess_max_deg"][1]
+    nat = _corpus_naturalness(67)
+    assert nat.turn_excess_max_deg <= excess
+    assert nat.turn_in_place_frame_fraction < NATURALNESS_BOUNDS["turn_in_place_frame_fraction"][1]
+    monkeypatch.setattr(sequence, "LEAD_IN_TURN_SLACK_RAD", 10.0)  # no way round is a loop
+    assert _corpus_naturalness(67).turn_excess_max_deg > excess
+
+
+def test_a_corner_is_walked_in_three_turning_steps_and_a_foot_out_of_reach_in_gentler_ones(monkeypatch):
+    """Corpus locomotion sequences (seed 0): a 114 deg corner of the path walked at 30 deg a
+    step turned in short shuffling steps nearly on the spot (10.4 % of the frames; seq 78); at 40
+    deg it is walked round (under 10 %). Where 40 deg a step leaves a footprint out of the legs'
+    reach (seq 157: the pelvis sank 66 cm, a thigh 15 cm under the floor), that walk is walked
+    again at 30 deg."""
+    from hoigen.metrics.bounds import NATURALNESS_BOUNDS
+    from hoigen.procedural import locomotion
+
+    TURN_IN_PLACE_FRACTION_BOUND = NATURALNESS_BOUNDS["turn_in_place_frame_fraction"][1]
+    assert _corpus_naturalness(78).turn_in_place_frame_fraction < TURN_IN_PLACE_FRACTION_BOUND
+    nat = _corpus_naturalness(157)
+    assert nat.body_floor_depth_max_m == 0.0 and nat.pelvis_vertical_accel_p95_walking_mps2 < 6.0
+    monkeypatch.setattr(locomotion, "GENTLE_TURN_PER_STEP_RAD", locomotion.MAX_TURN_PER_STEP_RAD)
+    assert _corpus_naturalness(157).body_floor_depth_max_m > 0.1
+    monkeypatch.setattr(locomotion, "MAX_TURN_PER_STEP_RAD", np.radians(30.0))
+    assert _corpus_naturalness(78).turn_in_place_frame_fraction > TURN_IN_PLACE_FRACTION_BOUND

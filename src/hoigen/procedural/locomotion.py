@@ -91,7 +91,13 @@ LEAN_RAD = np.radians(2.5)  # forward trunk lean at 1.1 m/s
 PELVIS_YAW_OSC_RAD = np.radians(4.0)  # pelvis transverse rotation amplitude
 PELVIS_TILT_OSC_RAD = np.radians(2.5)  # pelvic obliquity amplitude (swing side drops)
 # Footstep planning.
-MAX_TURN_PER_STEP_RAD = np.radians(30.0)  # heading change between consecutive walking footprints
+# Heading change between consecutive walking footprints: a 90-120 deg corner in three steps, as
+# people walk it (30 deg, four or more shuffling steps, made slow corners turning nearly on the
+# spot); a walk whose pelvis had to sink to reach a footprint that far round is walked again with
+# GENTLE_TURN_PER_STEP_RAD, as is one made with tighter turns (room_scale < 1: it went into
+# furniture).
+MAX_TURN_PER_STEP_RAD = np.radians(40.0)
+GENTLE_TURN_PER_STEP_RAD = np.radians(30.0)
 MAX_FOOT_SPLAY_RAD = np.radians(50.0)  # yaw between the two feet while walking
 CUSP_TURN_RAD = np.radians(130.0)  # the path turns this much within CUSP_WINDOW_M: stop and turn
 CUSP_WINDOW_M = 0.6
@@ -527,13 +533,14 @@ def _step_weights(n: int) -> np.ndarray:
     return w
 
 
-def _walk_steps(body, gait: GaitParams, path: _Path, feet, first_side: str, final_yaw: float) -> list[Footstep]:
+def _walk_steps(body, gait: GaitParams, path: _Path, feet, first_side: str, final_yaw: float,
+                turn_per_step: float = MAX_TURN_PER_STEP_RAD) -> list[Footstep]:
     """Walking steps along `path` from standing to standing (feet side by side, facing
     `final_yaw`): short first and last steps, shorter steps where the path turns tightly."""
     # Arc length is stretched where the path turns tightly, so that equal steps in the stretched
-    # parameter turn by at most MAX_TURN_PER_STEP_RAD: shorter "turning steps" on corners.
+    # parameter turn by at most turn_per_step: shorter "turning steps" on corners.
     s = gait.step_length_m
-    stretch = np.maximum(1.0, path.curvature * s / MAX_TURN_PER_STEP_RAD)
+    stretch = np.maximum(1.0, path.curvature * s / turn_per_step)
     u = np.concatenate([[0.0], np.cumsum(0.5 * (stretch[1:] + stretch[:-1]) * np.diff(path.s))])
     U = float(u[-1])
     n = 1
@@ -1026,37 +1033,53 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     kw = dict(end_yaw_rad=end_yaw_rad, speed_mps=speed_mps, stride_m=stride_m, upper_body_hold=upper_body_hold,
               carry=carry, carry_mass_kg=carry_mass_kg, rng=rng, room_scale=room_scale)
 
-    def make(end_in_steps: float, flip: bool = False, check: bool = True) -> tuple[Clip | None, bool]:
-        if state is not None:
-            rng.bit_generator.state = state
-        clip, behind = _walk(body, start, path_xy, end_in_steps_rad=end_in_steps, flip=flip, **kw)
-        sink = float(start.trans[-1, 2] - clip.trans[:, 2].min())
-        # Turning into the end facing within the last steps can leave a foot out of the legs'
-        # reach (the pelvis had to sink to it).
-        sunk = check and end_yaw_rad is not None and sink > MAX_WALK_SINK_OF_STATURE * body.height_m
-        return (None if sunk else clip), behind
+    def sink(clip: Clip) -> float:
+        return float(start.trans[-1, 2] - clip.trans[:, 2].min())
 
-    end_in_steps = END_YAW_IN_STEPS_RAD
-    clip, behind = make(end_in_steps)
-    if clip is None:  # end with a turn on the spot instead
-        end_in_steps = SAFE_END_YAW_IN_STEPS_RAD
-        clip, behind = make(end_in_steps, check=False)
-    if behind:
-        # Either way round is about as short at the start; the walk then curves one way or the
-        # other: the way that turns less in one go (not most of a circle) is taken.
+    def walked(turn: float) -> Clip:
+        def make(end_in_steps: float, flip: bool = False, check: bool = True) -> tuple[Clip | None, bool]:
+            if state is not None:
+                rng.bit_generator.state = state
+            clip, behind = _walk(body, start, path_xy, end_in_steps_rad=end_in_steps, flip=flip,
+                                 turn_per_step=turn, **kw)
+            # Turning into the end facing within the last steps can leave a foot out of the legs'
+            # reach (the pelvis had to sink to it).
+            sunk = check and end_yaw_rad is not None and sink(clip) > MAX_WALK_SINK_OF_STATURE * body.height_m
+            return (None if sunk else clip), behind
+
+        end_in_steps = END_YAW_IN_STEPS_RAD
+        clip, behind = make(end_in_steps)
+        if clip is None:  # end with a turn on the spot instead
+            end_in_steps = SAFE_END_YAW_IN_STEPS_RAD
+            clip, behind = make(end_in_steps, check=False)
+        if behind:
+            # Either way round is about as short at the start; the walk then curves one way or the
+            # other: the way that turns less in one go (not most of a circle) is taken.
+            after = None if rng is None else rng.bit_generator.state
+            other, _ = make(end_in_steps, flip=True)
+            if other is not None and \
+                    _longest_turn(other.root_orient) < _longest_turn(clip.root_orient) - EITHER_WAY_GAIN_RAD:
+                return other
+            if after is not None:  # the random draws as after the walk taken
+                rng.bit_generator.state = after
+        return clip
+
+    # (a walk re-made tighter where it went into furniture takes the gentler steps as well)
+    turn = MAX_TURN_PER_STEP_RAD if room_scale >= 1.0 else GENTLE_TURN_PER_STEP_RAD
+    clip = walked(turn)
+    if turn > GENTLE_TURN_PER_STEP_RAD and sink(clip) > MAX_WALK_SINK_OF_STATURE * body.height_m:
         after = None if rng is None else rng.bit_generator.state
-        other, _ = make(end_in_steps, flip=True)
-        if other is not None and \
-                _longest_turn(other.root_orient) < _longest_turn(clip.root_orient) - EITHER_WAY_GAIN_RAD:
-            return other
-        if after is not None:  # the random draws as after the walk taken
+        gentle = walked(GENTLE_TURN_PER_STEP_RAD)
+        if sink(gentle) < sink(clip):
+            return gentle
+        if after is not None:
             rng.bit_generator.state = after
     return clip
 
 
 def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stride_m, upper_body_hold, carry,
           carry_mass_kg, rng, end_in_steps_rad: float, room_scale: float = 1.0,
-          flip: bool = False) -> tuple[Clip, bool]:
+          flip: bool = False, turn_per_step: float = MAX_TURN_PER_STEP_RAD) -> tuple[Clip, bool]:
     """walk()'s walk, and whether its path starts within EITHER_WAY_RAD of straight behind;
     flip: such a path is turned into the long way round (the back steps' turn sets the way for
     the rest)."""
@@ -1143,7 +1166,7 @@ def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stri
                 final_yaw = float(head_end + d_end)
             else:
                 end_turn = float(end_yaw_rad)
-        steps = _join(steps, _walk_steps(body, gait, piece, feet, first, final_yaw))
+        steps = _join(steps, _walk_steps(body, gait, piece, feet, first, final_yaw, turn_per_step))
         yaw_now = final_yaw
         if end_turn is not None:
             steps = _join(steps, _turn_steps(body, gait, feet, final_yaw, end_turn)[0])

@@ -59,6 +59,9 @@ LEAD_IN_M = 0.5  # the last stretch of the approach, walked straight at the obje
 LEAD_IN_MAX_TURN_RAD = np.radians(100.0)
 LEAD_IN_TURN_RADIUS_M = 0.55
 LEAD_IN_SIDE_M = 0.7
+# A way into the lead-in (an arc from an earlier waypoint, a swing) that turns more than half a
+# turn and this in all, from the heading the person comes with, is a loop: it is not walked.
+LEAD_IN_TURN_SLACK_RAD = np.radians(20.0)
 BODY_CLEARANCE_OF_STATURE = 0.08  # a standing point this close to furniture or walls is in the way
 ARM_CLEARANCE_M = 0.02  # arms reaching deeper than this into the object or furniture rule a side out
 # After a pick-up this close (metres) in front of furniture, the person backs off RETREAT_M first.
@@ -330,7 +333,8 @@ def navigate(body: BodyModel, start: Clip, approach: Approach, approach_path=Non
     hang into it are drawn out of the way (free_arms)."""
     s0 = start.frame(-1)
     waypoints = [] if approach_path is None else list(np.asarray(approach_path, float)[:-1])
-    waypoints = with_lead_in(body, s0.trans[0, :2], waypoints, approach.stand_xy, approach.stand_yaw, keep_out, room)
+    waypoints = with_lead_in(body, s0.trans[0, :2], waypoints, approach.stand_xy, approach.stand_yaw, keep_out, room,
+                             heading=float(heading_yaw_from_root(_root_R(s0))))
     clip = clear_walk(lambda scale: walk_to(body, s0, waypoints, approach.stand_xy, approach.stand_yaw, speed_mps,
                                             rng, room_scale=scale),
                       lambda clip: walk_depths(body, furniture, clip), rng, enabled=bool(furniture))[0]
@@ -388,11 +392,12 @@ def _every(clip: Clip) -> Clip:
 
 
 def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndarray, stand_yaw: float,
-                 keep_out=None, room=None) -> np.ndarray | None:
+                 keep_out=None, room=None, heading: float | None = None) -> np.ndarray | None:
     """The planned waypoints still ahead of `here` (N, 2) (or None), ending with a lead-in point
     LEAD_IN_M behind the standing pose (xy (2,), scene yaw), so the walk arrives along the
     standing heading instead of turning on the spot there; without it when the walk is short or
-    the lead-in point is not clear of `keep_out` and inside `room`."""
+    the lead-in point is not clear of `keep_out` and inside `room`. heading: the person's scene
+    yaw at `here`, if known (an arc into the lead-in may then start there)."""
     pts = [] if waypoints is None else [np.asarray(p, float) for p in np.asarray(waypoints, float)]
     # (pruned before the lead-in is added: a swing into the lead-in ends nearer than it starts)
     pts = _ahead_of(np.asarray(here, float), pts, np.asarray(stand_xy, float))
@@ -412,13 +417,54 @@ def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndar
         # Arriving from in front of the standing point: curve round into the lead-in the shorter
         # way, on an arc a person walks without slowing down (a tighter loop is walked in
         # shuffling little steps, which is turning on the spot), rather than doubling back.
-        arc = arrival_arc(prev, stand_xy, stand_yaw, LEAD_IN_M * scale, LEAD_IN_TURN_RADIUS_M * scale)
-        if arc is None or any(_clearance(p, keep_out, room, radius) < 0.0 for p in arc):
+        # From the last waypoint, or, where no clear arc starts there (it is too close to the
+        # standing point), from the one before it, and so on back to where the person is.
+        # (The waypoints dropped kept the walk out of something: the straight line to the arc and
+        # the arc must be clear, and it may not loop: LEAD_IN_TURN_SLACK_RAD. Nor may the swing
+        # below, where the person's heading is known: without either the walk arrives straight
+        # and turns the rest at the stand.)
+        here = np.asarray(here, float)
+
+        def loops(k: int, way_round: list[np.ndarray]) -> bool:
+            """Whether the way from starts[k] round `way_round` into the lead-in and on to the
+            stand turns more than half a turn (and LEAD_IN_TURN_SLACK_RAD) in all from the heading
+            the person comes into starts[k] with (from the waypoint before it, or `heading` at
+            `here`; True where that is not known)."""
+            path = [here] + pts
+            i = len(pts) - k  # starts[k] is path[i]
+            into = heading if i == 0 or np.linalg.norm(path[i] - path[i - 1]) < 1e-6 else \
+                float(yaw_of_vector(path[i] - path[i - 1]))
+            if into is None:
+                return True
+            way = np.array([path[i], *way_round, lead_in, np.asarray(stand_xy, float)])
+            seg = np.diff(way, axis=0)
+            yaws = np.concatenate([[float(into)], yaw_of_vector(seg[np.linalg.norm(seg, axis=1) > 1e-6])])
+            return float(np.abs(wrap_angle(np.diff(yaws))).sum()) > np.pi + LEAD_IN_TURN_SLACK_RAD
+
+        starts = pts[::-1] + [here]
+        if heading is None and pts:
+            starts = starts[:-1]
+        for k, prev in enumerate(starts):
+            arc = arrival_arc(prev, stand_xy, stand_yaw, LEAD_IN_M * scale, LEAD_IN_TURN_RADIUS_M * scale)
+            if arc is None:
+                continue
+            if k > 0 and loops(k, arc):
+                continue
+            line = [] if k == 0 else [prev + (arc[0] - prev) * f for f in
+                                      np.linspace(0.0, 1.0, 2 + int(np.linalg.norm(arc[0] - prev) / 0.1))]
+            if all(_clearance(p, keep_out, room, radius) >= 0.0 for p in line + list(arc)):
+                pts = pts[:len(pts) - k]
+                break
+        else:
+            prev, arc = starts[0], None
+        if arc is None:
             # No room for the arc: the old tight swing (a slower turn, but no loop the other way).
             left = np.array([-fwd[1], fwd[0]])
             near = 1.0 if float((prev - stand_xy) @ left) >= 0.0 else -1.0
             wide = lead_in + near * left * LEAD_IN_SIDE_M * scale
             if _clearance(wide, keep_out, room, radius) < 0.0:  # the far side would make a loop
+                return np.array(pts) if pts else None
+            if heading is not None and loops(0, [wide]):  # doubling back twice: none
                 return np.array(pts) if pts else None
             arc = [wide]
         lead = list(arc) + [lead_in]
