@@ -357,3 +357,17 @@ def test_a_corner_is_walked_in_three_turning_steps_and_a_foot_out_of_reach_in_ge
     assert _corpus_naturalness(157).body_floor_depth_max_m > 0.1
     monkeypatch.setattr(locomotion, "MAX_TURN_PER_STEP_RAD", np.radians(30.0))
     assert _corpus_naturalness(78).turn_in_place_frame_fraction > TURN_IN_PLACE_FRACTION_BOUND
+
+
+def test_an_object_turned_round_is_not_pivoted_on_the_spot(monkeypatch):
+    """Corpus seq 57 (seed 0): a large table moved 2.3 m and turned 156 deg. Held from the first
+    clear side, its two stands are 0.4 m apart (the table turns about a point beside the person)
+    and the carry pivots on the spot (17 % of the frames); another clear side, whose stands are a
+    walk apart, is taken instead and the sequence turns within its walks (under the bound)."""
+    from hoigen.metrics.bounds import NATURALNESS_BOUNDS
+    from hoigen.procedural import sequence
+
+    bound = NATURALNESS_BOUNDS["turn_in_place_frame_fraction"][1]
+    assert _corpus_naturalness(57).turn_in_place_frame_fraction < bound
+    monkeypatch.setattr(sequence, "PIVOT_TURN_RAD", 10.0)  # never turned round: the first clear side
+    assert _corpus_naturalness(57).turn_in_place_frame_fraction > bound

@@ -62,6 +62,10 @@ LEAD_IN_SIDE_M = 0.7
 # A way into the lead-in (an arc from an earlier waypoint, a swing) that turns more than half a
 # turn and this in all, from the heading the person comes with, is a loop: it is not walked.
 LEAD_IN_TURN_SLACK_RAD = np.radians(20.0)
+# A carry that turns the object by more than PIVOT_TURN_RAD with the pick-up and put-down stands
+# less than PIVOT_MIN_WALK_M (of stature) apart pivots on the spot: another clear side is tried.
+PIVOT_TURN_RAD = np.radians(90.0)
+PIVOT_MIN_WALK_M = 0.55
 BODY_CLEARANCE_OF_STATURE = 0.08  # a standing point this close to furniture or walls is in the way
 ARM_CLEARANCE_M = 0.02  # arms reaching deeper than this into the object or furniture rule a side out
 # After a pick-up this close (metres) in front of furniture, the person backs off RETREAT_M first.
@@ -768,6 +772,8 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
     around1 = furniture_with(furniture, obj, goal_t, goal_yaw)
     quarter_turns = ((np.cos(k * np.pi / 2), np.sin(k * np.pi / 2)) for k in range(4))
     turned = [np.array([c * toward[0] - s_ * toward[1], s_ * toward[0] + c * toward[1]]) for c, s_ in quarter_turns]
+    turned_round = abs(float(wrap_angle(goal_yaw - start_yaw))) > PIVOT_TURN_RAD
+    pivot = None
     back = raised_side(obj.mesh, obj.size, obj.support_z_m)
     if back is not None:  # a chair is held by its backrest from behind it first (if that side is clear)
         first = int(np.argmax([t @ back.direction for t in turned]))
@@ -785,6 +791,7 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
         if posture is None:  # drawn once, so that the draw does not depend on the side tried
             posture = _posture_for(body, g, obj, float(start_t[2]), rng)
         st0 = stand_for_grasp(g, body, start_t, start_yaw, start_keep_out, around0, posture, swing)
+        st1 = None
         if start_keep_out is None and goal_keep_out is None and room is None and not furniture:
             # Nothing around but the object itself: the side is ruled out only by arms that would
             # pass through it (a chair's seat held from its side, an arm through the backrest).
@@ -804,10 +811,20 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
             arms = arms_depth(body, g, st0, around0, start_t, start_yaw)
             score = min(score, -max(arms - ARM_CLEARANCE_M, 0.0) * 10.0)
         if score >= 0.0:
-            return g, st0
+            if turned_round and st1 is None:
+                st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, around1, posture, swing)
+            if not turned_round or np.linalg.norm(st1.xy - st0.xy) >= PIVOT_MIN_WALK_M * body.height_m:
+                return g, st0
+            # The carry turns the object round about a point near this side's stands: it would
+            # be pivoted on the spot there; a clear side whose stands are a walk apart is
+            # looked for first.
+            pivot = pivot or (g, st0)
+            continue
         key = (round(score, 6), tie)
         if key > best_score:
             best, best_score = (g, st0), key
+    if pivot is not None:
+        return pivot
     if best is None:
         raise NoGraspError(str(last_err) if last_err else "no grasp found")
     return best
