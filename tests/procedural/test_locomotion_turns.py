@@ -313,13 +313,11 @@ def test_a_walk_that_cannot_step_into_its_end_facing_turns_on_the_spot_instead()
 def _corpus_naturalness(index: int):
     """The naturalness figures (hoigen.metrics.naturalness, not the generator's own checks) of
     corpus sequence `index` (seed 0)."""
+    from hoigen.data.stats import sequence_naturalness
     from hoigen.data.synth import make_sequence
-    from hoigen.metrics.naturalness import motion_naturalness
-    from hoigen.scene.schema import parse_scene
 
     (_, motion), *_ = make_sequence(index, 0)[0]
-    return motion_naturalness(motion, default_body(**motion.meta["body"]["proportions"]),
-                              parse_scene(motion.meta["scene"]))
+    return sequence_naturalness(motion)
 
 
 def test_a_way_into_the_lead_in_that_loops_is_not_walked(monkeypatch):

@@ -128,13 +128,11 @@ def test_arms_reaching_for_a_wide_box_keep_the_elbows_out_of_it(monkeypatch):
 def _corpus_depth(index: int) -> float:
     """Deepest body part into the furniture or the object over corpus sequence `index` (seed 0),
     by the naturalness metric's own body spheres (not the generator's clearance check)."""
+    from hoigen.data.stats import sequence_naturalness
     from hoigen.data.synth import make_sequence
-    from hoigen.metrics.naturalness import motion_naturalness
-    from hoigen.scene.schema import parse_scene
 
     (_, motion), *_ = make_sequence(index, 0)[0]
-    body = default_body(**motion.meta["body"]["proportions"])
-    return motion_naturalness(motion, body, parse_scene(motion.meta["scene"])).body_furniture_depth_max_m
+    return sequence_naturalness(motion).body_furniture_depth_max_m
 
 
 @pytest.mark.parametrize("index", [

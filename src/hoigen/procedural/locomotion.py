@@ -1033,30 +1033,32 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     kw = dict(end_yaw_rad=end_yaw_rad, speed_mps=speed_mps, stride_m=stride_m, upper_body_hold=upper_body_hold,
               carry=carry, carry_mass_kg=carry_mass_kg, rng=rng, room_scale=room_scale)
 
+    max_sink = MAX_WALK_SINK_OF_STATURE * body.height_m
+
     def sink(clip: Clip) -> float:
         return float(start.trans[-1, 2] - clip.trans[:, 2].min())
 
-    def walked(turn: float) -> Clip:
-        def make(end_in_steps: float, flip: bool = False, check: bool = True) -> tuple[Clip | None, bool]:
-            if state is not None:
-                rng.bit_generator.state = state
-            clip, behind = _walk(body, start, path_xy, end_in_steps_rad=end_in_steps, flip=flip,
-                                 turn_per_step=turn, **kw)
-            # Turning into the end facing within the last steps can leave a foot out of the legs'
-            # reach (the pelvis had to sink to it).
-            sunk = check and end_yaw_rad is not None and sink(clip) > MAX_WALK_SINK_OF_STATURE * body.height_m
-            return (None if sunk else clip), behind
+    def make(turn: float, end_in_steps: float, flip: bool = False, check: bool = True) -> tuple[Clip | None, bool]:
+        if state is not None:
+            rng.bit_generator.state = state
+        clip, behind = _walk(body, start, path_xy, end_in_steps_rad=end_in_steps, flip=flip, turn_per_step=turn,
+                             **kw)
+        # Turning into the end facing within the last steps can leave a foot out of the legs'
+        # reach (the pelvis had to sink to it).
+        sunk = check and end_yaw_rad is not None and sink(clip) > max_sink
+        return (None if sunk else clip), behind
 
+    def walked(turn: float) -> Clip:
         end_in_steps = END_YAW_IN_STEPS_RAD
-        clip, behind = make(end_in_steps)
+        clip, behind = make(turn, end_in_steps)
         if clip is None:  # end with a turn on the spot instead
             end_in_steps = SAFE_END_YAW_IN_STEPS_RAD
-            clip, behind = make(end_in_steps, check=False)
+            clip, behind = make(turn, end_in_steps, check=False)
         if behind:
             # Either way round is about as short at the start; the walk then curves one way or the
             # other: the way that turns less in one go (not most of a circle) is taken.
             after = None if rng is None else rng.bit_generator.state
-            other, _ = make(end_in_steps, flip=True)
+            other, _ = make(turn, end_in_steps, flip=True)
             if other is not None and \
                     _longest_turn(other.root_orient) < _longest_turn(clip.root_orient) - EITHER_WAY_GAIN_RAD:
                 return other
@@ -1067,7 +1069,7 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     # (a walk re-made tighter where it went into furniture takes the gentler steps as well)
     turn = MAX_TURN_PER_STEP_RAD if room_scale >= 1.0 else GENTLE_TURN_PER_STEP_RAD
     clip = walked(turn)
-    if turn > GENTLE_TURN_PER_STEP_RAD and sink(clip) > MAX_WALK_SINK_OF_STATURE * body.height_m:
+    if turn > GENTLE_TURN_PER_STEP_RAD and sink(clip) > max_sink:
         after = None if rng is None else rng.bit_generator.state
         gentle = walked(GENTLE_TURN_PER_STEP_RAD)
         if sink(gentle) < sink(clip):
