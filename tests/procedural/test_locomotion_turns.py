@@ -369,3 +369,54 @@ def test_an_object_turned_round_is_not_pivoted_on_the_spot(monkeypatch):
     assert _corpus_naturalness(57).turn_in_place_frame_fraction < bound
     monkeypatch.setattr(sequence, "PIVOT_TURN_RAD", 10.0)  # never turned round: the first clear side
     assert _corpus_naturalness(57).turn_in_place_frame_fraction > bound
+
+
+def test_way_turn_excess_counts_a_walks_turns_between_straight_stretches():
+    """Three left corners walked one after the other turn 270 deg, 180 beyond the shortest way
+    round; a straight leg long enough to hold the heading between them splits the turn in two,
+    neither beyond it; the standing start counts as the first heading."""
+    from hoigen.procedural.sequence import way_turn_excess
+
+    square = np.array([[0.0, 0.0], [0.0, 1.0], [-1.0, 1.0], [-1.0, 0.0], [0.0, 0.0]])
+    assert way_turn_excess(square, None, None, hold_m=10.0) == pytest.approx(np.pi)
+    long_leg = np.array([[0.0, 0.0], [0.0, 1.0], [-1.0, 1.0], [-1.0, -3.0], [0.0, -3.0], [0.0, -2.0]])
+    assert way_turn_excess(long_leg, None, None, hold_m=2.0) == pytest.approx(0.0)
+    assert way_turn_excess(long_leg, None, None, hold_m=10.0) == pytest.approx(2.0 * np.pi)
+    # Facing back the way at the start (heading pi), then the square: the first turn adds 180.
+    assert way_turn_excess(square, np.pi / 2, None, hold_m=10.0) == pytest.approx(np.pi)
+    # A walk turning into its legs on 0.45 m arcs: a 1.2 m leg after a 90 deg turn from standing
+    # is no longer straight for 1.2 m, so it does not split the turn.
+    assert way_turn_excess(long_leg, 0.0, None, hold_m=3.5, turn_radius_m=0.45) == pytest.approx(2.0 * np.pi)
+
+
+@pytest.mark.parametrize("index", [
+    51,  # a chair carried 3 m north past its put-down stand, to face south there: the shorter
+         # arc curls left round the stand's east side, turning 226 deg in one go
+    167,  # a box carried west past the north of its stand, to face east: the left curl, 229 deg
+])
+def test_an_arrival_arc_goes_round_the_way_that_turns_less_from_the_persons_heading(monkeypatch, index):
+    """Corpus sequences (seed 0): the shorter of the two arcs into the put-down stand goes round
+    the long way from the heading the person carries the object with; the other arc (or one from
+    an earlier waypoint) is walked and the turn stays within the bound of `hoigen eval motion`,
+    which the shorter one breaks."""
+    from hoigen.metrics.bounds import NATURALNESS_BOUNDS
+    from hoigen.procedural import sequence
+
+    bound = NATURALNESS_BOUNDS["turn_excess_max_deg"][1]
+    assert _corpus_naturalness(index).turn_excess_max_deg <= bound
+    monkeypatch.setattr(sequence, "TURN_EXCESS_PLAN_RAD", 10.0)  # the shorter arc, whatever it turns
+    assert _corpus_naturalness(index).turn_excess_max_deg > bound
+
+
+def test_two_turns_that_run_into_each_other_are_walked_tighter(monkeypatch):
+    """Corpus sequence 192 (seed 0): the person starts facing south-west, walks 2.5 m east and
+    turns north into the stand: 100 deg left to set off, 130 deg left into the stand. Walked on
+    the full turning radius the two turns run into one (239 deg, over the bound of `hoigen eval
+    motion`); on tighter turns a straight stretch holds the heading between them."""
+    from hoigen.metrics.bounds import NATURALNESS_BOUNDS
+    from hoigen.procedural import sequence
+
+    bound = NATURALNESS_BOUNDS["turn_excess_max_deg"][1]
+    assert _corpus_naturalness(192).turn_excess_max_deg <= bound
+    monkeypatch.setattr(sequence, "TIGHT_TURN_ROOM_SCALE", 1.0)
+    assert _corpus_naturalness(192).turn_excess_max_deg > bound

@@ -386,3 +386,42 @@ def test_a_pedestal_side_table_is_held_by_its_tops_rim_not_its_column(monkeypatc
     monkeypatch.setattr(I, "UNDER_TOP_PROBE_M", 5.0)  # the probe far out of the table: the check off
     naive = plan_grasp(body, mesh, size, "small_table", toward, support_z_m=top, finger_pitch_deg=10.686)
     assert under_top(naive) and max(abs(h.wrist_t[0]) for h in naive.hands) < 0.1
+
+
+def test_a_stoop_that_misses_its_pre_grasp_point_comes_in_from_nearer(monkeypatch):
+    """Corpus sequence 18 (seed 0): a small box in the middle of a desk, reached from the desk's
+    end (the only side from which it can also be put down in the middle of the goal table). Bent
+    in a stoop the hands cannot get 8 cm out beside the box before closing on it; the half squat
+    taken instead (as before) lowers the chest 5 cm into the desk. The stoop coming in from 4 cm
+    reaches it with the body out of the desk."""
+    assert _corpus_depth(18) <= 0.02  # the bound of `hoigen eval motion`
+    monkeypatch.setattr(I, "PRE_GRASP_NEAR_OFFSETS_M", ())
+    assert _corpus_depth(18) > 0.04
+
+
+def test_arms_standing_up_from_across_a_table_come_down_rather_than_swing_up(monkeypatch):
+    """Corpus sequence 160 (seed 0): a plastic box put down in the middle of a large table, the
+    trunk bent over it, the arms reaching forward from it (raised above the trunk in its own
+    frame). Relaxed in joint space as the trunk rises they swing up over the head and back down
+    (both wrists 0.3 m above the head); led back toward the body instead, no wrist rises above
+    the head, and the arm joints stay within the quality bound on angular speed."""
+    from hoigen.data.synth import make_sequence
+    from hoigen.io.rundir import body_for_motion
+    from hoigen.metrics.motion import angular_speed_violations
+
+    def over_head() -> tuple[float, object]:
+        (_, m), *_ = make_sequence(160, 0)[0]
+        body = body_for_motion(m)
+        ph = [p["frames"] for s in m.segments for p in s.get("phases", []) if p["name"] in ("release", "stand_up")]
+        f = np.arange(min(a for a, _ in ph), max(b for _, b in ph))
+        joints = np.asarray(body.fk(m.trans[f].astype(float), m.root_orient[f].astype(float),
+                                    m.pose_body[f].astype(float), None)[0])
+        wrists = np.maximum(joints[:, JOINT_INDEX["left_wrist"], 2], joints[:, JOINT_INDEX["right_wrist"], 2])
+        return float((wrists - joints[:, JOINT_INDEX["head"], 2]).max()), m
+
+    up, m = over_head()
+    assert up < 0.0
+    rot = np.concatenate([m.root_orient, m.pose_body, m.pose_hand], axis=1).astype(float)
+    assert angular_speed_violations(rot) == []
+    monkeypatch.setattr(I, "RELAX_MAX_RISE_OF_STATURE", 10.0)  # never led back: relaxed in joint space
+    assert over_head()[0] > 0.2

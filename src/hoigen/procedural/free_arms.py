@@ -237,6 +237,15 @@ def keep_free_arms_out(body: BodyModel, clip: Clip, furniture: Furniture | None 
                 changed, frames = mend(moves, ease, worst)
                 if changed or not len(frames):
                     break
+            if not changed and len(moves) > 1:
+                # Stretches eased into one another are refused together where one of them is too
+                # quick: each is tried on its own.
+                for move in moves:
+                    for ease in FREE_ARM_EASES_FRAMES:
+                        done, moved = mend([move], ease, worst)
+                        if done:
+                            changed, frames = True, np.union1d(frames, moved)
+                            break
             if not changed:  # every move was refused: looking again finds the same
                 break
             look_at = frames

@@ -189,7 +189,7 @@ IK_TOL_M = 5e-4
 IK_TOL_RAD = np.radians(0.5)
 IK_ITERS = 60
 IK_MAX_STEP_RAD = 0.2  # an arm joint turning more than this in one frame (6 rad/s) is a jump
-ARM_FLIP_RAD = 0.4  # ... and one turning this much (12 rad/s; the quality bound is 15) a flip
+ARM_FLIP_RAD = 0.45  # ... and one turning this much (13.5 rad/s; the quality bound is 15) a flip
 IK_CHUNK_FRAMES = 3
 REACH_OK_M = 0.004  # a reach whose IK ends further than this from the target is not taken
 # The hand comes in along the surface normal from this far out (the first that keeps the arm out
@@ -204,6 +204,9 @@ PRE_GRASP_NEAR_OFFSETS_M = (0.08, 0.04)
 REACH_ARM_LEADS = (1.0, 0.85, 0.7, 0.5)
 RELEASE_OFFSET_M = 0.10  # ... and leaves along it this far, then draws back toward the body
 CLEAR_CHECK_EVERY = 3  # frames
+# Arms relaxing while standing up that lift a wrist this much (of stature) above where it starts
+# and ends relax by way of the hands drawn back to the body instead.
+RELAX_MAX_RISE_OF_STATURE = 0.05
 RETRACT_FORWARD_OF_STATURE = 0.12  # wrists this far in front of the shoulders before the arms relax
 
 # --- carrying ----------------------------------------------------------------------------------
@@ -574,7 +577,7 @@ ARMS_OUT_INIT_FRACTIONS = (0.5, 1.0)
 # An arm that ends a put-down in the object or the furniture (a forearm across a box's near edge
 # as it goes onto a high top) swings its elbow round the shoulder-wrist line by up to this much
 # over the put-down, the hand where it is (body.ik.swivel_arm): the least deep of these angles.
-PUT_DOWN_SWIVEL_RAD = tuple(np.radians(a) * s for a in (8.0, 16.0, 24.0, 32.0) for s in (1.0, -1.0))
+PUT_DOWN_SWIVEL_RAD = tuple(np.radians(a) * s for a in (8.0, 16.0, 24.0, 32.0, 40.0, 50.0) for s in (1.0, -1.0))
 FOREARM_AXIS_RADIUS_M = 0.01
 
 
@@ -1218,9 +1221,13 @@ class Manipulation:
             sols.append(sol)
         worst = np.max(errs, axis=0)
         if worst.min() >= REACH_OK_M and self.posture != DEFAULT_POSTURE:
-            # The posture cannot bring the hands there after all: bend the usual way instead.
+            # The posture cannot bring the hands there after all: bend the usual way instead
+            # (noting whether it could have, coming in from nearer: only the first set missed).
+            unreached = len(errs) > 1 and bool((np.max(errs[1:], axis=0) < REACH_OK_M).any())
             self.posture = DEFAULT_POSTURE
-            return self._search_bend(targets_list, stance, arm_init, hand_pose, obj_pose, switch=False)
+            out = self._search_bend(targets_list, stance, arm_init, hand_pose, obj_pose, switch=False)
+            self._pre_unreached = unreached
+            return out
         good = np.flatnonzero(worst < REACH_OK_M)
         i = int(good[0]) if len(good) else int(np.argmin(worst))
         self._bend_depth = float(depth[pick][i])  # how deep the trunk and legs go at the bend chosen
@@ -1355,12 +1362,15 @@ class Manipulation:
         posture = self.posture
         for off in (pre_offset_m,) + tuple(o for o in PRE_GRASP_NEAR_OFFSETS_M if o < pre_offset_m):
             self.posture = posture
+            self._pre_unreached = False
             pre_tg = {s: (p + self.obj_R @ self.grasp.hand(s).normal * off, R) for s, (p, R) in grasp_tg.items()}
             bent = self._search_bend([pre_tg, grasp_tg], self.stance, s0.pose_body[0], s0.pose_hand[0],
                                      (self.obj_t, self.obj_R))
             if off == pre_offset_m:
                 first = (bent, pre_tg, self.posture)
-            if self._bend_depth <= CLEARANCE_MARGIN_M or not self._nearer_helps:
+            # (a posture given up because its pre-grasp point was out of reach, not the grasp, is
+            # tried again from nearer too: a stoop across a desk that a half squat's chest enters)
+            if self._bend_depth <= CLEARANCE_MARGIN_M or not (self._nearer_helps or self._pre_unreached):
                 break
         else:  # no nearer way in lets the trunk stay out either
             bent, pre_tg, self.posture = first
@@ -1610,12 +1620,31 @@ class Manipulation:
                 out = swivel_arm(body, tr, ro, out, sd, best * np.asarray(w, float))
         return out
 
-    def _relax_back(self, tr, ro, pb, hands, sides, fwd: np.ndarray, keep: bool = False) -> np.ndarray:
+    def _arms_fly_up(self, tr, ro, pb) -> bool:
+        """Whether arms relaxing in joint space while standing up (pose_body pb (N, 63), the trunk
+        rising) lift a wrist more than RELAX_MAX_RISE_OF_STATURE above both where it starts and
+        where it ends: an arm reaching forward from a trunk bent over a table is raised above the
+        trunk in its own frame, and turned back to hanging as the trunk rises it swings up over
+        the head instead of coming down."""
+        f = np.unique(np.linspace(0, len(pb) - 1, 9).round().astype(int))
+        joints = np.asarray(self.body.fk(tr[f], ro[f], pb[f], None)[0], float)
+        limit = RELAX_MAX_RISE_OF_STATURE * self.body.height_m
+        for sd in self.grasp.sides:
+            z = joints[:, WRIST[sd], 2]
+            if float(z.max()) > max(float(z[0]), float(z[-1])) + limit:
+                return True
+        return False
+
+    def _relax_back(self, tr, ro, pb, hands, sides, fwd: np.ndarray, keep: bool = False,
+                    dense: bool = False) -> np.ndarray:
         """pose_body (N, 63) of arms relaxing while standing up (pb: the joint-space relax, its
         first frame the arms as they start) by way of the wrists of `sides` drawn back toward the
         body (along the facing `fwd`) at their height: the arms turn to that pose (IK at the
         middle frame) in the first half, then on to the relax's own pose in the second (keep: held
-        there, the hands beside the body, for the next walk to relax them as it steps away)."""
+        there, the hands beside the body, for the next walk to relax them as it steps away).
+        dense: the wrists are led there along the straight way in the first half (IK on every
+        frame), not turned there in joint space (which, from arms raised above a trunk bent over
+        a table, swings them up as the trunk rises)."""
         body = self.body
         N = len(pb)
         joints, G = body.fk(tr[[0, -1]], ro[[0, -1]], pb[[0, -1]], None)
@@ -1627,11 +1656,21 @@ class Manipulation:
             p0, p1 = joints[0, w], joints[1, w]  # p1: where it hangs at rest
             q = p0 + fwd * float((p1 - p0) @ fwd)
             q[2] = max(p0[2], p1[2])
-            targets[sd] = (q[None], slerp_matrices(G[0, w], G[1, w], np.array([0.5])))
-        key, _ = solve_arms(body, tr[k:k + 1], ro[k:k + 1], pb[k:k + 1], hands[k:k + 1], targets)
+            targets[sd] = (p0, q, G[0, w], slerp_matrices(G[0, w], G[1, w], np.array([0.5]))[0])
         i = np.arange(N) / max(N - 1, 1)
-        first = minimum_jerk(np.clip(i / 0.5, 0.0, 1.0))
         second = np.zeros(N) if keep else minimum_jerk(np.clip((i - 0.5) / 0.5, 0.0, 1.0))
+        if dense:
+            u = minimum_jerk(np.arange(k + 1) / max(k, 1))
+            way = {sd: (p0[None] + (q - p0)[None] * u[:, None], slerp_matrices(R0, Rq, u))
+                   for sd, (p0, q, R0, Rq) in targets.items()}
+            init = _splice(pb[:k + 1], np.broadcast_to(pb[0], (k + 1, 63)), self.arm_ids)
+            led, _ = solve_arms(body, tr[:k + 1], ro[:k + 1], init, hands[:k + 1], way)
+            rest = _slerp_pose(np.broadcast_to(led[-1], (N - k - 1, 63)), np.broadcast_to(pb[-1], (N - k - 1, 63)),
+                               second[k + 1:], self.arm_ids)  # (from there on to the rest, not to pb's way)
+            return _splice(pb, np.concatenate([led, rest]), self.arm_ids)
+        key, _ = solve_arms(body, tr[k:k + 1], ro[k:k + 1], pb[k:k + 1], hands[k:k + 1],
+                            {sd: (q[None], Rq[None]) for sd, (_, q, _, Rq) in targets.items()})
+        first = minimum_jerk(np.clip(i / 0.5, 0.0, 1.0))
         there = _slerp_pose(np.broadcast_to(pb[0], pb.shape), np.broadcast_to(key[0], pb.shape), first, self.arm_ids)
         return _splice(pb, _slerp_pose(there, pb, second, self.arm_ids), self.arm_ids)
 
@@ -1713,9 +1752,11 @@ class Manipulation:
         pb[:n_ik] = sol
         arms = _slerp_pose(sol[-1], self.arm_rest, u3, self.arm_ids)
         pb[n_ik - 1:] = _splice(pb[n_ik - 1:], arms, self.arm_ids)
-        if "back" in way or way == "keep":
+        back = "back" in way or way == "keep"
+        if back or self._arms_fly_up(tr[n_ik - 1:], ro[n_ik - 1:], pb[n_ik - 1:]):
             pb[n_ik - 1:] = self._relax_back(tr[n_ik - 1:], ro[n_ik - 1:], pb[n_ik - 1:], hands[n_ik - 1:],
-                                             [h.side for h in self.grasp.hands], fwd, keep=way == "keep")
+                                             [h.side for h in self.grasp.hands], fwd, keep=way == "keep",
+                                             dense=not back)
         tr[0], ro[0], pb[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0]
         contacts = np.zeros((T, 4))
         contacts[:, 2:] = 1.0

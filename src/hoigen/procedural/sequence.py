@@ -38,6 +38,8 @@ from hoigen.procedural.interaction import (
     stand_depths,
     stand_for_grasp,
 )
+from hoigen.procedural.locomotion import EITHER_WAY_RAD as WALK_EITHER_WAY_RAD
+from hoigen.procedural.locomotion import TURN_RADIUS_M as WALK_TURN_RADIUS_M
 from hoigen.procedural.locomotion import walk
 from hoigen.procedural.posture import clip_fk
 from hoigen.scene.mesh import MeshSDF
@@ -59,9 +61,19 @@ LEAD_IN_M = 0.5  # the last stretch of the approach, walked straight at the obje
 LEAD_IN_MAX_TURN_RAD = np.radians(100.0)
 LEAD_IN_TURN_RADIUS_M = 0.55
 LEAD_IN_SIDE_M = 0.7
+LEAD_IN_MAX_SWEEP_RAD = 1.5 * np.pi  # an arc round further than this is not walked
 # A way into the lead-in (an arc from an earlier waypoint, a swing) that turns more than half a
 # turn and this in all, from the heading the person comes with, is a loop: it is not walked.
 LEAD_IN_TURN_SLACK_RAD = np.radians(20.0)
+# A way to the stand whose turns (way_turn_excess: split by straight legs of TURN_HOLD_M, of a
+# 1.75 m person) go more than this beyond the shortest way round is replaced by one that does not.
+# (The bound on the walked motion is 90 deg; its turns are read with 1 s holds.)
+TURN_EXCESS_PLAN_RAD = np.radians(45.0)
+TURN_HOLD_M = 1.2
+TURN_HOLD_CORNER_RAD = np.radians(30.0)
+# A walk whose turns on their full radius run into each other is walked with turns this much
+# tighter (locomotion.walk's room_scale), where that leaves a straight stretch between them.
+TIGHT_TURN_ROOM_SCALE = 0.5
 # A carry that turns the object by more than PIVOT_TURN_RAD with the pick-up and put-down stands
 # less than PIVOT_MIN_WALK_M (of stature) apart pivots on the spot: another clear side is tried.
 PIVOT_TURN_RAD = np.radians(90.0)
@@ -337,10 +349,12 @@ def navigate(body: BodyModel, start: Clip, approach: Approach, approach_path=Non
     hang into it are drawn out of the way (free_arms)."""
     s0 = start.frame(-1)
     waypoints = [] if approach_path is None else list(np.asarray(approach_path, float)[:-1])
+    heading = float(heading_yaw_from_root(_root_R(s0)))
     waypoints = with_lead_in(body, s0.trans[0, :2], waypoints, approach.stand_xy, approach.stand_yaw, keep_out, room,
-                             heading=float(heading_yaw_from_root(_root_R(s0))))
+                             heading=heading)
+    most = turning_room_scale(body, s0.trans[0, :2], waypoints, approach.stand_xy, heading, approach.stand_yaw)
     clip = clear_walk(lambda scale: walk_to(body, s0, waypoints, approach.stand_xy, approach.stand_yaw, speed_mps,
-                                            rng, room_scale=scale),
+                                            rng, room_scale=min(scale, most)),
                       lambda clip: walk_depths(body, furniture, clip), rng, enabled=bool(furniture))[0]
     return keep_free_arms_out(body, clip, furniture)
 
@@ -401,92 +415,190 @@ def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndar
     LEAD_IN_M behind the standing pose (xy (2,), scene yaw), so the walk arrives along the
     standing heading instead of turning on the spot there; without it when the walk is short or
     the lead-in point is not clear of `keep_out` and inside `room`. heading: the person's scene
-    yaw at `here`, if known (an arc into the lead-in may then start there)."""
+    yaw at `here`, if known (an arc into the lead-in may then start there). Where the way so
+    chosen would turn more than TURN_EXCESS_PLAN_RAD beyond the shortest way round
+    (way_turn_excess), the first clear way in the same order of preference that does not (an arc
+    the other way round, from an earlier waypoint, a swing, or no lead-in) is walked instead."""
+    here = np.asarray(here, float)
+    stand_xy = np.asarray(stand_xy, float)
     pts = [] if waypoints is None else [np.asarray(p, float) for p in np.asarray(waypoints, float)]
     # (pruned before the lead-in is added: a swing into the lead-in ends nearer than it starts)
-    pts = _ahead_of(np.asarray(here, float), pts, np.asarray(stand_xy, float))
+    pts = _ahead_of(here, pts, stand_xy)
     scale = body.height_m / REFERENCE_HEIGHT_M
     fwd = facing_vector(stand_yaw)
-    lead_in = np.asarray(stand_xy, float) - fwd * LEAD_IN_M * scale
+    lead_in = stand_xy - fwd * LEAD_IN_M * scale
     radius = BODY_CLEARANCE_OF_STATURE * body.height_m
-    if np.linalg.norm(np.asarray(here, float) - stand_xy) <= 1.5 * LEAD_IN_M * scale or \
+    if np.linalg.norm(here - stand_xy) <= 1.5 * LEAD_IN_M * scale or \
             _clearance(lead_in, keep_out, room, radius) < 0.0:
         return np.array(pts) if pts else None
     pts = [p for p in pts if np.linalg.norm(p - stand_xy) > 1.2 * LEAD_IN_M * scale]
-    prev = pts[-1] if pts else np.asarray(here, float)
-    lead = [lead_in]
-    incoming = lead_in - prev
-    if np.linalg.norm(incoming) > 1e-6 and float(incoming @ fwd) < np.cos(LEAD_IN_MAX_TURN_RAD) * \
+    incoming = lead_in - (pts[-1] if pts else here)
+    if np.linalg.norm(incoming) <= 1e-6 or float(incoming @ fwd) >= np.cos(LEAD_IN_MAX_TURN_RAD) * \
             np.linalg.norm(incoming):
-        # Arriving from in front of the standing point: curve round into the lead-in the shorter
-        # way, on an arc a person walks without slowing down (a tighter loop is walked in
-        # shuffling little steps, which is turning on the spot), rather than doubling back.
-        # From the last waypoint, or, where no clear arc starts there (it is too close to the
-        # standing point), from the one before it, and so on back to where the person is.
-        # (The waypoints dropped kept the walk out of something: the straight line to the arc and
-        # the arc must be clear, and it may not loop: LEAD_IN_TURN_SLACK_RAD. Nor may the swing
-        # below, where the person's heading is known: without either the walk arrives straight
-        # and turns the rest at the stand.)
-        here = np.asarray(here, float)
+        return np.array(pts + [lead_in])
+    # Arriving from in front of the standing point: curve round into the lead-in, on an arc a
+    # person walks without slowing down (a tighter loop is walked in shuffling little steps,
+    # which is turning on the spot), rather than doubling back. From the last waypoint, or, where
+    # no clear arc starts there (it is too close to the standing point), from the one before it,
+    # and so on back to where the person is. (The waypoints dropped kept the walk out of
+    # something: the straight line to the arc and the arc must be clear, and it may not loop:
+    # LEAD_IN_TURN_SLACK_RAD. Nor may the swing below, where the person's heading is known:
+    # without either the walk arrives straight and turns the rest at the stand.)
+    def clear(points: list[np.ndarray]) -> bool:
+        return all(_clearance(p, keep_out, room, radius) >= 0.0 for p in points)
 
-        def loops(k: int, way_round: list[np.ndarray]) -> bool:
-            """Whether the way from starts[k] round `way_round` into the lead-in and on to the
-            stand turns more than half a turn (and LEAD_IN_TURN_SLACK_RAD) in all from the heading
-            the person comes into starts[k] with (from the waypoint before it, or `heading` at
-            `here`; True where that is not known)."""
-            path = [here] + pts
-            i = len(pts) - k  # starts[k] is path[i]
-            into = heading if i == 0 or np.linalg.norm(path[i] - path[i - 1]) < 1e-6 else \
-                float(yaw_of_vector(path[i] - path[i - 1]))
-            if into is None:
-                return True
-            way = np.array([path[i], *way_round, lead_in, np.asarray(stand_xy, float)])
-            seg = np.diff(way, axis=0)
-            yaws = np.concatenate([[float(into)], yaw_of_vector(seg[np.linalg.norm(seg, axis=1) > 1e-6])])
-            return float(np.abs(wrap_angle(np.diff(yaws))).sum()) > np.pi + LEAD_IN_TURN_SLACK_RAD
+    def loops(k: int, way_round: list[np.ndarray]) -> bool:
+        """Whether the way from starts[k] round `way_round` into the lead-in and on to the
+        stand turns more than half a turn (and LEAD_IN_TURN_SLACK_RAD) in all from the heading
+        the person comes into starts[k] with (from the waypoint before it, or `heading` at
+        `here`; True where that is not known)."""
+        path = [here] + pts
+        i = len(pts) - k  # starts[k] is path[i]
+        into = heading if i == 0 or np.linalg.norm(path[i] - path[i - 1]) < 1e-6 else \
+            float(yaw_of_vector(path[i] - path[i - 1]))
+        if into is None:
+            return True
+        way = np.array([path[i], *way_round, lead_in, stand_xy])
+        seg = np.diff(way, axis=0)
+        yaws = np.concatenate([[float(into)], yaw_of_vector(seg[np.linalg.norm(seg, axis=1) > 1e-6])])
+        return float(np.abs(wrap_angle(np.diff(yaws))).sum()) > np.pi + LEAD_IN_TURN_SLACK_RAD
 
-        starts = pts[::-1] + [here]
-        if heading is None and pts:
-            starts = starts[:-1]
-        for k, prev in enumerate(starts):
-            arc = arrival_arc(prev, stand_xy, stand_yaw, LEAD_IN_M * scale, LEAD_IN_TURN_RADIUS_M * scale)
-            if arc is None:
-                continue
-            if k > 0 and loops(k, arc):
-                continue
-            line = [] if k == 0 else [prev + (arc[0] - prev) * f for f in
-                                      np.linspace(0.0, 1.0, 2 + int(np.linalg.norm(arc[0] - prev) / 0.1))]
-            if all(_clearance(p, keep_out, room, radius) >= 0.0 for p in line + list(arc)):
-                pts = pts[:len(pts) - k]
-                break
-        else:
-            prev, arc = starts[0], None
-        if arc is None:
-            # No room for the arc: the old tight swing (a slower turn, but no loop the other way).
-            left = np.array([-fwd[1], fwd[0]])
-            near = 1.0 if float((prev - stand_xy) @ left) >= 0.0 else -1.0
-            wide = lead_in + near * left * LEAD_IN_SIDE_M * scale
-            if _clearance(wide, keep_out, room, radius) < 0.0:  # the far side would make a loop
-                return np.array(pts) if pts else None
-            if heading is not None and loops(0, [wide]):  # doubling back twice: none
-                return np.array(pts) if pts else None
-            arc = [wide]
-        lead = list(arc) + [lead_in]
-    return np.array(pts + lead)
+    def line_to(k: int, prev: np.ndarray, arc: list[np.ndarray]) -> list[np.ndarray]:
+        return [] if k == 0 else [prev + (arc[0] - prev) * f for f in
+                                  np.linspace(0.0, 1.0, 2 + int(np.linalg.norm(arc[0] - prev) / 0.1))]
+
+    def swing(prev: np.ndarray, near: bool) -> np.ndarray:
+        left = np.array([-fwd[1], fwd[0]])
+        side = 1.0 if float((prev - stand_xy) @ left) >= 0.0 else -1.0
+        return lead_in + (side if near else -side) * left * LEAD_IN_SIDE_M * scale
+
+    starts = pts[::-1] + [here]
+    if heading is None and pts:
+        starts = starts[:-1]
+    chosen = None
+    for k, prev in enumerate(starts):
+        arcs = arrival_arcs(prev, stand_xy, stand_yaw, LEAD_IN_M * scale, LEAD_IN_TURN_RADIUS_M * scale)
+        if not arcs or arcs[0][0] > LEAD_IN_MAX_SWEEP_RAD:
+            continue
+        arc = arcs[0][1]
+        if k > 0 and loops(k, arc):
+            continue
+        if clear(line_to(k, prev, arc) + arc):
+            chosen = pts[:len(pts) - k] + arc + [lead_in]
+            break
+    else:
+        # No room for the arc: the old tight swing (a slower turn, but no loop the other way).
+        wide = swing(starts[0], near=True)
+        if _clearance(wide, keep_out, room, radius) >= 0.0 and not (heading is not None and loops(0, [wide])):
+            chosen = pts + [wide, lead_in]
+    if chosen is None:
+        chosen = list(pts)
+
+    def excess(way: list[np.ndarray], room: float = 1.0) -> float:
+        return way_turn_excess(np.array([here, *way, stand_xy]), heading, stand_yaw, TURN_HOLD_M * scale,
+                               WALK_TURN_RADIUS_M * scale * room)
+
+    if excess(chosen) <= TURN_EXCESS_PLAN_RAD:
+        return np.array(chosen) if chosen else None
+    # A way that turns too far (the shorter arc goes round the long way from the person's
+    # heading, or two turns run into each other): the first clear one in the same order that
+    # does not, else the first that does not with tighter turns (turning_room_scale; this one
+    # first), else arriving straight.
+    ways = [chosen]
+    for k, prev in enumerate(starts):
+        for sweep, arc in arrival_arcs(prev, stand_xy, stand_yaw, LEAD_IN_M * scale, LEAD_IN_TURN_RADIUS_M * scale):
+            if sweep <= LEAD_IN_MAX_SWEEP_RAD and clear(line_to(k, prev, arc) + arc):
+                ways.append(pts[:len(pts) - k] + arc + [lead_in])
+    for near in (True, False):
+        wide = swing(starts[0], near)
+        if _clearance(wide, keep_out, room, radius) >= 0.0:
+            ways.append(pts + [wide, lead_in])
+    for room_scale in (1.0, TIGHT_TURN_ROOM_SCALE):
+        for way in ways:
+            if excess(way, room_scale) <= TURN_EXCESS_PLAN_RAD:
+                return np.array(way) if way else None
+    # (Arriving straight and turning the rest at the stand comes last: that turn is on the spot.
+    # Where no way turns within the limit, the first stays: a way that merely turns less by this
+    # reckoning, a swing behind the person, is walked turning on the spot at its start.)
+    if excess(pts) <= TURN_EXCESS_PLAN_RAD:
+        return np.array(pts) if pts else None
+    return np.array(chosen) if chosen else None
 
 
-def arrival_arc(prev: np.ndarray, stand_xy: np.ndarray, stand_yaw: float, lead_in_m: float, radius_m: float
-                ) -> list[np.ndarray] | None:
-    """Waypoints (each (2,)) from `prev` into the lead-in point lead_in_m behind a standing pose
-    (xy, scene yaw), arriving along the standing heading: the shorter of the two ways (turning
-    left or right) made of a straight line from prev tangent to a circle of `radius_m` through the
-    lead-in point, then that circle's arc (sampled every 30 degrees, the lead-in point itself not
-    included). None if prev is inside both circles or the arc would turn more than 3/4 of a turn."""
+def turning_room_scale(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndarray, heading: float,
+                       stand_yaw: float) -> float:
+    """The most room_scale (locomotion.walk's) for a walk from `here` (heading: scene yaw) through
+    `waypoints` (N, 2 or None) to the stand: 1, or TIGHT_TURN_ROOM_SCALE where the walk's turns
+    on their full radius go beyond the shortest way round (way_turn_excess over
+    TURN_EXCESS_PLAN_RAD: they run into each other) and on the tighter radius they do not (a
+    straight stretch holds the heading between them)."""
+    scale = body.height_m / REFERENCE_HEIGHT_M
+    way = np.array([np.asarray(here, float), *([] if waypoints is None else np.asarray(waypoints, float)),
+                    np.asarray(stand_xy, float)])
+
+    def excess(room: float) -> float:
+        return way_turn_excess(way, heading, stand_yaw, TURN_HOLD_M * scale, WALK_TURN_RADIUS_M * scale * room)
+
+    if excess(1.0) <= TURN_EXCESS_PLAN_RAD or excess(TIGHT_TURN_ROOM_SCALE) > TURN_EXCESS_PLAN_RAD:
+        return 1.0
+    return TIGHT_TURN_ROOM_SCALE
+
+
+def way_turn_excess(way: np.ndarray, heading: float | None, end_yaw: float | None, hold_m: float,
+                    turn_radius_m: float = 0.0) -> float:
+    """The most (radians) a walk along the polyline `way` (N, 2), setting off with `heading`
+    (scene yaw; None: along its first leg) and ending with `end_yaw` (None: along its last leg),
+    turns beyond the shortest way round, its turns counted as a walk along it would make them:
+    one ends on a straight leg that holds the heading for hold_m, the next starting from that
+    leg's heading; a leg is shortened by the arc (of turn_radius_m) the walk turns on into it from
+    the standing start and by the rounding of its corners (the same radius, half the corner each
+    end), and a leg meeting the one before at under TURN_HOLD_CORNER_RAD is the same hold (a walk
+    drifts through such a corner: the turn after it counts from before it). Each turn is counted
+    over the whole range of headings it sweeps (a walk rounds off a short reversal). A way that
+    sets off nearly straight behind the person is read from its first leg (locomotion.walk turns
+    into it whichever way round turns less in one go)."""
+    seg = np.diff(np.asarray(way, float), axis=0)
+    lengths = np.linalg.norm(seg, axis=1)
+    keep = lengths > 1e-6
+    yaws = [float(y) for y in yaw_of_vector(seg[keep])]
+    lengths = list(lengths[keep])
+    if heading is not None and yaws and abs(float(wrap_angle(yaws[0] - heading))) > np.pi - WALK_EITHER_WAY_RAD:
+        heading = None  # setting off straight behind: the walk turns the way round that turns less
+    if heading is not None:
+        yaws, lengths = [float(heading)] + yaws, [0.0] + lengths
+    if end_yaw is not None:
+        yaws, lengths = yaws + [float(end_yaw)], lengths + [0.0]
+    corners = [abs(float(wrap_angle(yaws[i] - yaws[i - 1]))) if i else 0.0 for i in range(len(yaws))]
+    worst, h, lo, hi = 0.0, 0.0, 0.0, 0.0
+    held = True  # the heading is held (standing at the start, or on a straight leg)
+    for i in range(1, len(yaws)):
+        h += float(wrap_angle(yaws[i] - yaws[i - 1]))
+        lo, hi = min(lo, h), max(hi, h)
+        sweep = hi - lo
+        worst = max(worst, 2.0 * sweep - 2.0 * np.pi if sweep > np.pi else 0.0)
+        after = corners[i + 1] if i + 1 < len(yaws) else 0.0
+        straight = lengths[i] - turn_radius_m * (corners[i] * (1.0 if i == 1 and heading is not None else 0.5)
+                                                 + 0.5 * after)
+        hold = straight >= hold_m
+        if hold and not (held and corners[i] < TURN_HOLD_CORNER_RAD):
+            h, lo, hi = 0.0, 0.0, 0.0  # the turn ends on this leg; the next starts from its heading
+        held = hold or (held and corners[i] < TURN_HOLD_CORNER_RAD)
+    return worst
+
+
+def arrival_arcs(prev: np.ndarray, stand_xy: np.ndarray, stand_yaw: float, lead_in_m: float, radius_m: float
+                 ) -> list[tuple[float, list[np.ndarray]]]:
+    """The ways (each a sweep and a list of (2,) waypoints) from `prev` into the lead-in point lead_in_m behind
+    a standing pose (xy, scene yaw), arriving along the standing heading, shortest first: turning
+    left and turning right, each a straight line from prev tangent to a circle of `radius_m`
+    through the lead-in point, then that circle's arc (sampled every 30 degrees, the lead-in point
+    itself not included), each with how far its arc turns (radians); none round a circle that
+    prev is inside."""
     prev = np.asarray(prev, float)
     fwd = facing_vector(stand_yaw)
     left = np.array([-fwd[1], fwd[0]])
     end = np.asarray(stand_xy, float) - fwd * lead_in_m
-    best = None
+    found = []
     for sense in (1.0, -1.0):  # +1: the circle on the left, turning counter-clockwise
         c = end + sense * left * radius_m
         v = prev - c
@@ -495,6 +607,7 @@ def arrival_arc(prev: np.ndarray, stand_xy: np.ndarray, stand_yaw: float, lead_i
             continue
         beta, alpha = float(np.arctan2(v[1], v[0])), float(np.arccos(radius_m / d))
         phi_end = float(np.arctan2(*(end - c)[::-1]))
+        best = None
         for phi in (beta + alpha, beta - alpha):
             t = c + radius_m * np.array([np.cos(phi), np.sin(phi)])
             vel = sense * np.array([-np.sin(phi), np.cos(phi)])  # the arc's heading at t
@@ -504,11 +617,14 @@ def arrival_arc(prev: np.ndarray, stand_xy: np.ndarray, stand_yaw: float, lead_i
             length = float(np.linalg.norm(t - prev)) + radius_m * sweep
             if best is None or length < best[0]:
                 best = (length, c, phi, sweep, sense)
-    if best is None or best[3] > 1.5 * np.pi:
-        return None
-    _, c, phi, sweep, sense = best
-    n = int(np.ceil(sweep / np.radians(30.0)))
-    return [c + radius_m * np.array([np.cos(a), np.sin(a)]) for a in phi + sense * sweep * np.arange(n) / max(n, 1)]
+        if best is not None:
+            found.append(best)
+    ways = []
+    for _, c, phi, sweep, sense in sorted(found, key=lambda b: b[0]):
+        n = int(np.ceil(sweep / np.radians(30.0)))
+        ways.append((sweep, [c + radius_m * np.array([np.cos(a), np.sin(a)])
+                             for a in phi + sense * sweep * np.arange(n) / max(n, 1)]))
+    return ways
 
 
 def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, start_t, start_yaw: float,
@@ -650,9 +766,11 @@ def _carry_walk(body: BodyModel, m: Manipulation, start: Clip, carry_path, route
         pts = route(pelvis_xy, end_xy, reach)
         if pts is not None:
             planned = pts[1:-1] if len(pts) > 2 else None
-    carry_pts = with_lead_in(body, pelvis_xy, planned, end_xy, end_yaw, keep_out)
+    heading = float(heading_yaw_from_root(_root_R(start)))
+    carry_pts = with_lead_in(body, pelvis_xy, planned, end_xy, end_yaw, keep_out, heading=heading)
+    most = turning_room_scale(body, pelvis_xy, carry_pts, end_xy, heading, end_yaw)
     return walk_to(body, start, carry_pts, end_xy, end_yaw, speed_mps, rng, upper_body_hold=True,
-                   carry_mass_kg=mass_kg, room_scale=room_scale)
+                   carry_mass_kg=mass_kg, room_scale=min(room_scale, most))
 
 
 def _carry_depths(body: BodyModel, m: Manipulation, furniture: Furniture | None, walk: Clip) -> np.ndarray:
