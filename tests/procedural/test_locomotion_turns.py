@@ -335,6 +335,8 @@ def test_a_way_into_the_lead_in_that_loops_is_not_walked(monkeypatch):
     assert nat.turn_excess_max_deg <= excess
     assert nat.turn_in_place_frame_fraction < NATURALNESS_BOUNDS["turn_in_place_frame_fraction"][1]
     monkeypatch.setattr(sequence, "LEAD_IN_TURN_SLACK_RAD", 10.0)  # no way round is a loop
+    # (nor replaced by another for turning too far: way_turn_excess catches that loop too)
+    monkeypatch.setattr(sequence, "TURN_EXCESS_PLAN_RAD", 10.0)
     assert _corpus_naturalness(67).turn_excess_max_deg > excess
 
 

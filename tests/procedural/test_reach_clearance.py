@@ -270,12 +270,18 @@ def test_a_hand_reaching_far_onto_a_table_rises_over_its_top(monkeypatch, body):
 
 
 def test_a_free_hand_drawn_out_too_quickly_is_drawn_out_more_slowly(monkeypatch):
-    """Corpus sequence 22: after putting a plastic box on a table the person stands up beside
-    its edge and the right palm, hanging, goes 2.9 cm into it. Drawing it out 10 cm within the
-    usual half second would turn the arm 0.42 rad in a frame (over the 0.3 allowed), so that
-    mend is refused; eased over twice as long it is made and the hand stays out."""
+    """Corpus sequence 22 released as it was before its arms were led down while standing up
+    (they relax in joint space, and an arm turning 0.4 rad in a frame counts as an IK flip; the
+    release today leaves the hand less deep): after putting a plastic box on a table the person
+    stands up beside its edge and the right palm, hanging, goes 2.9 cm into it. Drawing it out
+    10 cm within the usual half second would turn the arm 0.42 rad in a frame (over the 0.3
+    allowed), so that mend is refused; eased over twice as long it is made and the hand stays
+    out."""
     from hoigen.procedural import free_arms
 
+    assert _corpus_depth(22) <= 0.02
+    monkeypatch.setattr(I, "ARM_FLIP_RAD", 0.4)
+    monkeypatch.setattr(Manipulation, "_arms_fly_up", lambda self, *a: False)
     assert _corpus_depth(22) <= 0.02
     monkeypatch.setattr(free_arms, "FREE_ARM_EASES_FRAMES", (free_arms.FREE_ARM_EASE_FRAMES,))
     assert _corpus_depth(22) > 0.02
@@ -360,7 +366,21 @@ def test_chairs_held_by_their_backrest_keep_the_body_out_of_them(monkeypatch, in
     monkeypatch.setattr(S, "raised_side", lambda *a: None)
     monkeypatch.setattr(I, "raised_side", lambda *a: None)
     monkeypatch.setattr(S, "arms_depth", lambda *a: -np.inf)
+    _without_coming_in_from_nearer_in_the_posture(monkeypatch)  # (that keeps 14 and 117 out too)
     assert _corpus_depth(index) > 0.02
+
+
+def _without_coming_in_from_nearer_in_the_posture(monkeypatch):
+    """The reach as before the posture retry: a posture whose pre-grasp points are out of reach
+    gives way to the half squat at once (not tried again from nearer first)."""
+    plain = Manipulation._search_bend
+
+    def search_bend(self, *args, **kwargs):
+        out = plain(self, *args, **kwargs)
+        self._pre_unreached = False
+        return out
+
+    monkeypatch.setattr(Manipulation, "_search_bend", search_bend)
 
 
 def test_a_pedestal_side_table_is_held_by_its_tops_rim_not_its_column(monkeypatch):
@@ -395,7 +415,7 @@ def test_a_stoop_that_misses_its_pre_grasp_point_comes_in_from_nearer(monkeypatc
     taken instead (as before) lowers the chest 5 cm into the desk. The stoop coming in from 4 cm
     reaches it with the body out of the desk."""
     assert _corpus_depth(18) <= 0.02  # the bound of `hoigen eval motion`
-    monkeypatch.setattr(I, "PRE_GRASP_NEAR_OFFSETS_M", ())
+    _without_coming_in_from_nearer_in_the_posture(monkeypatch)
     assert _corpus_depth(18) > 0.04
 
 
