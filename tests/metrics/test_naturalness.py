@@ -10,7 +10,7 @@ import trimesh
 
 from hoigen.body.hand import finger_tips
 from hoigen.body.skeleton import default_body, standing_root_orient, standing_trans
-from hoigen.conventions import FINGER_NAMES, FPS, JOINT_NAMES
+from hoigen.conventions import FINGER_NAMES, FPS, JOINT_INDEX, JOINT_NAMES
 from hoigen.io.motion import motion_from_params
 from hoigen.metrics.bounds import NATURALNESS_BOUNDS, QUALITY_BOUNDS, meets_bound
 from hoigen.metrics.naturalness import (
@@ -369,3 +369,35 @@ def test_eval_motion_unknown_bound_set_is_one_clear_error(body, tmp_path):
                          capture_output=True, text=True, check=False, env={**os.environ, "PYTHONPATH": src})
     assert res.returncode == 2
     assert "Traceback" not in res.stderr and "--bounds 'style'" in res.stderr and "naturalness" in res.stderr
+
+
+def test_carry_hand_torque_is_the_weights_moment_about_the_grip(body):
+    """Walking at 1 m/s with a 2 kg box held in the right hand, its centre 0.5 m level from the
+    wrist and 0.2 m below it: the weight's moment about the grip is 2 x 9.81 x 0.5 N m (the
+    height difference gives no moment); standing still, it is not a carry and is not measured."""
+    T = 10
+    trans, root, pb, ph = _standing(body, T, xy=(1.0, 1.0))
+    trans[:, 0] += np.arange(T) / 30.0  # 1 m/s along +x
+    joints, _ = body.fk(trans.astype(float), root.astype(float), pb, ph)
+    wrist = np.asarray(joints)[:, JOINT_INDEX["right_wrist"]]
+    size = np.array([0.2, 0.2, 0.2])
+    centre = wrist + np.array([0.0, 0.5, -0.2])  # level offset 0.5 m
+    box_pos = centre - np.array([0.0, 0.0, size[2] / 2])  # the box's origin at its bottom centre
+    scene = _scene([{"name": "weight", "category": "box", "size": size.tolist(), "position": box_pos[0].tolist(),
+                     "yaw": 0, "mass_kg": 2.0}])
+    contacts = np.zeros((T, 4))
+    contacts[:, 1] = 1
+    seg = [{"kind": "interaction", "frames": [0, T], "object": "weight",
+            "contact_phases": {"left": {"none": [0, T]},
+                               "right": {"pre_contact": [0, 0], "contact": [0, T], "post_contact": [T, T]}}}]
+
+    def torque(tr, obj):
+        motion = motion_from_params(body, tr, root, pb, ph, contacts=contacts, object_names=["weight"],
+                                    object_trans=obj[None], segments=seg)
+        return motion_naturalness(motion, body, scene)
+
+    nat = torque(trans, box_pos)
+    assert nat.carry_hand_torque_max_nm == pytest.approx(2.0 * 9.81 * 0.5, rel=1e-3)
+    assert nat.carry_hand_torque_mean_nm == pytest.approx(2.0 * 9.81 * 0.5, rel=1e-3)
+    still = np.repeat(trans[:1], T, 0)
+    assert math.isnan(torque(still, np.repeat(box_pos[:1], T, 0)).carry_hand_torque_max_nm)

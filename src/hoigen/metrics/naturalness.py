@@ -14,6 +14,7 @@ import numpy as np
 from hoigen.conventions import (
     FINGER_NAMES,
     FLOOR_Z,
+    GRAVITY,
     JOINT_NAMES,
     SIDES,
     WRIST,
@@ -45,6 +46,7 @@ HELD_OBJECT_SURFACE_SAMPLES = 300
 FINGERTIPS_IN_GAP = 3
 FINGERTIP_GAP_PERCENTILE = 95.0
 PELVIS_ACCEL_PERCENTILE = 95.0
+G_MPS2 = float(-GRAVITY[2])
 
 
 # --- sphere-swept points of the body -----------------------------------------------------------
@@ -346,6 +348,8 @@ class Naturalness:
     carry_object_height_max_frac: float = float("nan")
     carry_wrist_height_mean_frac: float = float("nan")
     carry_wrist_height_max_frac: float = float("nan")
+    carry_hand_torque_max_nm: float = float("nan")
+    carry_hand_torque_mean_nm: float = float("nan")
     freeze_count: int = 0
     freeze_total_s: float = 0.0
     freeze_fraction: float = 0.0
@@ -400,6 +404,16 @@ def _held_surface(geometry) -> np.ndarray:
         return np.concatenate([pts, np.asarray(geometry.mesh.vertices, dtype=float)])
 
     return geometry.derived(("naturalness_surface", HELD_OBJECT_SURFACE_SAMPLES), build)
+
+
+def _centre_of_mass(geometry) -> np.ndarray:
+    """Object-frame centre of mass (3,) of an object of uniform density: its mesh's volume centre
+    where the mesh is closed, else its surface's area centre."""
+    def build() -> np.ndarray:
+        mesh = geometry.mesh
+        return np.asarray(mesh.center_mass if mesh.is_volume else mesh.centroid, float)
+
+    return geometry.derived(("naturalness_centre_of_mass",), build)
 
 
 def motion_naturalness(motion, body, scene=None) -> Naturalness:
@@ -538,16 +552,25 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
     carrying = holding.any(axis=1) & (speed > WALKING_MIN_SPEED_MPS)
     if carrying.any():
         frames = np.flatnonzero(carrying)
-        obj_h, wrist_h = [], []
+        obj_h, wrist_h, torque = [], [], []
         for t in frames:
             i = held[t, 0] if held[t, 0] >= 0 else held[t, 1]
             n = names[i]
             if n not in geoms:
                 continue
             lo, hi = geoms[n].mesh.bounds
-            centre = motion.object_trans[i, t].astype(float) + motion.object_rot[i, t].astype(float) @ (0.5 * (lo + hi))
+            R, p = motion.object_rot[i, t].astype(float), motion.object_trans[i, t].astype(float)
+            centre = p + R @ (0.5 * (lo + hi))
             obj_h.append(centre[2] - FLOOR_Z)
-            wrist_h.append(np.mean([joints[t, WRIST[s], 2] for c, s in enumerate(SIDES) if holding[t, c]]) - FLOOR_Z)
+            grip = np.mean([joints[t, WRIST[s]] for c, s in enumerate(SIDES) if holding[t, c]], axis=0)
+            wrist_h.append(grip[2] - FLOOR_Z)
+            # The weight's moment about the grip: mass x g x the level distance from the grip
+            # (the wrists' midpoint) to the centre of mass (uniform density).
+            com = p + R @ _centre_of_mass(geoms[n])
+            torque.append(float(geoms[n].mass_kg) * G_MPS2 * float(np.linalg.norm((com - grip)[:2])))
+        if torque:
+            nat.carry_hand_torque_max_nm = float(np.max(torque))
+            nat.carry_hand_torque_mean_nm = float(np.mean(torque))
         if obj_h:
             H = float(body.height_m)
             nat.carry_object_height_mean_frac = float(np.mean(obj_h) / H)
