@@ -7,6 +7,8 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field, replace
 
+import functools
+
 import numpy as np
 import trimesh
 
@@ -349,10 +351,8 @@ def navigate(body: BodyModel, start: Clip, approach: Approach, approach_path=Non
     hang into it are drawn out of the way (free_arms)."""
     s0 = start.frame(-1)
     waypoints = [] if approach_path is None else list(np.asarray(approach_path, float)[:-1])
-    heading = float(heading_yaw_from_root(_root_R(s0)))
-    waypoints = with_lead_in(body, s0.trans[0, :2], waypoints, approach.stand_xy, approach.stand_yaw, keep_out, room,
-                             heading=heading)
-    most = turning_room_scale(body, s0.trans[0, :2], waypoints, approach.stand_xy, heading, approach.stand_yaw)
+    waypoints, most = way_to_stand(body, s0.trans[0, :2], float(heading_yaw_from_root(_root_R(s0))), waypoints,
+                                   approach.stand_xy, approach.stand_yaw, keep_out, room)
     clip = clear_walk(lambda scale: walk_to(body, s0, waypoints, approach.stand_xy, approach.stand_yaw, speed_mps,
                                             rng, room_scale=min(scale, most)),
                       lambda clip: walk_depths(body, furniture, clip), rng, enabled=bool(furniture))[0]
@@ -475,15 +475,25 @@ def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndar
     starts = pts[::-1] + [here]
     if heading is None and pts:
         starts = starts[:-1]
+
+    @functools.cache
+    def arcs_from(k: int) -> list[tuple[float, list[np.ndarray]]]:
+        return arrival_arcs(starts[k], stand_xy, stand_yaw, LEAD_IN_M * scale, LEAD_IN_TURN_RADIUS_M * scale)
+
+    @functools.cache
+    def arc_clear(k: int, j: int) -> bool:
+        arc = arcs_from(k)[j][1]
+        return clear(line_to(k, starts[k], arc) + arc)
+
     chosen = None
-    for k, prev in enumerate(starts):
-        arcs = arrival_arcs(prev, stand_xy, stand_yaw, LEAD_IN_M * scale, LEAD_IN_TURN_RADIUS_M * scale)
+    for k in range(len(starts)):
+        arcs = arcs_from(k)
         if not arcs or arcs[0][0] > LEAD_IN_MAX_SWEEP_RAD:
             continue
         arc = arcs[0][1]
         if k > 0 and loops(k, arc):
             continue
-        if clear(line_to(k, prev, arc) + arc):
+        if arc_clear(k, 0):
             chosen = pts[:len(pts) - k] + arc + [lead_in]
             break
     else:
@@ -494,20 +504,19 @@ def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndar
     if chosen is None:
         chosen = list(pts)
 
-    def excess(way: list[np.ndarray], room: float = 1.0) -> float:
-        return way_turn_excess(np.array([here, *way, stand_xy]), heading, stand_yaw, TURN_HOLD_M * scale,
-                               WALK_TURN_RADIUS_M * scale * room)
+    def excess(way: list[np.ndarray], room_scale: float = 1.0) -> float:
+        return planned_turn_excess(body, here, heading, way, stand_xy, stand_yaw, room_scale)
 
     if excess(chosen) <= TURN_EXCESS_PLAN_RAD:
         return np.array(chosen) if chosen else None
     # A way that turns too far (the shorter arc goes round the long way from the person's
     # heading, or two turns run into each other): the first clear one in the same order that
-    # does not, else the first that does not with tighter turns (turning_room_scale; this one
+    # does not, else the first that does not with tighter turns (way_to_stand; this one
     # first), else arriving straight.
     ways = [chosen]
-    for k, prev in enumerate(starts):
-        for sweep, arc in arrival_arcs(prev, stand_xy, stand_yaw, LEAD_IN_M * scale, LEAD_IN_TURN_RADIUS_M * scale):
-            if sweep <= LEAD_IN_MAX_SWEEP_RAD and clear(line_to(k, prev, arc) + arc):
+    for k in range(len(starts)):
+        for j, (sweep, arc) in enumerate(arcs_from(k)):
+            if sweep <= LEAD_IN_MAX_SWEEP_RAD and arc_clear(k, j):
                 ways.append(pts[:len(pts) - k] + arc + [lead_in])
     for near in (True, False):
         wide = swing(starts[0], near)
@@ -525,23 +534,29 @@ def with_lead_in(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndar
     return np.array(chosen) if chosen else None
 
 
-def turning_room_scale(body: BodyModel, here: np.ndarray, waypoints, stand_xy: np.ndarray, heading: float,
-                       stand_yaw: float) -> float:
-    """The most room_scale (locomotion.walk's) for a walk from `here` (heading: scene yaw) through
-    `waypoints` (N, 2 or None) to the stand: 1, or TIGHT_TURN_ROOM_SCALE where the walk's turns
-    on their full radius go beyond the shortest way round (way_turn_excess over
-    TURN_EXCESS_PLAN_RAD: they run into each other) and on the tighter radius they do not (a
-    straight stretch holds the heading between them)."""
+def way_to_stand(body: BodyModel, here: np.ndarray, heading: float, waypoints, stand_xy: np.ndarray,
+                 stand_yaw: float, keep_out=None, room=None) -> tuple[np.ndarray | None, float]:
+    """The waypoints of a walk from `here` (the person's scene yaw: heading) to a standing pose
+    (with_lead_in's), and the most room_scale (locomotion.walk's) to walk them with: 1, or
+    TIGHT_TURN_ROOM_SCALE where their turns on the full radius go beyond the shortest way round
+    (they run into each other) and on the tighter radius they do not (a straight stretch holds
+    the heading between them)."""
+    pts = with_lead_in(body, here, waypoints, stand_xy, stand_yaw, keep_out, room, heading=heading)
+    way = [] if pts is None else list(pts)
+    if planned_turn_excess(body, here, heading, way, stand_xy, stand_yaw) <= TURN_EXCESS_PLAN_RAD or \
+            planned_turn_excess(body, here, heading, way, stand_xy, stand_yaw, TIGHT_TURN_ROOM_SCALE) > \
+            TURN_EXCESS_PLAN_RAD:
+        return pts, 1.0
+    return pts, TIGHT_TURN_ROOM_SCALE
+
+
+def planned_turn_excess(body: BodyModel, here: np.ndarray, heading: float | None, waypoints, stand_xy: np.ndarray,
+                        stand_yaw: float, room_scale: float = 1.0) -> float:
+    """way_turn_excess of a walk from `here` through `waypoints` to a standing pose, for this
+    body (its stature scales TURN_HOLD_M and the walk's turning radius) walked at `room_scale`."""
     scale = body.height_m / REFERENCE_HEIGHT_M
-    way = np.array([np.asarray(here, float), *([] if waypoints is None else np.asarray(waypoints, float)),
-                    np.asarray(stand_xy, float)])
-
-    def excess(room: float) -> float:
-        return way_turn_excess(way, heading, stand_yaw, TURN_HOLD_M * scale, WALK_TURN_RADIUS_M * scale * room)
-
-    if excess(1.0) <= TURN_EXCESS_PLAN_RAD or excess(TIGHT_TURN_ROOM_SCALE) > TURN_EXCESS_PLAN_RAD:
-        return 1.0
-    return TIGHT_TURN_ROOM_SCALE
+    way = np.array([np.asarray(here, float), *(np.asarray(p, float) for p in waypoints), np.asarray(stand_xy, float)])
+    return way_turn_excess(way, heading, stand_yaw, TURN_HOLD_M * scale, WALK_TURN_RADIUS_M * scale * room_scale)
 
 
 def way_turn_excess(way: np.ndarray, heading: float | None, end_yaw: float | None, hold_m: float,
@@ -766,9 +781,8 @@ def _carry_walk(body: BodyModel, m: Manipulation, start: Clip, carry_path, route
         pts = route(pelvis_xy, end_xy, reach)
         if pts is not None:
             planned = pts[1:-1] if len(pts) > 2 else None
-    heading = float(heading_yaw_from_root(_root_R(start)))
-    carry_pts = with_lead_in(body, pelvis_xy, planned, end_xy, end_yaw, keep_out, heading=heading)
-    most = turning_room_scale(body, pelvis_xy, carry_pts, end_xy, heading, end_yaw)
+    carry_pts, most = way_to_stand(body, pelvis_xy, float(heading_yaw_from_root(_root_R(start))), planned, end_xy,
+                                   end_yaw, keep_out)
     return walk_to(body, start, carry_pts, end_xy, end_yaw, speed_mps, rng, upper_body_hold=True,
                    carry_mass_kg=mass_kg, room_scale=min(room_scale, most))
 
