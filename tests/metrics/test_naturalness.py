@@ -371,33 +371,96 @@ def test_eval_motion_unknown_bound_set_is_one_clear_error(body, tmp_path):
     assert "Traceback" not in res.stderr and "--bounds 'style'" in res.stderr and "naturalness" in res.stderr
 
 
-def test_carry_hand_torque_is_the_weights_moment_about_the_grip(body):
-    """Walking at 1 m/s with a 2 kg box held in the right hand, its centre 0.5 m level from the
-    wrist and 0.2 m below it: the weight's moment about the grip is 2 x 9.81 x 0.5 N m (the
-    height difference gives no moment); standing still, it is not a carry and is not measured."""
-    T = 10
+def _walking_right_wrist(body, T=10):
+    """The standing body walking at 1 m/s along +x (a carry where it holds something): its
+    parameters (trans, root, pose_body, pose_hand) and the right wrist's world position (T, 3)."""
     trans, root, pb, ph = _standing(body, T, xy=(1.0, 1.0))
     trans[:, 0] += np.arange(T) / 30.0  # 1 m/s along +x
     joints, _ = body.fk(trans.astype(float), root.astype(float), pb, ph)
-    wrist = np.asarray(joints)[:, JOINT_INDEX["right_wrist"]]
-    size = np.array([0.2, 0.2, 0.2])
-    centre = wrist + np.array([0.0, 0.5, -0.2])  # level offset 0.5 m
-    box_pos = centre - np.array([0.0, 0.0, size[2] / 2])  # the box's origin at its bottom centre
-    scene = _scene([{"name": "weight", "category": "box", "size": size.tolist(), "position": box_pos[0].tolist(),
-                     "yaw": 0, "mass_kg": 2.0}])
+    return (trans, root, pb, ph), np.asarray(joints)[:, JOINT_INDEX["right_wrist"]]
+
+
+def _right_hand_carry(body, params, size, mass_kg, box_pos, box_rot=None):
+    """motion_naturalness of `params` (trans, root, pose_body, pose_hand) holding a box of `size`
+    and `mass_kg` in the right hand over every frame, the box at `box_pos` (T, 3) (its origin, the
+    bottom centre) turned by `box_rot` (T, 3, 3) (default: not turned)."""
+    trans, root, pb, ph = params
+    T = len(trans)
+    scene = _scene([{"name": "weight", "category": "box", "size": list(map(float, size)),
+                     "position": box_pos[0].tolist(), "yaw": 0, "mass_kg": float(mass_kg)}])
     contacts = np.zeros((T, 4))
     contacts[:, 1] = 1
     seg = [{"kind": "interaction", "frames": [0, T], "object": "weight",
             "contact_phases": {"left": {"none": [0, T]},
                                "right": {"pre_contact": [0, 0], "contact": [0, T], "post_contact": [T, T]}}}]
+    motion = motion_from_params(body, trans, root, pb, ph, contacts=contacts, object_names=["weight"],
+                                object_trans=box_pos[None], object_rot=None if box_rot is None else box_rot[None],
+                                segments=seg)
+    return motion_naturalness(motion, body, scene)
 
-    def torque(tr, obj):
-        motion = motion_from_params(body, tr, root, pb, ph, contacts=contacts, object_names=["weight"],
-                                    object_trans=obj[None], segments=seg)
-        return motion_naturalness(motion, body, scene)
 
-    nat = torque(trans, box_pos)
+def test_carry_hand_torque_is_the_weights_moment_about_the_grip(body):
+    """Walking at 1 m/s with a 2 kg box held in the right hand, its centre 0.5 m level from the
+    wrist and 0.2 m below it: the weight's moment about the grip is 2 x 9.81 x 0.5 N m (the
+    height difference gives no moment) and the hand carries all its weight, 2 x 9.81 N (nothing
+    of it rests on the floor); standing still, it is not a carry and is not measured."""
+    T = 10
+    params, wrist = _walking_right_wrist(body, T)
+    size = np.array([0.2, 0.2, 0.2])
+    centre = wrist + np.array([0.0, 0.5, -0.2])  # level offset 0.5 m
+    box_pos = centre - np.array([0.0, 0.0, size[2] / 2])  # the box's origin at its bottom centre
+
+    nat = _right_hand_carry(body, params, size, 2.0, box_pos)
     assert nat.carry_hand_torque_max_nm == pytest.approx(2.0 * 9.81 * 0.5, rel=1e-3)
     assert nat.carry_hand_torque_mean_nm == pytest.approx(2.0 * 9.81 * 0.5, rel=1e-3)
-    still = np.repeat(trans[:1], T, 0)
-    assert math.isnan(torque(still, np.repeat(box_pos[:1], T, 0)).carry_hand_torque_max_nm)
+    assert nat.carry_hand_force_max_n == pytest.approx(2.0 * 9.81, rel=1e-3)
+    assert nat.carry_hand_force_mean_n == pytest.approx(2.0 * 9.81, rel=1e-3)
+    still = tuple(np.repeat(x[:1], T, 0) for x in params)
+    nat = _right_hand_carry(body, still, size, 2.0, np.repeat(box_pos[:1], T, 0))
+    assert math.isnan(nat.carry_hand_torque_max_nm) and math.isnan(nat.carry_hand_force_max_n)
+
+
+def test_carry_hand_load_of_a_box_tipped_onto_its_far_edge_is_shared_with_the_floor(body):
+    """A 10 kg box 1.0 x 0.4 x 0.1 m tipped 10 deg about y, its far bottom edge (+x) on the floor,
+    held in the right hand with the wrist right above the middle of its raised near top edge,
+    walking at 1 m/s: the floor line under the far edge takes the rest of the weight and leaves the
+    hand no moment; the hand's force is W x (level pivot -> centre of mass) / (level pivot -> grip)
+    (here W / 2: the centre of mass is the middle of the diagonal from the near top edge to the far
+    bottom edge). Lifted 5 cm off the floor, the hand carries it all: W, and W x the level distance
+    from the grip to the centre of mass."""
+    from hoigen.conventions import FLOOR_Z
+
+    T = 10
+    params, wrist = _walking_right_wrist(body, T)
+    length, width, height, mass = 1.0, 0.4, 0.1, 10.0
+    theta = np.radians(10.0)
+    c, s = np.cos(theta), np.sin(theta)
+    R = np.array([[c, 0.0, s], [0.0, 1.0, 0.0], [-s, 0.0, c]])  # +x end down, -x end up
+    # Object frame: origin at the bottom centre; the far bottom edge at x = +length / 2, z = 0,
+    # the near top edge's middle at (-length / 2, 0, height), the centre of mass at (0, 0, height / 2).
+    near_top = R @ np.array([-length / 2, 0.0, height])
+    far_bottom = R @ np.array([length / 2, 0.0, 0.0])
+    com = R @ np.array([0.0, 0.0, height / 2])
+    box_pos = np.empty((T, 3))
+    box_pos[:, :2] = wrist[:, :2] - near_top[:2]  # the near top edge's middle right under the wrist
+    box_pos[:, 2] = FLOOR_Z - far_bottom[2]  # the far bottom edge on the floor
+    box_rot = np.repeat(R[None], T, 0)
+
+    weight = mass * 9.81
+    grip_to_pivot = float(np.linalg.norm((far_bottom - near_top)[:2]))  # the same every frame
+    pivot_to_com = float(np.linalg.norm((far_bottom - com)[:2]))
+    grip_to_com = float(np.linalg.norm((com - near_top)[:2]))
+    assert pivot_to_com / grip_to_pivot == pytest.approx(0.5)
+
+    nat = _right_hand_carry(body, params, (length, width, height), mass, box_pos, box_rot)
+    expected = weight * pivot_to_com / grip_to_pivot
+    assert nat.carry_hand_force_max_n == pytest.approx(expected, rel=0.01)
+    assert nat.carry_hand_force_mean_n == pytest.approx(expected, rel=0.01)
+    assert nat.carry_hand_torque_max_nm < 0.5 and nat.carry_hand_torque_mean_nm < 0.5
+
+    lifted = box_pos + np.array([0.0, 0.0, 0.05])
+    nat = _right_hand_carry(body, params, (length, width, height), mass, lifted, box_rot)
+    assert nat.carry_hand_force_max_n == pytest.approx(weight, rel=1e-3)
+    assert nat.carry_hand_force_mean_n == pytest.approx(weight, rel=1e-3)
+    assert nat.carry_hand_torque_max_nm == pytest.approx(weight * grip_to_com, rel=1e-3)
+    assert nat.carry_hand_torque_mean_nm == pytest.approx(weight * grip_to_com, rel=1e-3)

@@ -1,7 +1,8 @@
 """How much a motion moves like a person, measured as an animator would: body and carried objects
 inside furniture, turning on the spot and the long way round, a stomping pelvis, carry heights,
-full freezes and fingertips off the held object (issue 9). Pure functions on arrays plus one
-summary of a Motion in its scene (`motion_naturalness`); the bounds are metrics.bounds.NATURALNESS_BOUNDS.
+the load on the hands while carrying, full freezes and fingertips off the held object (issue 9).
+Pure functions on arrays plus one summary of a Motion in its scene (`motion_naturalness`); the
+bounds are metrics.bounds.NATURALNESS_BOUNDS.
 """
 
 from __future__ import annotations
@@ -47,6 +48,14 @@ FINGERTIPS_IN_GAP = 3
 FINGERTIP_GAP_PERCENTILE = 95.0
 PELVIS_ACCEL_PERCENTILE = 95.0
 G_MPS2 = float(-GRAVITY[2])
+# A carried object's vertex at most this far above the floor (or below it) rests on the floor:
+# the floor may take part of the weight there (carry hand force and torque, carry_hand_load).
+FLOOR_SUPPORT_M = 0.01
+# carry_hand_load's least-squares rows: the weight on the floor plus what the hands carry is the
+# whole weight (a row this heavy, against moment arms of metres), and, of the loads that leave
+# the hands the same least moment, the one where the hands carry the least (a row this light).
+_LOAD_SUM_ROW_WEIGHT = 1e3
+_LOAD_TIE_ROW_WEIGHT = 1e-3
 
 
 # --- sphere-swept points of the body -----------------------------------------------------------
@@ -296,6 +305,59 @@ def closest_fingertips_gap(gaps: np.ndarray, k: int = FINGERTIPS_IN_GAP) -> np.n
     return g[..., :k].mean(axis=-1)
 
 
+def _level_hull(points: np.ndarray) -> np.ndarray:
+    """The corners (k, 2) of the convex hull of level points (n, 2): all of them when there are at
+    most two distinct ones, the two ends when they lie on one line."""
+    from scipy.spatial import ConvexHull
+
+    pts = np.unique(np.round(np.asarray(points, float), 9), axis=0)
+    if len(pts) <= 2:
+        return pts
+    try:
+        return pts[ConvexHull(pts).vertices]
+    except RuntimeError:  # scipy.spatial.QhullError: the points lie on one line
+        d = pts - pts.mean(axis=0)
+        s = d @ np.linalg.svd(d, full_matrices=False)[2][0]
+        return pts[[int(np.argmin(s)), int(np.argmax(s))]]
+
+
+def carry_hand_load(weight_n: float, com: np.ndarray, grip: np.ndarray,
+                    support: np.ndarray | None = None) -> tuple[float, float]:
+    """(force N, torque N m): the vertical force and the level moment about `grip` the hands must
+    give to hold an object of weight `weight_n` whose centre of mass is `com` ((3,) world points,
+    only x and y used) while it rests on the floor at `support` ((k, 3) or (k, 2) world points;
+    None or empty: it does not).
+
+    Without support the hands carry it all: W and W |level(com - grip)|. With support the floor
+    pushes up with N_i >= 0 at the support points, sum N <= W (the hands do not push down),
+    chosen to leave the hands the least moment: N = argmin || W (c - g) - sum_i N_i (p_i - g) ||
+    (level offsets from the grip g; c the centre of mass), solved by scipy.optimize.nnls on the
+    corners of the support's level convex hull (the same loads as all its points). force =
+    W - sum N, torque = that least moment. Where several loads leave the same least moment (a
+    patch of support, not a point or a line: an object lying flat on the floor), the one where the
+    hands carry the least is taken (flat on the floor, under its centre of mass: 0 N, 0 N m).
+    """
+    from scipy.optimize import nnls
+
+    W = float(weight_n)
+    b = np.asarray(com, float)[:2] - np.asarray(grip, float)[:2]
+    if support is None or len(support) == 0:
+        return W, W * float(np.linalg.norm(b))
+    P = _level_hull(np.asarray(support, float)[:, :2]) - np.asarray(grip, float)[:2]  # (k, 2)
+    k = len(P)
+    # Unknowns w = N / W (k) and the hands' share s, all >= 0: moment rows P^T w = c - g, a heavy
+    # row sum w + s = 1, a light row s = 0 (the tie-break).
+    A = np.zeros((4, k + 1))
+    A[:2, :k] = P.T
+    A[2, :] = _LOAD_SUM_ROW_WEIGHT
+    A[3, k] = _LOAD_TIE_ROW_WEIGHT
+    sol, _ = nnls(A, np.array([b[0], b[1], _LOAD_SUM_ROW_WEIGHT, 0.0]))
+    w = sol[:k]
+    if w.sum() > 1.0:  # the heavy row holds it to within ~1e-6 of the weight: make it exact
+        w = w / w.sum()
+    return W * (1.0 - float(w.sum())), W * float(np.linalg.norm(b - P.T @ w))
+
+
 # --- who holds what ------------------------------------------------------------------------------
 
 
@@ -348,8 +410,14 @@ class Naturalness:
     carry_object_height_max_frac: float = float("nan")
     carry_wrist_height_mean_frac: float = float("nan")
     carry_wrist_height_max_frac: float = float("nan")
+    # Over the carrying frames (held and walking), carry_hand_load at the grip (the holding
+    # wrists' midpoint): the level moment (N m) and the vertical force (N) the hands give to hold
+    # the object, the floor taking what it can where the object rests on it (vertices within
+    # FLOOR_SUPPORT_M of the floor); max and mean, no bounds.
     carry_hand_torque_max_nm: float = float("nan")
     carry_hand_torque_mean_nm: float = float("nan")
+    carry_hand_force_max_n: float = float("nan")
+    carry_hand_force_mean_n: float = float("nan")
     freeze_count: int = 0
     freeze_total_s: float = 0.0
     freeze_fraction: float = 0.0
@@ -552,7 +620,7 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
     carrying = holding.any(axis=1) & (speed > WALKING_MIN_SPEED_MPS)
     if carrying.any():
         frames = np.flatnonzero(carrying)
-        obj_h, wrist_h, torque = [], [], []
+        obj_h, wrist_h, torque, force = [], [], [], []
         for t in frames:
             i = held[t, 0] if held[t, 0] >= 0 else held[t, 1]
             n = names[i]
@@ -564,13 +632,22 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
             obj_h.append(centre[2] - FLOOR_Z)
             grip = np.mean([joints[t, WRIST[s]] for c, s in enumerate(SIDES) if holding[t, c]], axis=0)
             wrist_h.append(grip[2] - FLOOR_Z)
-            # The weight's moment about the grip: mass x g x the level distance from the grip
-            # (the wrists' midpoint) to the centre of mass (uniform density).
+            # What the hands give at the grip (the wrists' midpoint): the weight m g at the centre
+            # of mass (uniform density), less what the floor takes at the object's vertices within
+            # FLOOR_SUPPORT_M of it (upward forces >= 0, at most the weight in all, leaving the
+            # hands the least level moment about the grip; none there: the hands carry it all,
+            # m g x the level distance from the grip to the centre of mass). carry_hand_load.
             com = p + R @ _centre_of_mass(geoms[n])
-            torque.append(float(geoms[n].mass_kg) * G_MPS2 * float(np.linalg.norm((com - grip)[:2])))
+            verts = np.asarray(geoms[n].mesh.vertices, float) @ R.T + p
+            support = verts[verts[:, 2] <= FLOOR_Z + FLOOR_SUPPORT_M]
+            f, tq = carry_hand_load(float(geoms[n].mass_kg) * G_MPS2, com, grip, support)
+            force.append(f)
+            torque.append(tq)
         if torque:
             nat.carry_hand_torque_max_nm = float(np.max(torque))
             nat.carry_hand_torque_mean_nm = float(np.mean(torque))
+            nat.carry_hand_force_max_n = float(np.max(force))
+            nat.carry_hand_force_mean_n = float(np.mean(force))
         if obj_h:
             H = float(body.height_m)
             nat.carry_object_height_mean_frac = float(np.mean(obj_h) / H)
