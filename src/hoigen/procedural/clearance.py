@@ -145,6 +145,27 @@ def body_depth(body: BodyModel, furniture: Furniture, joints: np.ndarray, global
     return furniture.depth(pts, np.broadcast_to(smp.radius[keep], pts.shape[:-1])).max(axis=1)
 
 
+# A carried object is checked at its vertices and at area-uniform surface points, one per this
+# spacing squared of its area (at most CARRY_SURFACE_POINTS): a table's edge pushing into a monitor's face has no vertex
+# of the monitor inside the table.
+CARRY_SURFACE_SPACING_M = 0.04
+CARRY_SURFACE_POINTS = 400
+
+
+def surface_points(mesh) -> np.ndarray:
+    """Object-frame points (P, 3) to check a carried object's clearance at: its vertices and
+    area-uniform surface points (CARRY_SURFACE_SPACING_M apart on average). Kept with the mesh."""
+    cached = mesh.metadata.get("hoigen_carry_surface_points")
+    if cached is None:
+        import trimesh
+
+        n = int(min(CARRY_SURFACE_POINTS, np.ceil(float(mesh.area) / CARRY_SURFACE_SPACING_M ** 2)))
+        spread, _ = trimesh.sample.sample_surface(mesh, n, seed=1)
+        cached = np.concatenate([np.asarray(mesh.vertices, float), np.asarray(spread, float)])
+        mesh.metadata["hoigen_carry_surface_points"] = cached
+    return cached
+
+
 def object_depth(furniture: Furniture, points_local: np.ndarray, obj_t: np.ndarray, obj_R: np.ndarray) -> np.ndarray:
     """Deepest penetration (T,) of an object's surface points (P, 3) (object frame) posed at
     obj_t (T, 3), obj_R (T, 3, 3) into `furniture`."""

@@ -24,6 +24,7 @@ from hoigen.clip import Clip
 from hoigen.conventions import (
     FINGER_CHAINS,
     FPS,
+    GRAVITY,
     JOINT_INDEX,
     NUM_BODY_JOINTS,
     NUM_JOINTS,
@@ -60,6 +61,7 @@ from hoigen.procedural.posture import (
     place_feet,
     relaxed_pose_body,
     rx,
+    standing_pelvis_height,
     standing_state,
 )
 from hoigen.scene.mesh import MeshSDF
@@ -219,6 +221,20 @@ BELLY_CLEARANCE_OF_STATURE = 0.11  # the object's near face stays this far in fr
 CARRY_MIN_FORWARD_OF_STATURE = 0.15
 MIN_LIFT_M = 0.06
 ONE_HAND_CARRY_FORWARD_OF_STATURE = 0.2  # a lifted object clears its support by at least this
+
+# Large, heavy things standing on the floor (a table, a desk) whose weight held level by one side
+# would need more than this moment at the hands (N m: 6 kg held 1 m out from the grip) are tipped
+# instead: the near side lifted about the far side's bottom edge, which
+# stays on the floor, and pushed or dragged along on it (Manipulation.tip); the hands then carry
+# what the floor does not, about half the weight, and no moment.
+TIP_MIN_TORQUE_NM = 60.0
+TIP_RISE_M = 0.10  # the near side's bottom clears the floor by this while tipped
+FLOOR_TOUCH_M = 0.02  # an object whose bottom is this close to the floor stands on it
+TIP_MAX_DEG = 30.0  # tipped at most this far
+TIP_GRIP_OF_STATURE = 0.6  # ... and so far that the hands come this high (~1.05 m at 1.75 m)
+# The trunk comes up from the reach until the arms hold it at this reach (leaving the arms room for
+# the walk's bob; between COMFORT_REACH_OF_ARM and MAX_REACH_OF_ARM).
+TIP_REACH_OF_ARM = 0.9
 
 # --- timing (seconds at speed 1) ---------------------------------------------------------------
 REACH_S = (0.75, 0.55)  # base + per unit of bend
@@ -738,6 +754,70 @@ def raised_side(mesh: trimesh.Trimesh, size, support_z: float | None) -> RaisedS
     return RaisedSide(axis, float(np.sign(mean[axis])), 0.5 * float(v[:, axis].min() + v[:, axis].max()))
 
 
+class Tip(NamedTuple):
+    """How an object is tipped to be pushed or dragged along the floor (tip_for): about the
+    bottom edge of its far side, through `point` (3,) along the level `axis` (3,) (object frame;
+    turning by a positive angle about it lifts the near side), by `angle` (radians) while
+    carried; `load`: the share of its weight the hands then carry (the floor takes the rest)."""
+
+    point: np.ndarray
+    axis: np.ndarray
+    angle: float
+    load: float
+
+    def pose(self, obj_t: np.ndarray, obj_R: np.ndarray, angle) -> tuple[np.ndarray, np.ndarray]:
+        """World poses (..., 3), (..., 3, 3) of the object at level pose (obj_t (3,), obj_R (3, 3))
+        tipped by `angle` (scalar or (T,)) about its edge."""
+        angle = np.asarray(angle, float)
+        axis_w = obj_R @ self.axis
+        pivot = obj_t + obj_R @ self.point
+        turn = axis_angle_to_matrix(angle[..., None] * axis_w)
+        return pivot + turn @ (obj_t - pivot), turn @ obj_R
+
+
+def _centre_of_mass(mesh: trimesh.Trimesh) -> np.ndarray:
+    """(3,) the centre of mass of a uniform solid mesh (the bounds' centre if it is not closed)."""
+    if mesh.is_volume:
+        return np.asarray(mesh.center_mass, float)
+    return 0.5 * np.asarray(mesh.bounds, float).sum(axis=0)
+
+
+def tip_for(body: BodyModel, mesh: trimesh.Trimesh, grasp: Grasp, obj_t, mass_kg: float, goal_z: float
+            ) -> Tip | None:
+    """The Tip for an object standing on the floor (obj_t (3,)) and going onto the floor (goal_z)
+    whose weight held level by this two-handed grasp would need more than TIP_MIN_TORQUE_NM at
+    the hands (a large table held by one side); None otherwise. Tipped far enough to lift the
+    near side's bottom TIP_RISE_M off the floor and bring the hands up to TIP_GRIP_OF_STATURE
+    of the stature, where the arms of someone standing upright hold it (at most TIP_MAX_DEG)."""
+    if grasp.style != "two_hand" or float(obj_t[2]) > FLOOR_TOUCH_M or goal_z > FLOOR_TOUCH_M:
+        return None
+    com = _centre_of_mass(mesh)
+    grip = np.mean([h.wrist_t for h in grasp.hands], axis=0)
+    d = (com - grip)[:2]
+    dist = float(np.linalg.norm(d))
+    if mass_kg * float(-GRAVITY[2]) * dist < TIP_MIN_TORQUE_NM:
+        return None
+    d = d / dist
+    v = np.asarray(mesh.vertices, float)
+    bottom = v[v[:, 2] < v[:, 2].min() + FLOOR_TOUCH_M]
+    proj = bottom[:, :2] @ d
+    s_far, s_near = float(proj.max()), float(proj.min())
+    s_com, s_grip = float(com[:2] @ d), float(grip[:2] @ d)
+    if s_far - s_near < 2.0 * TIP_RISE_M or s_far - s_grip <= 1e-6:
+        return None
+    point = np.array([s_far * d[0], s_far * d[1], float(v[:, 2].min())])
+    axis = np.array([-d[1], d[0], 0.0])
+    load = float(np.clip((s_far - s_com) / (s_far - s_grip), 0.0, 1.0))
+    least = float(np.arcsin(min(1.0, TIP_RISE_M / (s_far - s_near))))
+    # the grip's height tipped by a: its level distance r from the edge and height h above it turned by a
+    r, h = s_far - s_grip, float(grip[2] - point[2])
+    angles = np.radians(np.arange(0.0, TIP_MAX_DEG + 1e-9, 0.5))
+    high = np.flatnonzero(r * np.sin(angles) + h * np.cos(angles) + float(obj_t[2])
+                          >= TIP_GRIP_OF_STATURE * body.height_m)
+    angle = float(angles[high[0]]) if len(high) else np.radians(TIP_MAX_DEG)
+    return Tip(point, axis, max(least, angle), load)
+
+
 def _plan_two_hand_grasp(body, mesh, size, toward, object_z, support_z, height_frac, pitch_deg, sdf) -> Grasp:
     h = float(size[2])
     span_max = MAX_TWO_HAND_SPAN_OF_STATURE * body.height_m
@@ -1105,7 +1185,9 @@ class Manipulation:
     object's pose in the lead wrist's frame while carried (set by `lift`); bend: the current
     knee/trunk bend; stance: the planted feet it bends over; posture: how the body bends
     (POSTURES; set per pick-up and put-down); furniture: the scene around (clearance.Furniture)
-    that bends and reaches keep the body out of.
+    that bends and reaches keep the body out of; tip: how the object is tipped to be pushed along
+    the floor instead of carried (tip_for; then `hold` is its pose in the pelvis' level frame and
+    the hands follow it).
     """
 
     body: BodyModel
@@ -1122,6 +1204,7 @@ class Manipulation:
     posture: str = DEFAULT_POSTURE
     furniture: object = None
     sdf: MeshSDF | None = None
+    tip: Tip | None = None
 
     @property
     def lead(self) -> str:
@@ -1466,6 +1549,8 @@ class Manipulation:
         """Hold a moment, then lift the object to the carry pose while standing up; the object
         follows the hands. Sets `hold` (object in the lead wrist's frame) for carrying. over_z:
         the object's bottom is carried no lower than this (above the top it goes onto)."""
+        if self.tip is not None:
+            return self._lift_tipped(start)
         body = self.body
         s0 = start.frame(-1)
         stance = self.stance or Stance.of(body, s0)
@@ -1521,8 +1606,68 @@ class Manipulation:
         return Clip(tr, ro, pb, hands, contacts, {self.name: (obj_t, obj_R)},
                     [{"name": "hold", "start": 0, "end": nh + 1}, {"name": "lift", "start": nh, "end": T}])
 
+    def _lift_tipped(self, start: Clip) -> Clip:
+        """Hold a moment, then tip the object up about its far side's bottom edge (self.tip)
+        while standing up, the hands on it. Sets `hold` (its pose in the pelvis' level frame)."""
+        body = self.body
+        s0 = start.frame(-1)
+        stance = self.stance or Stance.of(body, s0)
+        tip = self.tip
+        angle = tip.angle
+        # Drawn toward the body as it comes up (its edge sliding on the floor), as far as a carried
+        # object would be (_carry_targets), and stood up as far as the arms still hold it.
+        fwd = facing_vector(stance.yaw)
+        hands_mid = np.mean([p for p, _ in self.grasp.wrists_world(self.obj_t, self.obj_R).values()], axis=0)
+        near = max(CARRY_MIN_FORWARD_OF_STATURE * body.height_m,
+                   self.grasp.near_face_m + BELLY_CLEARANCE_OF_STATURE * body.height_m)
+        cands = BEND_CANDIDATES[BEND_CANDIDATES <= self.bend + 1e-9]
+        trc, roc, pbc = bent_body(body, stance, cands, posture=self.posture)
+        pull = np.zeros(3)  # (from the upright pelvis)
+        pull[:2] = fwd * min(0.0, near - float((hands_mid[:2] - trc[0, :2]) @ fwd))
+        end_t, end_R = tip.pose(self.obj_t + pull, self.obj_R, angle)
+        ends = self.grasp.wrists_world(end_t, end_R)
+        jc, _ = body.fk(trc, roc, pbc, None)
+        # (the walk that follows straightens the knees: the shoulders as high as standing)
+        jc = jc + np.array([0.0, 0.0, 1.0]) * (standing_pelvis_height(body) - trc[:, 2])[:, None, None]
+        far = np.max([np.linalg.norm(jc[:, ARM_JOINTS[sd][1]] - p, axis=-1) for sd, (p, _) in ends.items()], axis=0)
+        fits = np.flatnonzero(far <= TIP_REACH_OF_ARM * reach_table(body, self.posture).arm_length)
+        end_bend = float(cands[fits[0]]) if len(fits) else float(self.bend)
+        nh = _frames(GRASP_HOLD_S, self.speed)
+        nl = _frames(LIFT_S[0] + LIFT_S[1] * self.bend, self.speed)
+        T = nh + nl + 1
+        u = np.concatenate([np.zeros(nh), np.linspace(0.0, 1.0, nl + 1)])
+        w_xy = minimum_jerk(np.clip((u - 0.2) / 0.8, 0.0, 1.0))
+        obj_t, obj_R = tip.pose(self.obj_t, self.obj_R, minimum_jerk(u) * angle)
+        obj_t = obj_t + w_xy[:, None] * pull
+        tg = self.grasp.wrists_world(obj_t, obj_R)
+        tr, ro, pb = bent_body(body, stance, self._bend_profile(stance, tg, self.bend, end_bend), posture=self.posture)
+        hands = np.repeat(s0.pose_hand, T, 0)
+        init = _splice(pb, np.broadcast_to(s0.pose_body[0], (T, 63)), self.arm_ids)
+        pb, _ = solve_arms(body, tr, ro, init, hands, tg)
+        tr[0], ro[0], pb[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0]
+        contacts = np.ones((T, 4))
+        contacts[:, :2] = 0.0
+        for sd in self.grasp.sides:
+            contacts[:, SIDES.index(sd)] = 1.0
+        xy, yaw = tr[-1, :2], float(heading_yaw_from_root(axis_angle_to_matrix(ro[-1])))
+        back = rot_z(-yaw)
+        self.hold = (back @ obj_R[-1], back @ (obj_t[-1] - np.array([xy[0], xy[1], 0.0])))
+        self.obj_t, self.obj_R = obj_t[-1].copy(), obj_R[-1].copy()
+        self.bend = 0.0  # (the walk keeps the trunk's stoop; the put-down bends from upright)
+        self.stance = None
+        return Clip(tr, ro, pb, hands, contacts, {self.name: (obj_t, obj_R)},
+                    [{"name": "hold", "start": 0, "end": nh + 1}, {"name": "lift", "start": nh, "end": T}])
+
     def attached_object(self, clip: Clip) -> tuple[np.ndarray, np.ndarray]:
-        """The held object's poses (T, 3), (T, 3, 3) riding on the lead wrist of `clip`."""
+        """The held object's poses (T, 3), (T, 3, 3) riding on the lead wrist of `clip` (tipped:
+        moving with the pelvis' level frame, its edge on the floor)."""
+        if self.tip is not None:
+            hR, ht = self.hold
+            yaw = heading_yaw_from_root(axis_angle_to_matrix(np.asarray(clip.root_orient, float)))
+            Rz = rot_z(np.asarray(yaw, float))
+            base = np.zeros((clip.num_frames, 3))
+            base[:, :2] = clip.trans[:, :2]
+            return base + Rz @ ht, Rz @ hR
         joints, G = clip_fk(self.body, clip)
         Wr, Wt = G[:, WRIST[self.lead]], joints[:, WRIST[self.lead]]
         hR, ht = self.hold
@@ -1532,6 +1677,10 @@ class Manipulation:
         """A walk made with upper_body_hold, with the object riding on the wrists and the hands
         labelled in contact."""
         obj_t, obj_R = self.attached_object(walk_clip)
+        if self.tip is not None:  # the hands follow the object pushed along the floor
+            pb, _ = solve_arms(self.body, walk_clip.trans, walk_clip.root_orient, walk_clip.pose_body,
+                               walk_clip.pose_hand, self.grasp.wrists_world(obj_t, obj_R), resolve_jumps=False)
+            walk_clip = replace(walk_clip, pose_body=pb)
         contacts = walk_clip.contacts.copy()
         contacts[:, :2] = 0.0
         for s in self.grasp.sides:
@@ -1569,10 +1718,13 @@ class Manipulation:
         w = minimum_jerk(u)
         from hoigen.geometry.interpolation import slerp_matrices
 
-        obj_t = np.repeat(t_now[None], T, 0)
-        obj_t[:, :2] += w_xy[:, None] * (goal_t - t_now)[None, :2]
-        obj_t[:, 2] += w_z * (goal_t - t_now)[2]
-        obj_R = slerp_matrices(np.broadcast_to(R_now, (T, 3, 3)), np.broadcast_to(goal_R, (T, 3, 3)), w_xy)
+        if self.tip is not None:
+            obj_t, obj_R = self._lowered(t_now, R_now, goal_t, goal_R, lead, follow)
+        else:
+            obj_t = np.repeat(t_now[None], T, 0)
+            obj_t[:, :2] += w_xy[:, None] * (goal_t - t_now)[None, :2]
+            obj_t[:, 2] += w_z * (goal_t - t_now)[2]
+            obj_R = slerp_matrices(np.broadcast_to(R_now, (T, 3, 3)), np.broadcast_to(goal_R, (T, 3, 3)), w_xy)
         obj_t[-1], obj_R[-1] = goal_t, goal_R
         tr, ro, pb = bent_body(body, self.stance, self._bend_profile(self.stance, self.grasp.wrists_world(obj_t, obj_R),
                                                                        0.0, bend), posture=self.posture)
@@ -1591,6 +1743,20 @@ class Manipulation:
         self.obj_t, self.obj_R = goal_t.copy(), goal_R.copy()
         return Clip(tr, ro, pb, hands, contacts, {self.name: (obj_t, obj_R)},
                     [{"name": "put_down", "start": 0, "end": T}])
+
+    def _lowered(self, t_now, R_now, goal_t, goal_R, w_over: np.ndarray, w_down: np.ndarray):
+        """Poses (T, 3), (T, 3, 3) of a tipped object set down at its goal: its edge on the floor
+        slides (w_over, turning about the edge's point) from where it is to where it goes while
+        the near side comes down (w_down) about it."""
+        tip = self.tip
+        t_g, R_g = tip.pose(goal_t, goal_R, tip.angle)
+        pivot_now, pivot_g = t_now + R_now @ tip.point, goal_t + goal_R @ tip.point
+        dyaw = float(yaw_from_matrix(R_now @ R_g.T))
+        t, R = tip.pose(goal_t, goal_R, (1.0 - w_down) * tip.angle)
+        left = 1.0 - w_over
+        turn = rot_z(left * dyaw)
+        t = pivot_g + left[:, None] * (pivot_now - pivot_g) + (turn @ (t - pivot_g)[..., None])[..., 0]
+        return t, turn @ R
 
     def _swivelled_out(self, tr, ro, pb, w, around) -> np.ndarray:
         """pose_body (T, 63) of a put-down whose last frame holds an upper arm or forearm deeper

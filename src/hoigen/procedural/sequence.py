@@ -39,6 +39,7 @@ from hoigen.procedural.interaction import (
     solve_arms,
     stand_depths,
     stand_for_grasp,
+    tip_for,
 )
 from hoigen.procedural.locomotion import EITHER_WAY_RAD as WALK_EITHER_WAY_RAD
 from hoigen.procedural.locomotion import TURN_RADIUS_M as WALK_TURN_RADIUS_M
@@ -98,6 +99,7 @@ MIN_SUPPORT_TOP_M = 0.05
 # A carrying walk that ends with the object inside the furniture it goes onto raises it over the
 # top during its last steps, over one of these spans (seconds: _raised_on_arrival).
 RAISE_ON_ARRIVAL_S = (1.0, 1.5, 2.0)
+RAISE_LEAD_S = 0.8  # ... or, rising over this long, by the time it goes over the top (alongside a table)
 # A carry waypoint where the pelvis path would turn further than this is left out (without_cusps).
 CARRY_CUSP_TURN_RAD = np.radians(100.0)
 DETOUR_COST_M_PER_S = 0.02  # a walk into furniture: each second longer counts as this much deeper
@@ -658,6 +660,8 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     grasp = approach.grasp
     m = Manipulation(body, obj.name, obj.mesh, grasp, start_t.copy(), rot_z(float(start_yaw)), speed=motion_speed,
                      posture=approach.posture, furniture=furniture, sdf=obj.sdf)
+    m.tip = tip_for(body, obj.mesh, grasp, start_t, obj.mass_kg, float(goal_t[2]))
+    held_kg = obj.mass_kg * (m.tip.load if m.tip is not None else 1.0)  # what the hands carry
     reach = m.reach(start)
     end = stand_for_grasp(grasp, body, goal_t, goal_yaw, goal_keep_out,
                           furniture_with(furniture, obj, goal_t, goal_yaw),
@@ -672,14 +676,14 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
         best = None
         first = None
         for extra in (0.0, 1.0, 2.0):
-            back = _retreat(body, lifted, furniture, speed_mps * CARRY_SPEED_OF_WALK, rng, obj.mass_kg,
+            back = _retreat(body, lifted, furniture, speed_mps * CARRY_SPEED_OF_WALK, rng, held_kg,
                             force_m=extra * RETREAT_M)
             start_clip = concat([lifted, m.carry(back)]) if back is not None else lifted
             for wide in (False, True):
                 walk_clip, cost, first = clear_walk(
                     lambda scale, c=start_clip, w=wide: _carry_walk(
                         body, m, c, carry_path, route, end_xy, end_yaw, goal_keep_out, speed_mps * CARRY_SPEED_OF_WALK,
-                        rng, obj.mass_kg, wide=w, room_scale=scale),
+                        rng, held_kg, wide=w, room_scale=scale),
                     lambda clip: _carry_depths(body, m, furniture, clip), rng, enabled=bool(furniture),
                     first_frames=first, before_frames=len(start_clip.trans) - len(lifted.trans))
                 if best is None or cost < best[0]:
@@ -730,22 +734,36 @@ def _raised_on_arrival(body: BodyModel, m: Manipulation, furniture: Furniture, w
     (above that top), as people lift a box onto a shelf while they step up to it: the raise of
     RAISE_ON_ARRIVAL_S that keeps the body and the object out best, if it does better than none
     and the arms reach. walk_clip: the walk made with the upper body holding; frames unchanged."""
-    if float(_carry_depths(body, m, furniture, walk_clip.frame(-1))[0]) <= CLEARANCE_MARGIN_M:
+    T = walk_clip.num_frames
+    spans = [n for n in (min(T - 1, int(round(s * FPS))) for s in RAISE_ON_ARRIVAL_S) if n >= 2]
+    if not spans:
+        return walk_clip
+    # (into it on the way up to it, too: a monitor's corner in a table's edge a step before the end)
+    tail = walk_clip.frames(slice(T - spans[0], T))
+    if float(_carry_depths(body, m, furniture, tail).max()) <= CLEARANCE_MARGIN_M:
         return walk_clip
     obj_t, _ = m.attached_object(walk_clip.frame(-1))
     rise = over_z - float(obj_t[0, 2])
     if rise <= 0.0:
         return walk_clip
-    best, best_depth = walk_clip, float(_carry_depths(body, m, furniture, walk_clip).max())
-    T = walk_clip.num_frames
-    spans = [n for n in (min(T - 1, int(round(s * FPS))) for s in RAISE_ON_ARRIVAL_S) if n >= 2]
-    if not spans:
-        return walk_clip
+    depths = _carry_depths(body, m, furniture, walk_clip)
+    best, best_depth = walk_clip, float(depths.max())
+    # ... or raised before it goes over the top for the rest of the walk (walking alongside a table)
+    ramps = {n: n for n in spans}  # frames over which each span's raise rises (then holds)
+    inside = depths > CLEARANCE_MARGIN_M
+    if inside[-1]:
+        first = len(inside) - int(np.argmin(inside[::-1])) if not inside.all() else 0
+        over = (T - 1) * (len(inside) - first) // max(1, len(inside) - 1) + 1
+        lead = int(round(RAISE_LEAD_S * FPS))
+        n = min(T - 1, over + lead)
+        if n > lead:
+            spans.append(n)
+            ramps[n] = n - over if n - over >= 2 else n
     # (the wrists where the walk holds them, over the longest span; the shorter ones its tail)
     joints, G = clip_fk(body, walk_clip.frames(slice(T - max(spans), T)))
     for n in spans:
         last = walk_clip.frames(slice(T - n, T))
-        up = minimum_jerk(np.linspace(0.0, 1.0, n)) * rise
+        up = minimum_jerk(np.clip(np.arange(n) / max(1, ramps[n] - 1), 0.0, 1.0)) * rise
         targets = {sd: (joints[-n:, WRIST[sd]] + up[:, None] * np.array([0.0, 0.0, 1.0]), G[-n:, WRIST[sd]])
                    for sd in m.grasp.sides}
         sol, err = solve_arms(body, last.trans, last.root_orient, last.pose_body, last.pose_hand, targets)
@@ -790,13 +808,13 @@ def _carry_walk(body: BodyModel, m: Manipulation, start: Clip, carry_path, route
 def _carry_depths(body: BodyModel, m: Manipulation, furniture: Furniture | None, walk: Clip) -> np.ndarray:
     """How deep (metres, (T',)) the body (less the holding hands) or the carried object (its
     mesh's vertices) reaches into the furniture during a carrying walk (frames as walk_depths)."""
-    from hoigen.procedural.clearance import object_depth
+    from hoigen.procedural.clearance import object_depth, surface_points
 
     d_body = walk_depths(body, furniture, walk, skip_hands=m.grasp.sides)
     if not furniture:
         return d_body
     obj_t, obj_R = m.attached_object(_every(walk))
-    d_obj = object_depth(furniture, np.asarray(m.mesh.vertices, float), obj_t, obj_R)
+    d_obj = object_depth(furniture, surface_points(m.mesh), obj_t, obj_R)
     return np.maximum(d_body, d_obj)
 
 

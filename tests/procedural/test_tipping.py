@@ -1,0 +1,94 @@
+"""A large table is not held level by one side (its weight would need ~200 N m at the hands): it
+is tipped about its far side's bottom edge, which stays on the floor, and pushed along. Checked
+on the posed mesh and the hands' joints, with the hand load of metrics.naturalness (which the
+generator does not use)."""
+
+import numpy as np
+import pytest
+
+from hoigen.body.skeleton import default_body
+from hoigen.conventions import GRAVITY, WRIST
+from hoigen.metrics.naturalness import carry_hand_load
+from hoigen.procedural import sequence as S
+from hoigen.procedural.interaction import TIP_RISE_M, plan_grasp, tip_for
+from hoigen.procedural.posture import clip_fk, standing_state
+from hoigen.procedural.sequence import ObjectInfo, interaction_sequence
+from hoigen.scene import object_geometry
+from hoigen.scene.schema import parse_scene
+
+G = float(-GRAVITY[2])
+
+
+@pytest.fixture(scope="module")
+def body():
+    return default_body()
+
+
+@pytest.fixture(scope="module")
+def table(tmp_path_factory):
+    scene = parse_scene({"name": "tipping", "room": {"size": [7.0, 5.0]}, "human": {"position": [0.5, 2.5], "yaw": 0},
+                         "objects": [{"name": "table", "category": "large_table", "position": [2.2, 2.5, 0.0],
+                                      "yaw": 0}]}, tmp_path_factory.mktemp("scene"))
+    return scene, ObjectInfo.from_geometry(object_geometry(scene, "table"))
+
+
+def _carry(body, scene, obj, monkeypatch=None):
+    """The table carried 2.5 m along x: (clip, carry frames)."""
+    res = interaction_sequence(body, standing_state(body, np.array([0.6, 2.5]), 0.0), obj, np.array([2.2, 2.5, 0.0]),
+                               0.0, np.array([4.7, 2.5, 0.0]), 0.0, rng=np.random.default_rng(0),
+                               room=scene.room.outline())
+    phase = next(p for p in res.clip.phases if p["name"] == "carry")
+    return res.clip, np.arange(phase["start"], phase["end"])
+
+
+def _loads(body, clip, frames, obj):
+    """Per carrying frame: the posed mesh's lowest and near-side bottom heights, and the hands'
+    (force, torque) by metrics.naturalness.carry_hand_load."""
+    joints, _ = clip_fk(body, clip)
+    t, R = clip.objects["table"]
+    v = np.asarray(obj.mesh.vertices, float)
+    com = np.asarray(obj.mesh.center_mass if obj.mesh.is_volume else obj.mesh.bounds.mean(axis=0), float)
+    low, force, torque = [], [], []
+    for f in frames:
+        pts = v @ R[f].T + t[f]
+        low.append(pts[:, 2].min())
+        grip = 0.5 * (joints[f, WRIST["left"]] + joints[f, WRIST["right"]])
+        support = pts[pts[:, 2] <= pts[:, 2].min() + 0.01]
+        F, M = carry_hand_load(obj.mass_kg * G, t[f] + R[f] @ com, grip, support if pts[:, 2].min() < 0.01 else None)
+        force.append(F)
+        torque.append(M)
+    return np.array(low), np.array(force), np.array(torque)
+
+
+def test_only_heavy_things_held_far_from_their_centre_standing_on_the_floor_are_tipped(body, table):
+    _, obj = table
+    g = plan_grasp(body, obj.mesh, obj.size, "large_table", np.array([-1.0, 0.0]))
+    tip = tip_for(body, obj.mesh, g, np.zeros(3), obj.mass_kg, 0.0)
+    assert tip is not None and 0.4 < tip.load < 0.6  # about half the weight on the hands
+    assert tip_for(body, obj.mesh, g, np.zeros(3), 3.0, 0.0) is None  # a light one is carried
+    assert tip_for(body, obj.mesh, g, np.zeros(3), obj.mass_kg, 0.75) is None  # onto a top: carried
+
+
+def test_a_large_table_is_pushed_tipped_on_its_far_edge_not_held_level_by_one_side(monkeypatch, body, table):
+    """Carrying, the table's lowest point stays on the floor (its far legs slide) and its near
+    side is up by TIP_RISE_M or more; the hands carry about half its weight and no moment, and
+    it ends exactly at its goal. Control: with tipping left out the same carry holds it level,
+    clear of the floor, at over 100 N m."""
+    scene, obj = table
+    clip, frames = _carry(body, scene, obj)
+    low, force, torque = _loads(body, clip, frames, obj)
+    assert np.abs(low).max() < 1e-3
+    t, R = clip.objects["table"]
+    v = np.asarray(obj.mesh.vertices, float)
+    near = [(v @ R[f].T + t[f])[:, 2].max() - (v @ R[f].T + t[f])[:, 2].min() for f in frames]
+    assert min(near) > float(obj.size[2]) + 0.5 * TIP_RISE_M  # tipped: taller than level
+    W = obj.mass_kg * G
+    assert torque.max() < 1.0, torque.max()
+    assert 0.35 * W < force.min() and force.max() < 0.65 * W, (force.min() / W, force.max() / W)
+    np.testing.assert_allclose(t[-1], [4.7, 2.5, 0.0], atol=1e-6)
+    np.testing.assert_allclose(R[-1], np.eye(3), atol=1e-6)
+
+    monkeypatch.setattr(S, "tip_for", lambda *a, **k: None)
+    clip0, frames0 = _carry(body, scene, obj)
+    low0, force0, torque0 = _loads(body, clip0, frames0, obj)
+    assert low0.min() > 0.05 and torque0.max() > 100.0
