@@ -136,10 +136,10 @@ def _corpus_depth(index: int) -> float:
 
 
 @pytest.mark.parametrize("index", [
-    57,  # a large table put down by its long edges, the person at its end: arms relaxed in
-         # joint space while standing up swing a hand's fingers into the table (2.4 cm; seq 13
-         # showed this until the put-down's arms swung their elbows out); they are drawn back to
-         # the body first instead
+    22,  # a plastic box put down in the middle of a large table: arms relaxed in joint space while
+         # standing up from across it swing a hand into the table (2.9 cm); they are led back to
+         # the body first instead (1.9 cm). (Seq 57, a large table put down by its long edges, was
+         # this case until large tables were tipped and pushed: its plain release now stays out.)
     12,  # a small box put on a table: the hands hanging at rest beside the thighs would be in the
          # table's edge (3.0 cm); they are held beside the body until the step back
 ])
