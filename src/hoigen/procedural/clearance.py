@@ -146,8 +146,8 @@ def body_depth(body: BodyModel, furniture: Furniture, joints: np.ndarray, global
 
 
 # A carried object is checked at its vertices and at area-uniform surface points, one per this
-# spacing squared of its area (at most CARRY_SURFACE_POINTS): a table's edge pushing into a monitor's face has no vertex
-# of the monitor inside the table.
+# spacing squared of its area (at most CARRY_SURFACE_POINTS): a table's edge pushing into a
+# monitor's face has no vertex of the monitor inside the table.
 CARRY_SURFACE_SPACING_M = 0.04
 CARRY_SURFACE_POINTS = 400
 
@@ -157,11 +157,11 @@ def surface_points(mesh) -> np.ndarray:
     area-uniform surface points (CARRY_SURFACE_SPACING_M apart on average). Kept with the mesh."""
     cached = mesh.metadata.get("hoigen_carry_surface_points")
     if cached is None:
-        import trimesh
+        from hoigen.scene.mesh import sample_surface
 
         n = int(min(CARRY_SURFACE_POINTS, np.ceil(float(mesh.area) / CARRY_SURFACE_SPACING_M ** 2)))
-        spread, _ = trimesh.sample.sample_surface(mesh, n, seed=1)
-        cached = np.concatenate([np.asarray(mesh.vertices, float), np.asarray(spread, float)])
+        spread, _ = sample_surface(mesh, n, seed=1)
+        cached = np.concatenate([np.asarray(mesh.vertices, float), spread])
         mesh.metadata["hoigen_carry_surface_points"] = cached
     return cached
 

@@ -224,9 +224,9 @@ ONE_HAND_CARRY_FORWARD_OF_STATURE = 0.2  # a lifted object clears its support by
 
 # Large, heavy things standing on the floor (a table, a desk) whose weight held level by one side
 # would need more than this moment at the hands (N m: 6 kg held 1 m out from the grip) are tipped
-# instead: the near side lifted about the far side's bottom edge, which
-# stays on the floor, and pushed or dragged along on it (Manipulation.tip); the hands then carry
-# what the floor does not, about half the weight, and no moment.
+# instead: the near side lifted about the far side's bottom edge, which stays on the floor, and
+# pushed or dragged along on it (Manipulation.tip); the hands then carry what the floor does not,
+# about half the weight, and no moment.
 TIP_MIN_TORQUE_NM = 60.0
 TIP_RISE_M = 0.10  # the near side's bottom clears the floor by this while tipped
 FLOOR_TOUCH_M = 0.02  # an object whose bottom is this close to the floor stands on it
@@ -776,7 +776,9 @@ class Tip(NamedTuple):
 
 
 def _centre_of_mass(mesh: trimesh.Trimesh) -> np.ndarray:
-    """(3,) the centre of mass of a uniform solid mesh (the bounds' centre if it is not closed)."""
+    """(3,) the centre of mass of a uniform solid mesh (the bounds' centre if it is not closed).
+    (metrics.naturalness has its own: the figure that checks the tipping does not share its
+    arithmetic.)"""
     if mesh.is_volume:
         return np.asarray(mesh.center_mass, float)
     return 0.5 * np.asarray(mesh.bounds, float).sum(axis=0)
@@ -1093,6 +1095,15 @@ def bent_body(body: BodyModel, stance: Stance, bend: np.ndarray, pose_hand: np.n
     clip = place_feet(body, clip, stance.ankles[0], stance.ankles[1],
                       np.broadcast_to(stance.ankle_R[0], (T, 3, 3)), np.broadcast_to(stance.ankle_R[1], (T, 3, 3)))
     return clip.trans, clip.root_orient, clip.pose_body
+
+
+def _level_frame(trans: np.ndarray, root_orient: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """The pelvis' level frame of each frame: origin (T, 3) on the floor under the pelvis and
+    rotation (T, 3, 3) about z to its heading."""
+    base = np.zeros((len(trans), 3))
+    base[:, :2] = np.asarray(trans, float)[:, :2]
+    yaw = heading_yaw_from_root(axis_angle_to_matrix(np.asarray(root_orient, float)))
+    return base, rot_z(np.asarray(yaw, float))
 
 
 def arm_joints(sides) -> list[int]:
@@ -1573,10 +1584,7 @@ class Manipulation:
         ok = np.flatnonzero(err < REACH_OK_M)
         i = int(ok[0]) if len(ok) else int(np.argmin(err))
         carry_t, carry_arm = cands[i][0], sol[i]
-        nh = _frames(GRASP_HOLD_S, self.speed)
-        nl = _frames(LIFT_S[0] + LIFT_S[1] * self.bend, self.speed)
-        T = nh + nl + 1
-        u = np.concatenate([np.zeros(nh), np.linspace(0.0, 1.0, nl + 1)])
+        nh, T, u = self._lift_timing()
         w_z = minimum_jerk(np.clip(u / 0.7, 0.0, 1.0))
         w_xy = minimum_jerk(np.clip((u - 0.2) / 0.8, 0.0, 1.0))
         w = minimum_jerk(u)
@@ -1592,19 +1600,37 @@ class Manipulation:
         sol, _ = solve_arms(body, tr, ro, init, hands, tg)
         pb = sol
         tr[0], ro[0], pb[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0]
-        contacts = np.ones((T, 4))
-        contacts[:, :2] = 0.0
-        for s in self.grasp.sides:
-            contacts[:, SIDES.index(s)] = 1.0
         # the carried object rides on the lead wrist from now on: its pose in that wrist's frame
         joints, G = body.fk(tr[-1:], ro[-1:], pb[-1:], hands[-1:])
         Wr, Wt = G[0, WRIST[self.lead]], joints[0, WRIST[self.lead]]
-        self.hold = (Wr.T @ obj_R[-1], Wr.T @ (obj_t[-1] - Wt))
+        return self._lifted(Clip(tr, ro, pb, hands, self._holding(np.ones((T, 4))), {self.name: (obj_t, obj_R)}),
+                            nh, (Wr.T @ obj_R[-1], Wr.T @ (obj_t[-1] - Wt)))
+
+    def _lift_timing(self) -> tuple[int, int, np.ndarray]:
+        """(hold frames nh, frames T, progress u (T,): 0 over the hold, then 0 -> 1) of a lift
+        from the current bend."""
+        nh = _frames(GRASP_HOLD_S, self.speed)
+        nl = _frames(LIFT_S[0] + LIFT_S[1] * self.bend, self.speed)
+        return nh, nh + nl + 1, np.concatenate([np.zeros(nh), np.linspace(0.0, 1.0, nl + 1)])
+
+    def _holding(self, contacts: np.ndarray) -> np.ndarray:
+        """contacts (T, 4) with the hands labelled as the grasp holds (its sides in contact)."""
+        contacts = np.array(contacts, dtype=float)
+        contacts[:, :2] = 0.0
+        for sd in self.grasp.sides:
+            contacts[:, SIDES.index(sd)] = 1.0
+        return contacts
+
+    def _lifted(self, clip: Clip, nh: int, hold: tuple[np.ndarray, np.ndarray]) -> Clip:
+        """A lift's clip (its object's track in clip.objects) with its phases, the block's state
+        set for carrying it: `hold`, the object where the lift leaves it, upright, no stance."""
+        obj_t, obj_R = clip.objects[self.name]
+        self.hold = hold
         self.obj_t, self.obj_R = obj_t[-1].copy(), obj_R[-1].copy()
-        self.bend = 0.0
+        self.bend = 0.0  # (a tipped object's walk keeps the trunk's stoop; the put-down bends from it)
         self.stance = None
-        return Clip(tr, ro, pb, hands, contacts, {self.name: (obj_t, obj_R)},
-                    [{"name": "hold", "start": 0, "end": nh + 1}, {"name": "lift", "start": nh, "end": T}])
+        return replace(clip, phases=[{"name": "hold", "start": 0, "end": nh + 1},
+                                     {"name": "lift", "start": nh, "end": clip.num_frames}])
 
     def _lift_tipped(self, start: Clip) -> Clip:
         """Hold a moment, then tip the object up about its far side's bottom edge (self.tip)
@@ -1632,10 +1658,7 @@ class Manipulation:
         far = np.max([np.linalg.norm(jc[:, ARM_JOINTS[sd][1]] - p, axis=-1) for sd, (p, _) in ends.items()], axis=0)
         fits = np.flatnonzero(far <= TIP_REACH_OF_ARM * reach_table(body, self.posture).arm_length)
         end_bend = float(cands[fits[0]]) if len(fits) else float(self.bend)
-        nh = _frames(GRASP_HOLD_S, self.speed)
-        nl = _frames(LIFT_S[0] + LIFT_S[1] * self.bend, self.speed)
-        T = nh + nl + 1
-        u = np.concatenate([np.zeros(nh), np.linspace(0.0, 1.0, nl + 1)])
+        nh, T, u = self._lift_timing()
         w_xy = minimum_jerk(np.clip((u - 0.2) / 0.8, 0.0, 1.0))
         obj_t, obj_R = tip.pose(self.obj_t, self.obj_R, minimum_jerk(u) * angle)
         obj_t = obj_t + w_xy[:, None] * pull
@@ -1645,28 +1668,16 @@ class Manipulation:
         init = _splice(pb, np.broadcast_to(s0.pose_body[0], (T, 63)), self.arm_ids)
         pb, _ = solve_arms(body, tr, ro, init, hands, tg)
         tr[0], ro[0], pb[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0]
-        contacts = np.ones((T, 4))
-        contacts[:, :2] = 0.0
-        for sd in self.grasp.sides:
-            contacts[:, SIDES.index(sd)] = 1.0
-        xy, yaw = tr[-1, :2], float(heading_yaw_from_root(axis_angle_to_matrix(ro[-1])))
-        back = rot_z(-yaw)
-        self.hold = (back @ obj_R[-1], back @ (obj_t[-1] - np.array([xy[0], xy[1], 0.0])))
-        self.obj_t, self.obj_R = obj_t[-1].copy(), obj_R[-1].copy()
-        self.bend = 0.0  # (the walk keeps the trunk's stoop; the put-down bends from upright)
-        self.stance = None
-        return Clip(tr, ro, pb, hands, contacts, {self.name: (obj_t, obj_R)},
-                    [{"name": "hold", "start": 0, "end": nh + 1}, {"name": "lift", "start": nh, "end": T}])
+        base, Rz = _level_frame(tr[-1:], ro[-1:])
+        return self._lifted(Clip(tr, ro, pb, hands, self._holding(np.ones((T, 4))), {self.name: (obj_t, obj_R)}),
+                            nh, (Rz[0].T @ obj_R[-1], Rz[0].T @ (obj_t[-1] - base[0])))
 
     def attached_object(self, clip: Clip) -> tuple[np.ndarray, np.ndarray]:
         """The held object's poses (T, 3), (T, 3, 3) riding on the lead wrist of `clip` (tipped:
         moving with the pelvis' level frame, its edge on the floor)."""
         if self.tip is not None:
             hR, ht = self.hold
-            yaw = heading_yaw_from_root(axis_angle_to_matrix(np.asarray(clip.root_orient, float)))
-            Rz = rot_z(np.asarray(yaw, float))
-            base = np.zeros((clip.num_frames, 3))
-            base[:, :2] = clip.trans[:, :2]
+            base, Rz = _level_frame(clip.trans, clip.root_orient)
             return base + Rz @ ht, Rz @ hR
         joints, G = clip_fk(self.body, clip)
         Wr, Wt = G[:, WRIST[self.lead]], joints[:, WRIST[self.lead]]
@@ -1681,10 +1692,7 @@ class Manipulation:
             pb, _ = solve_arms(self.body, walk_clip.trans, walk_clip.root_orient, walk_clip.pose_body,
                                walk_clip.pose_hand, self.grasp.wrists_world(obj_t, obj_R), resolve_jumps=False)
             walk_clip = replace(walk_clip, pose_body=pb)
-        contacts = walk_clip.contacts.copy()
-        contacts[:, :2] = 0.0
-        for s in self.grasp.sides:
-            contacts[:, SIDES.index(s)] = 1.0
+        contacts = self._holding(walk_clip.contacts)
         self.obj_t, self.obj_R = obj_t[-1].copy(), obj_R[-1].copy()
         objects = dict(walk_clip.objects)
         objects[self.name] = (obj_t, obj_R)
@@ -1734,10 +1742,7 @@ class Manipulation:
         pb = self._swivelled_out(tr, ro, sol, w, self._around(goal_t, goal_R))
         tr[0], ro[0], pb[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0]
         obj_t[0], obj_R[0] = t_now, R_now
-        contacts = np.ones((T, 4))
-        contacts[:, :2] = 0.0
-        for s in self.grasp.sides:
-            contacts[:, SIDES.index(s)] = 1.0
+        contacts = self._holding(np.ones((T, 4)))
         self.bend = bend
         self.hold = None
         self.obj_t, self.obj_R = goal_t.copy(), goal_R.copy()

@@ -807,7 +807,8 @@ def _carry_walk(body: BodyModel, m: Manipulation, start: Clip, carry_path, route
 
 def _carry_depths(body: BodyModel, m: Manipulation, furniture: Furniture | None, walk: Clip) -> np.ndarray:
     """How deep (metres, (T',)) the body (less the holding hands) or the carried object (its
-    mesh's vertices) reaches into the furniture during a carrying walk (frames as walk_depths)."""
+    clearance.surface_points) reaches into the furniture during a carrying walk (frames as
+    walk_depths)."""
     from hoigen.procedural.clearance import object_depth, surface_points
 
     d_body = walk_depths(body, furniture, walk, skip_hands=m.grasp.sides)
