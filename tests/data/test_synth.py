@@ -97,3 +97,23 @@ def test_stats_counts_durations_and_contact_ratios(corpus):
     result = CliRunner().invoke(app, ["data", "stats", str(corpus), "--sample", "0"])
     assert result.exit_code == 0, result.output
     assert "interaction" in result.output and "contact ratio" in result.output
+
+
+def test_locomotion_path_folded_back_at_the_square_is_cut():
+    """Seed 2, sequence 64 draws a point that the room's square clips onto its edge: the drawn
+    path runs down the edge and back up (a 136 deg corner), which the walk made with a stop and a
+    turn on the spot (23 % of its frames). The corner is cut: no corner of the walked path is
+    sharper than 100 deg, and the walk turns on the spot for under 10 % of its frames."""
+    from hoigen.conventions import yaw_of_vector
+    from hoigen.geometry.rotations import wrap_angle
+    from hoigen.metrics.naturalness import heading_yaw, turn_in_place_fraction
+
+    files, entries = make_sequence(64, 2)
+    m = files[0][1]
+    assert entries[0]["kind"] == "locomotion"
+    path = np.asarray(m.segments[0]["path"], float)
+    seg = np.diff(path, axis=0)
+    seg = seg[np.linalg.norm(seg, axis=1) > 1e-6]
+    corners = np.degrees(np.abs(wrap_angle(np.diff(yaw_of_vector(seg)))))
+    assert corners.max() <= 100.0
+    assert turn_in_place_fraction(heading_yaw(m.root_orient), m.trans, 30.0) < 0.10

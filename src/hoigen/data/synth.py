@@ -59,6 +59,7 @@ LOCOMOTION_WAYPOINTS = (2, 5)
 LOCOMOTION_END_TURN_RAD = math.radians(60.0)  # end facing off the path's last heading, at most
 LOCOMOTION_START_TURN_RAD = math.radians(150.0)  # first heading off the start facing, at most
 LOCOMOTION_RADIUS_M = 4.0
+LOCOMOTION_MAX_CORNER_RAD = math.radians(100.0)  # a path's corner turns at most this (a sharper one is cut)
 
 
 def sequence_rng(seed: int, index: int) -> np.random.Generator:
@@ -258,6 +259,7 @@ def _locomotion(index: int, seed: int, rng: np.random.Generator):
     from hoigen.conventions import yaw_of_vector
     from hoigen.procedural.locomotion import walk
     from hoigen.procedural.posture import standing_state
+    from hoigen.procedural.sequence import without_cusps
 
     body = random_body(rng)
     centre = np.full(2, ROOM_SIZE_M / 2)
@@ -282,7 +284,10 @@ def _locomotion(index: int, seed: int, rng: np.random.Generator):
         heading = facing + rel
         nxt = pts[-1] + _unit(heading) * rng.uniform(0.8, 2.5)
         pts.append(np.clip(nxt, centre - LOCOMOTION_RADIUS_M, centre + LOCOMOTION_RADIUS_M))
-    path = resample(np.array(pts))
+    # A point clipped to the square can fold the path back on itself (down a wall and back up):
+    # such corners are left out, as a person walking it would cut them.
+    kept = without_cusps(pts[0], pts[1:-1], pts[-1], LOCOMOTION_MAX_CORNER_RAD)
+    path = resample(np.array([pts[0], *([] if kept is None else kept), pts[-1]]))
     end_heading = float(yaw_of_vector(path[-1] - path[-2])) if len(path) > 1 else yaw
     end_yaw = end_heading + float(rng.uniform(-LOCOMOTION_END_TURN_RAD, LOCOMOTION_END_TURN_RAD)) \
         if rng.random() < 0.5 else None
