@@ -324,3 +324,39 @@ def test_arms_that_would_end_a_high_put_down_across_the_box_swing_their_elbows_o
     (tmp_path / "plain").mkdir()
     plain = arms_in_box(tmp_path / "plain")
     assert plain > 0.015 and swung <= 0.0125, (swung, plain)
+
+
+def test_a_stand_no_walk_leads_to_is_not_chosen(monkeypatch, tmp_path):
+    """The dining room's plate box lies in the middle of a table hemmed in by chairs; the stand
+    facing the person (between the two south chairs, against the table) is where no walk leads
+    (A* finds no free cell near it), and walking there anyway took the thigh 6.2 cm into the
+    table. The side chosen is one a walk around the scene reaches; without that check it is not."""
+    import json
+    import shutil
+    from pathlib import Path
+
+    from hoigen.io.motion import load_motion
+    from hoigen.planner.paths import walk_path
+    from hoigen.planner.pipeline import plan_scene
+    from hoigen.planner.solver import Pose
+    from hoigen.procedural import generator as G
+    from hoigen.scene import load_scene
+    from hoigen.synthesis import synthesize
+
+    def stand_of_first_pick_up(run):
+        shutil.copy(Path(__file__).resolve().parents[2] / "examples" / "dining_room.json", run / "scene.json")
+        plan_scene(run / "scene.json", "put the table next to the sideboard", out_dir=run)
+        motion = load_motion(synthesize(run))
+        seg = next(s for s in motion.segments if s["kind"] == "interaction")
+        assert seg["object"] == "plate_box"
+        k = next(p for p in seg["phases"] if p["name"] == "reach")["frames"][0]
+        scene = load_scene(run / "scene.json")
+        poses = {o.name: Pose(tuple(float(v) for v in o.position), o.yaw_rad) for o in scene.objects}
+        return walk_path(scene, poses, scene.human.position[:2], motion.trans[k, :2], exclude=("plate_box",))
+
+    (tmp_path / "checked").mkdir()
+    assert stand_of_first_pick_up(tmp_path / "checked") is not None
+    plain = G.choose_approach
+    monkeypatch.setattr(G, "choose_approach", lambda *a, reachable=None, **k: plain(*a, **k))
+    (tmp_path / "plain").mkdir()
+    assert stand_of_first_pick_up(tmp_path / "plain") is None

@@ -344,13 +344,14 @@ def test_a_corner_is_walked_in_three_turning_steps_and_a_foot_out_of_reach_in_ge
     """Corpus locomotion sequences (seed 0): a 114 deg corner of the path walked at 30 deg a
     step turned in short shuffling steps nearly on the spot (10.4 % of the frames; seq 78); at 40
     deg it is walked round (under 10 %). Where 40 deg a step leaves a footprint out of the legs'
-    reach (seq 157: the pelvis sank 66 cm, a thigh 15 cm under the floor), that walk is walked
-    again at 30 deg."""
+    reach (seq 157 as it was drawn before folded-back corners were cut: the pelvis sank 66 cm, a
+    thigh 15 cm under the floor), that walk is walked again at 30 deg."""
     from hoigen.metrics.bounds import NATURALNESS_BOUNDS
-    from hoigen.procedural import locomotion
+    from hoigen.procedural import locomotion, sequence
 
     TURN_IN_PLACE_FRACTION_BOUND = NATURALNESS_BOUNDS["turn_in_place_frame_fraction"][1]
     assert _corpus_naturalness(78).turn_in_place_frame_fraction < TURN_IN_PLACE_FRACTION_BOUND
+    monkeypatch.setattr(sequence, "without_cusps", lambda here, pts, end, max_turn: pts)  # the path as drawn
     nat = _corpus_naturalness(157)
     assert nat.body_floor_depth_max_m == 0.0 and nat.pelvis_vertical_accel_p95_walking_mps2 < 6.0
     monkeypatch.setattr(locomotion, "GENTLE_TURN_PER_STEP_RAD", locomotion.MAX_TURN_PER_STEP_RAD)

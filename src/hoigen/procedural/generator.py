@@ -43,13 +43,16 @@ class ProceduralGenerator:
 
     def approach(self, state: Clip, task) -> Approach:
         """Which side of the object to stand at, with which grasp: the side facing the end of the
-        planned approach path (else where the person is), if both standing points are free."""
+        planned approach path (else where the person is), if both standing points are free and a
+        walk around the scene as it is now leads to the pick-up one."""
         path = task.approach_path
-        from_xy = path[-1] if path is not None and len(path) else state.trans[-1, :2]
+        here = state.trans[-1, :2]
+        from_xy = path[-1] if path is not None and len(path) else here
         return choose_approach(self.body, ObjectInfo.from_geometry(task.geometry), task.start_t, task.start_yaw,
                                task.goal_t, task.goal_yaw, from_xy, start_keep_out=task.keep_out,
                                goal_keep_out=task.keep_out, room=task.room, provider=self.provider,
-                               furniture=furniture_of(task), rng=self.rng, swing=self.stand_swing)
+                               furniture=furniture_of(task), rng=self.rng, swing=self.stand_swing,
+                               reachable=lambda xy: self._walk_path(here, xy, task) is not None)
 
     def navigate(self, state: Clip, task, approach: Approach) -> Clip:
         """The walk to the approach's standing point, re-planned around the scene as it is now

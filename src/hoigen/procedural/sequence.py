@@ -5,6 +5,7 @@ release, step away. Used by the corpus generator and by plan-driven synthesis.
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass, field, replace
 
 import functools
@@ -102,6 +103,9 @@ RAISE_ON_ARRIVAL_S = (1.0, 1.5, 2.0)
 RAISE_LEAD_S = 0.8  # ... or, rising over this long, by the time it goes over the top (alongside a table)
 # A carry waypoint where the pelvis path would turn further than this is left out (without_cusps).
 CARRY_CUSP_TURN_RAD = np.radians(100.0)
+# The score (choose_grasp's: metres of clearance, or -10 x metres too deep) of a pick-up stand no
+# walk leads to: as bad as standing 5 cm too deep in furniture.
+UNREACHABLE_SCORE = -0.5
 DETOUR_COST_M_PER_S = 0.02  # a walk into furniture: each second longer counts as this much deeper
 
 @dataclass
@@ -311,16 +315,18 @@ def choose_approach(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float,
                     from_xy: np.ndarray, variation: GraspVariation | None = None, *, start_keep_out=None,
                     goal_keep_out=None, room=None, provider: GraspProvider | None = None,
                     furniture: Furniture | None = None, rng: np.random.Generator | None = None,
-                    swing: bool = True) -> Approach:
+                    swing: bool = True, reachable: Callable[[np.ndarray], bool] | None = None) -> Approach:
     """The grasp choice: which side of the object to stand at (facing the person coming from
     `from_xy`, (2,) world, if both standing points are free), with which grasp, and how to bend
     for it (a posture drawn by `rng` for the hands' height; the likeliest without one), the
     body kept out of `furniture` (the scene's other objects as they stand now). swing: a stand
-    blocked straight behind the grasp may face the object from the side (stand_for_grasp)."""
+    blocked straight behind the grasp may face the object from the side (stand_for_grasp).
+    reachable: whether a walk leads to a standing point (choose_grasp)."""
     toward = toward_local(np.asarray(start_t, float), start_yaw, from_xy)
     grasp, stand = choose_grasp(body, obj, np.asarray(start_t, float), start_yaw, np.asarray(goal_t, float),
                                 goal_yaw, toward, variation or GraspVariation(), start_keep_out, goal_keep_out,
-                                room, provider=provider, furniture=furniture, rng=rng, swing=swing)
+                                room, provider=provider, furniture=furniture, rng=rng, swing=swing,
+                                reachable=reachable)
     return Approach(grasp, stand.xy, stand.yaw, stand.posture)
 
 
@@ -870,9 +876,11 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
     if toward_xy is None:
         toward_xy = np.asarray(approach_path, float)[-1] if approach_path is not None and len(approach_path) \
             else s0.trans[0, :2]
+    here = s0.trans[0, :2]
+    reachable = None if route is None else (lambda xy: route(here, xy, carrying=False) is not None)
     approach = choose_approach(body, obj, start_t, start_yaw, goal_t, goal_yaw, toward_xy, variation,
                                start_keep_out=start_keep_out, goal_keep_out=goal_keep_out, room=room,
-                               provider=provider, furniture=furniture, rng=rng)
+                               provider=provider, furniture=furniture, rng=rng, reachable=reachable)
     if route is not None:
         planned = route(s0.trans[0, :2], approach.stand_xy, carrying=False)
         approach_path = planned if planned is not None else approach_path
@@ -906,11 +914,13 @@ def _clearance(xy: np.ndarray, keep_out, room, radius: float) -> float:
 def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, goal_t, goal_yaw: float,
                  toward: np.ndarray, variation: GraspVariation, start_keep_out=None, goal_keep_out=None,
                  room=None, provider: GraspProvider | None = None, furniture: Furniture | None = None,
-                 rng: np.random.Generator | None = None, swing: bool = True) -> tuple[Grasp, Stand]:
+                 rng: np.random.Generator | None = None, swing: bool = True,
+                 reachable: Callable[[np.ndarray], bool] | None = None) -> tuple[Grasp, Stand]:
     """The grasp (and the pick-up Stand) to use: sides are tried starting from the one
     facing `toward` (object frame), turning by quarter turns, until both standing points (pick-up
     and put-down) are clear of the keep-out zones, inside the room, and the body bent there stays
-    out of `furniture`; else the clearest.
+    out of `furniture`, and the pick-up stand is `reachable` (xy (2,) -> whether a walk leads
+    there, if given); else the clearest (an unreachable stand counts as UNREACHABLE_SCORE).
     provider: who plans the grasp from each side (default: the rule-based one); NoGraspError when
     no side can be grasped. rng: draws the pick-up posture (interaction.choose_posture)."""
     provider = provider or make_grasp_provider("rule")
@@ -961,6 +971,10 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
         if check_arms:
             arms = arms_depth(body, g, st0, around0, start_t, start_yaw)
             score = min(score, -max(arms - ARM_CLEARANCE_M, 0.0) * 10.0)
+        if reachable is not None and score > UNREACHABLE_SCORE and not reachable(st0.xy):
+            # Hemmed in by furniture (between two chairs at a table): no walk leads there but
+            # one through what is in the way.
+            score = UNREACHABLE_SCORE
         if score >= 0.0:
             if turned_round and st1 is None:
                 st1 = stand_for_grasp(g, body, goal_t, goal_yaw, goal_keep_out, around1, posture, swing)
