@@ -273,3 +273,16 @@ def test_a_taken_side_is_replaced_by_a_free_one_with_a_note(tmp_path):
     # A free side is used as asked, without a note.
     program, described = relations_of(load_scene(path), "put the chair behind the desk")
     assert described == {"adjacent(chair, desk, behind, 0.2)"} and program.notes == []
+
+
+def test_a_box_standing_on_a_mat_comes_off_it_before_the_mat_moves():
+    """The bedroom's big box stands on the floor over the yoga mat (the mat is 6 mm thick): moving
+    the mat first would drag it out from under the box (the carried mat went 20 cm into it).
+    The box is put aside first; a mat with nothing on it (the living room's) moves alone."""
+    bedroom = load_scene(EXAMPLES / "bedroom.json")
+    program = plan_offline(bedroom, "put the yoga mat next to the bed")
+    assert [p.object for p in program.plan] == ["big_box", "yoga_mat"]
+    assert "'big_box' comes off 'yoga_mat' first." in program.reasoning
+    living = load_scene(EXAMPLES / "living_room.json")
+    alone = plan_offline(living, "put the yoga mat next to the sofa")
+    assert [p.object for p in alone.plan] == ["yoga_mat"]

@@ -360,3 +360,76 @@ def test_a_stand_no_walk_leads_to_is_not_chosen(monkeypatch, tmp_path):
     monkeypatch.setattr(G, "choose_approach", lambda *a, reachable=None, **k: plain(*a, **k))
     (tmp_path / "plain").mkdir()
     assert stand_of_first_pick_up(tmp_path / "plain") is None
+
+
+def _cube(x: float, y: float) -> Furniture:
+    """A 1 m cube standing on the floor, centred at (x, y)."""
+    from hoigen.scene.mesh import MeshSDF
+
+    box = trimesh.creation.box((1.0, 1.0, 1.0))
+    box.apply_translation((0.0, 0.0, 0.5))
+    geom = type("G", (), {"name": "cube", "mesh": box, "sdf": MeshSDF(box)})()
+    return Furniture((Obstacle.of(geom, np.array([x, y, 0.0]), 0.0),))
+
+
+def _wall(x_face: float) -> Furniture:
+    """A 1 m cube whose -x face is at x = x_face."""
+    return _cube(x_face + 0.5, 0.0)
+
+
+def test_the_room_a_hand_needs_to_let_go_has_the_known_depth():
+    """A palm 0.2 m out along +x of the object's centre, on a face whose normal is +x: its room
+    (3 cm spheres out to 12 cm along the normal) reaches x = 0.35 m; a wall whose face is at
+    x = 0.3 m is 5 cm into it, one at 0.5 m is clear, and turned a quarter the hand faces away."""
+    from hoigen.grasp.types import Grasp, HandGrasp
+    from hoigen.procedural.sequence import HAND_ROOM_M, HAND_ROOM_RADIUS_M, hands_room_depth
+
+    hand = HandGrasp("right", np.eye(3), np.array([0.2, 0.0, 0.3]), np.zeros(45), np.array([1.0, 0.0, 0.0]),
+                     0.0, 0.0)
+    grasp = Grasp((hand,), 0.0, 0.0, 0.1, "one_hand")
+    assert HAND_ROOM_M + HAND_ROOM_RADIUS_M == pytest.approx(0.15)
+    assert hands_room_depth(grasp, _wall(0.3), np.zeros(3), 0.0) == pytest.approx(0.05, abs=1e-3)
+    assert hands_room_depth(grasp, _wall(0.5), np.zeros(3), 0.0) < 0.0
+    assert hands_room_depth(grasp, _wall(0.3), np.zeros(3), np.pi / 2) < 0.0
+
+
+def test_the_step_away_from_a_put_down_does_not_back_into_what_is_behind(body):
+    """Let go of something with a table 30 cm behind the pelvis: the full step back (0.3 m) would
+    take the legs into it; the step taken keeps the body out (no deeper than 1.5 cm)."""
+    from hoigen.procedural.sequence import STEP_AWAY_M, _step_away, walk_depths
+
+    start = standing_state(body, np.zeros(2), 0.0)  # facing +y
+    table = _cube(0.0, -0.8)  # its +y face 0.3 m behind
+    assert STEP_AWAY_M == pytest.approx(0.3)
+    plain = _step_away(body, start, 1.0, np.random.default_rng(0), None)
+    assert walk_depths(body, table, plain).max() > 0.05
+    away = _step_away(body, start, 1.0, np.random.default_rng(0), table)
+    assert away is None or walk_depths(body, table, away).max() <= 0.015
+
+
+def test_a_box_set_down_against_a_door_is_not_held_by_the_face_toward_it(monkeypatch, tmp_path):
+    """The office's moving box put 10 cm in front of the door: held by the faces along the door,
+    one hand went between the box and the door and the upper arm 6 cm into the door standing up
+    from the put-down. The side whose hands have room there is chosen: the body stays within
+    `hoigen eval motion`'s 2 cm of every piece of furniture."""
+    import shutil
+    from pathlib import Path
+
+    from hoigen.data.stats import sequence_naturalness
+    from hoigen.io.rundir import load_run
+    from hoigen.planner.pipeline import plan_scene
+    from hoigen.procedural import sequence
+    from hoigen.synthesis import synthesize
+
+    def body_depth(run):
+        shutil.copy(Path(__file__).resolve().parents[2] / "examples" / "office.json", run / "scene.json")
+        plan_scene(run / "scene.json", "put the moving box next to the door", out_dir=run)
+        synthesize(run)
+        r = load_run(run)
+        return sequence_naturalness(r.pick(False), r.body, r.scene).body_furniture_depth_max_m
+
+    (tmp_path / "roomy").mkdir()
+    assert body_depth(tmp_path / "roomy") <= 0.02
+    monkeypatch.setattr(sequence, "hands_room_depth", lambda *a: -np.inf)
+    (tmp_path / "plain").mkdir()
+    assert body_depth(tmp_path / "plain") > 0.04

@@ -26,6 +26,7 @@ from hoigen.conventions import (
     yaw_of_vector,
 )
 from hoigen.errors import PlanError
+from hoigen.scene.schema import STEP_ON_HEIGHT_M
 from hoigen.planner.relations import (
     POSITION_RELATIONS,
     WALL,
@@ -112,6 +113,7 @@ SEATED_MAX_GAP_M = 0.3  # a chair this close to a dining table, facing it, alrea
 BESIDE_MAX_GAP_M = 0.5  # a lamp or side table this close to a seat is already beside it
 CHAIR_PITCH_M = 0.6  # table edge length per chair
 WALL_GAP_M = 0.05  # "against the wall": this much free floor to the wall
+OVER_FLAT_AREA_M2 = 0.01  # a thing on the floor over this much of a mat's footprint stands on it
 SLIDE_STEP_M = 0.05  # a taken side is searched along its edge in these steps
 FACING_TOLERANCE_DEG = 20.0
 CLUTTER_KINDS = ("box", "suitcase", "trash_can", "tripod", "clothes_stand")
@@ -212,8 +214,15 @@ class SceneIndex:
         ]
 
     def resting_on(self, name: str) -> list[Thing]:
-        """Things standing on `name`'s top."""
-        return [t for t in self.things if t.rests_on == name]
+        """Things standing on `name`'s top, or, for something flat on the floor (a mat or a rug,
+        no higher than STEP_ON_HEIGHT_M), on the floor over its footprint (a box on the mat)."""
+        on = [t for t in self.things if t.rests_on == name]
+        flat = self.by_name[name]
+        if flat.rests_on is not None or flat.position[2] + flat.size[2] > STEP_ON_HEIGHT_M or flat.footprint is None:
+            return on
+        return on + [t for t in self.things if t.name != name and t.rests_on is None and t.footprint is not None
+                     and t.position[2] + t.size[2] > STEP_ON_HEIGHT_M
+                     and t.footprint.intersection(flat.footprint).area > OVER_FLAT_AREA_M2]
 
 
 # --- building a program ---------------------------------------------------------------------------
@@ -571,9 +580,9 @@ class ProgramBuilder:
         on_top = nx.DiGraph()
         on_top.add_nodes_from(self.movers)
         for name in self.movers:
-            below = self.index[name].rests_on
-            if below in rank:
-                on_top.add_edge(name, below)
+            for load in self.index.resting_on(name):
+                if load.name in rank:
+                    on_top.add_edge(load.name, name)
         combined = on_top.copy()
         for rel in self.relations:
             if rel.relation in ("on", "adjacent") and rel.reference in rank:

@@ -87,7 +87,7 @@ class ProceduralGenerator:
     def interact(self, state: Clip, task, approach: Approach) -> Interaction:
         return interact(self.body, state, ObjectInfo.from_geometry(task.geometry), approach, task.start_t,
                         task.start_yaw, task.goal_t, task.goal_yaw, carry_path=task.carry_path, rng=self.rng,
-                        goal_keep_out=task.keep_out, furniture=furniture_of(task),
+                        goal_keep_out=task.keep_out, furniture=furniture_of(task), room=task.room,
                         route=lambda a, b, clearance=None: self._walk_path(a, b, task, carrying=True,
                                                                            clearance=clearance))
 

@@ -106,6 +106,11 @@ CARRY_CUSP_TURN_RAD = np.radians(100.0)
 # The score (choose_grasp's: metres of clearance, or -10 x metres too deep) of a pick-up stand no
 # walk leads to: as bad as standing 5 cm too deep in furniture.
 UNREACHABLE_SCORE = -0.5
+# A step away that would go into furniture is made shorter: these shares of STEP_AWAY_M, tried in turn.
+STEP_AWAY_SHARES = (1.0, 0.5)
+# The room a hand needs beyond the face it holds to let go there (choose_grasp, hands_room_depth).
+HAND_ROOM_M = 0.12
+HAND_ROOM_RADIUS_M = 0.03
 DETOUR_COST_M_PER_S = 0.02  # a walk into furniture: each second longer counts as this much deeper
 
 @dataclass
@@ -653,14 +658,14 @@ def arrival_arcs(prev: np.ndarray, stand_xy: np.ndarray, stand_yaw: float, lead_
 def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, start_t, start_yaw: float,
              goal_t, goal_yaw: float, *, carry_path=None, speed_mps: float = 1.1, motion_speed: float = 1.0,
              step_away: bool = True, rng: np.random.Generator | None = None, goal_keep_out=None,
-             furniture: Furniture | None = None, route=None) -> Interaction:
+             furniture: Furniture | None = None, route=None, room=None) -> Interaction:
     """Reach and grasp the object from `start`'s last frame (standing at the approach's pose),
     lift it, carry it along `carry_path` (the object's centre path; its interior points are
     followed) to the standing pose from which it lands exactly at the goal, put it down, release
     and (step_away) step back. route(from_xy, to_xy) -> (N, 2) waypoints or None, if given, plans
     the carry walk around the scene as it is (else the carry path's interior points are followed).
     Free hands (before the grasp, after the release) that go into the furniture are drawn out of
-    the way (free_arms)."""
+    the way (free_arms). room: the floor polygon the carry's lead-in into the stand stays inside."""
     start_t = np.asarray(start_t, float)
     goal_t = np.asarray(goal_t, float)
     grasp = approach.grasp
@@ -689,7 +694,7 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
                 walk_clip, cost, first = clear_walk(
                     lambda scale, c=start_clip, w=wide: _carry_walk(
                         body, m, c, carry_path, route, end_xy, end_yaw, goal_keep_out, speed_mps * CARRY_SPEED_OF_WALK,
-                        rng, held_kg, wide=w, room_scale=scale),
+                        rng, held_kg, wide=w, room_scale=scale, room=room),
                     lambda clip: _carry_depths(body, m, furniture, clip), rng, enabled=bool(furniture),
                     first_frames=first, before_frames=len(start_clip.trans) - len(lifted.trans))
                 if best is None or cost < best[0]:
@@ -719,11 +724,9 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     release = m.release(put)
     named = [("reach", reach), ("lift", lift), ("carry", carry), ("put_down", put), ("release", release)]
     if step_away:
-        heading = float(heading_yaw_from_root(_root_R(release)))
-        back_xy = release.trans[-1, :2] - facing_vector(heading) * STEP_AWAY_M * body.height_m / REFERENCE_HEIGHT_M
-        away = walk(body, release.frame(-1), np.stack([release.trans[-1, :2], back_xy]),
-                    end_yaw_rad=heading, speed_mps=speed_mps, rng=rng)
-        named.append(("step_away", away))
+        away = _step_away(body, release, speed_mps, rng, furniture_with(furniture, obj, goal_t, goal_yaw))
+        if away is not None:
+            named.append(("step_away", away))
     clip, parts = join_parts(named)
     inter = Interaction(clip, parts, grasp)
     # the object is in the way of the free hands too until it is grasped and once it is let go
@@ -785,7 +788,8 @@ def _raised_on_arrival(body: BodyModel, m: Manipulation, furniture: Furniture, w
 
 
 def _carry_walk(body: BodyModel, m: Manipulation, start: Clip, carry_path, route, end_xy, end_yaw, keep_out,
-                speed_mps: float, rng, mass_kg: float, wide: bool = False, room_scale: float = 1.0) -> Clip:
+                speed_mps: float, rng, mass_kg: float, wide: bool = False, room_scale: float = 1.0,
+                room=None) -> Clip:
     """The carrying walk from `start`'s last frame to the put-down stand (end_xy, end_yaw): along
     the route (if given) or the carry path's interior points, with a lead-in. route(from, to,
     clearance) -> waypoints or None; wide: the route keeps the pelvis as far from obstacles as
@@ -806,7 +810,7 @@ def _carry_walk(body: BodyModel, m: Manipulation, start: Clip, carry_path, route
         if pts is not None:
             planned = pts[1:-1] if len(pts) > 2 else None
     carry_pts, most = way_to_stand(body, pelvis_xy, float(heading_yaw_from_root(_root_R(start))), planned, end_xy,
-                                   end_yaw, keep_out)
+                                   end_yaw, keep_out, room)
     return walk_to(body, start, carry_pts, end_xy, end_yaw, speed_mps, rng, upper_body_hold=True,
                    carry_mass_kg=mass_kg, room_scale=min(room_scale, most))
 
@@ -888,13 +892,53 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
                    room=room, furniture=furniture_with(furniture, obj, start_t, start_yaw))
     inter = interact(body, nav, obj, approach, start_t, start_yaw, goal_t, goal_yaw, carry_path=carry_path,
                      speed_mps=speed_mps, motion_speed=motion_speed, step_away=step_away, rng=rng,
-                     goal_keep_out=goal_keep_out, furniture=furniture, route=route)
+                     goal_keep_out=goal_keep_out, furniture=furniture, route=route, room=room)
     clip = concat([nav, inter.clip])
     nav_end = nav.num_frames
     shift = nav_end - 1  # interaction frame i is clip frame shift + i
     contact = {s: (g + shift, r + shift) for s, (g, r) in inter.contact.items()}
     phases = [p for p in clip.phases if p["start"] >= nav_end - 1]
     return InteractionResult(clip, (0, nav_end), (nav_end, clip.num_frames), contact, inter.grasp, phases)
+
+
+def _step_away(body: BodyModel, release: Clip, speed_mps: float, rng: np.random.Generator | None,
+               furniture: Furniture | None) -> Clip | None:
+    """The step back from the object let go of: STEP_AWAY_M straight back, else (stepping back
+    into furniture: a table behind) the largest of STEP_AWAY_SHARES of it that keeps the body no
+    deeper in the furniture than CARRY_CLEARANCE_M or than it stands at the release; None when
+    none does (the person stays where they are)."""
+    heading = float(heading_yaw_from_root(_root_R(release)))
+    here = release.trans[-1, :2]
+    full = STEP_AWAY_M * body.height_m / REFERENCE_HEIGHT_M
+    state = None if rng is None else rng.bit_generator.state
+    for k, share in enumerate(STEP_AWAY_SHARES):
+        if k and state is not None:
+            rng.bit_generator.state = state  # the same draws for every try
+        back_xy = here - facing_vector(heading) * full * share
+        away = walk(body, release.frame(-1), np.stack([here, back_xy]), end_yaw_rad=heading, speed_mps=speed_mps,
+                    rng=rng)
+        if not furniture:
+            return away
+        d = walk_depths(body, furniture, away)
+        if float(d.max()) <= max(CARRY_CLEARANCE_M, float(d[0])):
+            return away
+    if state is not None:
+        rng.bit_generator.state = state
+    return None
+
+
+def hands_room_depth(grasp: Grasp, furniture: Furniture, obj_t, obj_yaw: float) -> float:
+    """How deep (metres) the room a hand needs to let go of the object at (obj_t, obj_yaw) reaches
+    into `furniture`: spheres of HAND_ROOM_RADIUS_M from each palm out along its face's normal
+    for HAND_ROOM_M (the hand's thickness and the way it leaves)."""
+    R = rot_z(float(obj_yaw))
+    steps = np.linspace(HAND_ROOM_RADIUS_M, HAND_ROOM_M, 6)
+    worst = -np.inf
+    for h in grasp.hands:
+        palm = np.asarray(obj_t, float) + R @ np.asarray(h.wrist_t, float)
+        n = R @ np.asarray(h.normal, float)
+        worst = max(worst, float(furniture.depth(palm + steps[:, None] * n, HAND_ROOM_RADIUS_M).max()))
+    return worst
 
 
 def _clearance(xy: np.ndarray, keep_out, room, radius: float) -> float:
@@ -971,6 +1015,10 @@ def choose_grasp(body: BodyModel, obj: ObjectInfo, start_t, start_yaw: float, go
         if check_arms:
             arms = arms_depth(body, g, st0, around0, start_t, start_yaw)
             score = min(score, -max(arms - ARM_CLEARANCE_M, 0.0) * 10.0)
+        if furniture and score >= 0.0:
+            # A hand on a face that ends up against furniture has no room to let go (a box set
+            # down 10 cm from a door, held by the face toward it: the arm goes into the door).
+            score = min(score, -max(hands_room_depth(g, furniture, goal_t, goal_yaw), 0.0) * 10.0)
         if reachable is not None and score > UNREACHABLE_SCORE and not reachable(st0.xy):
             # Hemmed in by furniture (between two chairs at a table): no walk leads there but
             # one through what is in the way.
