@@ -464,3 +464,38 @@ def test_carry_hand_load_of_a_box_tipped_onto_its_far_edge_is_shared_with_the_fl
     assert nat.carry_hand_force_mean_n == pytest.approx(weight, rel=1e-3)
     assert nat.carry_hand_torque_max_nm == pytest.approx(weight * grip_to_com, rel=1e-3)
     assert nat.carry_hand_torque_mean_nm == pytest.approx(weight * grip_to_com, rel=1e-3)
+
+
+def test_a_body_through_the_wall_is_as_deep_as_it_reaches_beyond_it(body):
+    """The 6 m room's east wall is x = 6: a standing body (arms out) whose furthest capsule
+    surface reaches 5 cm beyond it is 5 cm deep; standing in the middle, 0."""
+    from hoigen.metrics.naturalness import wall_depths
+
+    scene = _scene([])
+    trans, root, pb, ph = _standing(body, xy=(3.0, 3.0))
+    middle = motion_naturalness(motion_from_params(body, trans, root, pb, ph), body, scene)
+    assert middle.body_wall_depth_max_m == 0.0 and "body_wall_depth_max_m" not in middle.where
+    reach = _body_extent_x(body, trans, root, pb, ph) - 3.0
+    x = 6.0 - reach + 0.05
+    trans, root, pb, ph = _standing(body, xy=(x, 3.0))
+    nat = motion_naturalness(motion_from_params(body, trans, root, pb, ph), body, scene)
+    assert nat.body_wall_depth_max_m == pytest.approx(0.05, abs=2e-4)  # (float32 motion)
+    assert not meets_bound("body_wall_depth_max_m", nat.body_wall_depth_max_m)
+    # a sphere whose centre is outside counts its radius plus how far out it is
+    room = scene.room.outline()
+    d = wall_depths(room, np.array([[[6.1, 3.0, 1.0], [5.9, 3.0, 1.0]]]), np.array([0.05, 0.05]))
+    assert d[0, 0] == pytest.approx(0.15) and d[0, 1] == 0.0
+
+
+def test_the_walls_as_obstacles_are_what_lies_beyond_the_room():
+    """clearance.wall_obstacles: a point 10 cm beyond a wall is 10 cm deep, one inside the room
+    is clear (the same for a room given clockwise)."""
+    from shapely.geometry import Polygon
+
+    from hoigen.procedural.clearance import Furniture, wall_obstacles
+
+    pts = np.array([[3.5, -0.1, 1.0], [7.05, 2.5, 1.0], [3.5, 0.2, 1.0], [3.5, 2.5, 1.0]])
+    for ring in ([(0, 0), (7, 0), (7, 5), (0, 5)], [(0, 0), (0, 5), (7, 5), (7, 0)]):
+        d = Furniture(wall_obstacles(Polygon(ring))).depth(pts, 0.0)
+        assert d[0] == pytest.approx(0.1) and d[1] == pytest.approx(0.05)
+        assert d[2] < 0.0 and d[3] < 0.0

@@ -433,3 +433,30 @@ def test_a_box_set_down_against_a_door_is_not_held_by_the_face_toward_it(monkeyp
     monkeypatch.setattr(sequence, "hands_room_depth", lambda *a: -np.inf)
     (tmp_path / "plain").mkdir()
     assert body_depth(tmp_path / "plain") > 0.04
+
+
+def test_the_hands_do_not_reach_through_the_wall_for_a_box_beside_it(monkeypatch, tmp_path):
+    """The living room's storage bin stands 20 cm from the south wall: its hand on that side
+    came onto the face from outside the room (a finger 10.8 cm beyond the wall). With the
+    walls among the obstacles the body stays inside (`hoigen eval motion`'s wall depth)."""
+    import shutil
+    from pathlib import Path
+
+    from hoigen.data.stats import sequence_naturalness
+    from hoigen.io.rundir import load_run
+    from hoigen.planner.pipeline import plan_scene
+    from hoigen.procedural import generator
+    from hoigen.synthesis import synthesize
+
+    def wall_depth(run):
+        shutil.copy(Path(__file__).resolve().parents[2] / "examples" / "living_room.json", run / "scene.json")
+        plan_scene(run / "scene.json", "put the storage bin next to the side table", out_dir=run)
+        synthesize(run)
+        r = load_run(run)
+        return sequence_naturalness(r.pick(False), r.body, r.scene).body_wall_depth_max_m
+
+    (tmp_path / "walled").mkdir()
+    assert wall_depth(tmp_path / "walled") <= 0.02
+    monkeypatch.setattr(generator, "wall_obstacles", lambda room: ())
+    (tmp_path / "open").mkdir()
+    assert wall_depth(tmp_path / "open") > 0.05

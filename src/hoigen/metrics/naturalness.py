@@ -402,6 +402,7 @@ class Naturalness:
     carried_object_furniture_depth_max_m: float = 0.0
     body_held_object_depth_max_m: float = 0.0
     body_floor_depth_max_m: float = 0.0
+    body_wall_depth_max_m: float = 0.0
     turn_excess_max_deg: float = 0.0
     turns_over_180_deg: int = 0
     turn_in_place_frame_fraction: float = 0.0
@@ -453,6 +454,20 @@ def _foot_spheres(sph: BodySpheres) -> np.ndarray:
     """(P,) True for the spheres of the heel, sole and toe capsules."""
     feet = {sph.names.index(f"{s}_{p}") for s in SIDES for p in ("heel", "sole", "toes")}
     return np.isin(sph.capsule, sorted(feet))
+
+
+def wall_depths(room, centres: np.ndarray, radius: np.ndarray) -> np.ndarray:
+    """How deep (metres, >= 0) spheres at `centres` (T, P, 3) of `radius` (P,) reach through the
+    walls of `room` (a shapely Polygon, the floor outline): radius minus the centre's distance
+    inside the outline (plus that distance where the centre is outside), at least 0."""
+    import shapely
+
+    c = np.asarray(centres, float)
+    x, y = c[..., 0].ravel(), c[..., 1].ravel()
+    inside = shapely.contains_xy(room, x, y)
+    dist = shapely.distance(room.exterior, shapely.points(x, y))
+    signed = np.where(inside, dist, -dist).reshape(c.shape[:-1])
+    return np.maximum(np.asarray(radius, float)[None, :] - signed, 0.0)
 
 
 def _deepest(depth: np.ndarray) -> tuple[float, int, int]:
@@ -589,6 +604,13 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
     nat.body_floor_depth_max_m = d
     if d > 0.0:
         nat.where["body_floor_depth_max_m"] = {"part": sph.names[sph.capsule[legs][p]], "frame": t}
+
+    # Body through the walls: how far a body sphere reaches beyond the room's outline.
+    if scene is not None:
+        d, t, p = _deepest(wall_depths(scene.room.outline(), centres, sph.radius))
+        nat.body_wall_depth_max_m = d
+        if d > 0.0:
+            nat.where["body_wall_depth_max_m"] = {"part": sph.names[sph.capsule[p]], "frame": t}
 
     # Held objects into furniture, carry heights and fingertips.
     best = (0.0, -1, "", "")

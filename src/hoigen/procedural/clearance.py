@@ -53,6 +53,36 @@ class Obstacle:
         return cls.posed(geometry.name, geometry.mesh, geometry.sdf, position, yaw_rad)
 
 
+WALL_THICKNESS_M = 0.3
+WALL_HEIGHT_M = 3.0
+
+
+def wall_obstacles(room) -> tuple[Obstacle, ...]:
+    """The walls of `room` (a shapely Polygon, the floor outline) as obstacles: a slab
+    WALL_THICKNESS_M thick and WALL_HEIGHT_M high outside each edge (lengthened by the thickness
+    at both ends, so the corners are closed), whose inner face is the edge."""
+    import trimesh
+    from shapely.geometry.polygon import orient
+
+    from hoigen.scene.mesh import MeshSDF
+
+    ring = np.asarray(orient(room, 1.0).exterior.coords, float)[:, :2]  # counter-clockwise
+    out = []
+    for k, (a, b) in enumerate(zip(ring[:-1], ring[1:])):
+        edge = b - a
+        length = float(np.linalg.norm(edge))
+        if length < 1e-6:
+            continue
+        along = edge / length
+        outward = np.array([along[1], -along[0]])  # right of a counter-clockwise edge
+        mesh = trimesh.creation.box((WALL_THICKNESS_M, length + 2.0 * WALL_THICKNESS_M, WALL_HEIGHT_M))
+        mesh.apply_translation((0.0, 0.0, WALL_HEIGHT_M / 2))  # bottom-centre origin, +y along the edge
+        centre = 0.5 * (a + b) + outward * WALL_THICKNESS_M / 2
+        yaw = float(np.arctan2(-along[0], along[1]))  # turns +y onto the edge's direction
+        out.append(Obstacle.posed(f"wall_{k}", mesh, MeshSDF(mesh), np.array([centre[0], centre[1], 0.0]), yaw))
+    return tuple(out)
+
+
 @dataclass(frozen=True)
 class Furniture:
     """The obstacles a body must stay out of (possibly none)."""

@@ -9,7 +9,7 @@ import numpy as np
 
 from hoigen.clip import Clip
 from hoigen.grasp.provider import make_grasp_provider
-from hoigen.procedural.clearance import Furniture, Obstacle
+from hoigen.procedural.clearance import Furniture, Obstacle, wall_obstacles
 from hoigen.procedural.posture import standing_state
 from hoigen.procedural.sequence import (
     Approach,
@@ -96,5 +96,7 @@ class ProceduralGenerator:
 
 
 def furniture_of(task) -> Furniture:
-    """The step's other objects (StepTask.others) as obstacles the body stays out of."""
-    return Furniture(tuple(Obstacle.of(g, t, yaw) for g, t, yaw in task.others))
+    """The step's other objects (StepTask.others) and the room's walls as obstacles the body
+    stays out of."""
+    walls = () if task.room is None else wall_obstacles(task.room)
+    return Furniture(tuple(Obstacle.of(g, t, yaw) for g, t, yaw in task.others) + walls)
