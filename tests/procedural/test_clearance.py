@@ -407,26 +407,33 @@ def test_the_step_away_from_a_put_down_does_not_back_into_what_is_behind(body):
     assert away is None or walk_depths(body, table, away).max() <= 0.015
 
 
-def test_a_box_set_down_against_a_door_is_not_held_by_the_face_toward_it(monkeypatch, tmp_path):
-    """The office's moving box put 10 cm in front of the door: held by the faces along the door,
-    one hand went between the box and the door and the upper arm 6 cm into the door standing up
-    from the put-down. The side whose hands have room there is chosen: the body stays within
-    `hoigen eval motion`'s 2 cm of every piece of furniture."""
+def _run_naturalness(run, scene_file: str, instruction: str):
+    """The naturalness figures (as `hoigen eval motion` computes them) of the offline plan of
+    `instruction` on the example scene `scene_file`, synthesized into the folder `run`."""
     import shutil
     from pathlib import Path
 
     from hoigen.data.stats import sequence_naturalness
     from hoigen.io.rundir import load_run
     from hoigen.planner.pipeline import plan_scene
-    from hoigen.procedural import sequence
     from hoigen.synthesis import synthesize
 
+    shutil.copy(Path(__file__).resolve().parents[2] / "examples" / scene_file, run / "scene.json")
+    plan_scene(run / "scene.json", instruction, out_dir=run)
+    synthesize(run)
+    r = load_run(run)
+    return sequence_naturalness(r.pick(False), r.body, r.scene)
+
+
+def test_a_box_set_down_against_a_door_is_not_held_by_the_face_toward_it(monkeypatch, tmp_path):
+    """The office's moving box put 10 cm in front of the door: held by the faces along the door,
+    one hand went between the box and the door and the upper arm 6 cm into the door standing up
+    from the put-down. The side whose hands have room there is chosen: the body stays within
+    `hoigen eval motion`'s 2 cm of every piece of furniture."""
+    from hoigen.procedural import sequence
+
     def body_depth(run):
-        shutil.copy(Path(__file__).resolve().parents[2] / "examples" / "office.json", run / "scene.json")
-        plan_scene(run / "scene.json", "put the moving box next to the door", out_dir=run)
-        synthesize(run)
-        r = load_run(run)
-        return sequence_naturalness(r.pick(False), r.body, r.scene).body_furniture_depth_max_m
+        return _run_naturalness(run, "office.json", "put the moving box next to the door").body_furniture_depth_max_m
 
     (tmp_path / "roomy").mkdir()
     assert body_depth(tmp_path / "roomy") <= 0.02
@@ -439,21 +446,11 @@ def test_the_hands_do_not_reach_through_the_wall_for_a_box_beside_it(monkeypatch
     """The living room's storage bin stands 20 cm from the south wall: its hand on that side
     came onto the face from outside the room (a finger 10.8 cm beyond the wall). With the
     walls among the obstacles the body stays inside (`hoigen eval motion`'s wall depth)."""
-    import shutil
-    from pathlib import Path
-
-    from hoigen.data.stats import sequence_naturalness
-    from hoigen.io.rundir import load_run
-    from hoigen.planner.pipeline import plan_scene
     from hoigen.procedural import generator
-    from hoigen.synthesis import synthesize
 
     def wall_depth(run):
-        shutil.copy(Path(__file__).resolve().parents[2] / "examples" / "living_room.json", run / "scene.json")
-        plan_scene(run / "scene.json", "put the storage bin next to the side table", out_dir=run)
-        synthesize(run)
-        r = load_run(run)
-        return sequence_naturalness(r.pick(False), r.body, r.scene).body_wall_depth_max_m
+        return _run_naturalness(run, "living_room.json",
+                                "put the storage bin next to the side table").body_wall_depth_max_m
 
     (tmp_path / "walled").mkdir()
     assert wall_depth(tmp_path / "walled") <= 0.02

@@ -9,6 +9,7 @@ and an axis-aligned box in its own frame that prunes the points far from it.
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import numpy as np
@@ -61,12 +62,18 @@ def wall_obstacles(room) -> tuple[Obstacle, ...]:
     """The walls of `room` (a shapely Polygon, the floor outline) as obstacles: a slab
     WALL_THICKNESS_M thick and WALL_HEIGHT_M high outside each edge (lengthened by the thickness
     at both ends, so the corners are closed), whose inner face is the edge."""
-    import trimesh
     from shapely.geometry.polygon import orient
 
-    from hoigen.scene.mesh import MeshSDF
-
     ring = np.asarray(orient(room, 1.0).exterior.coords, float)[:, :2]  # counter-clockwise
+    return _walls(tuple(map(tuple, ring)))
+
+
+@functools.cache
+def _walls(ring: tuple[tuple[float, float], ...]) -> tuple[Obstacle, ...]:
+    """wall_obstacles of a counter-clockwise closed ring, built once per room (every step asks)."""
+    import trimesh
+
+    ring = np.asarray(ring, float)
     out = []
     for k, (a, b) in enumerate(zip(ring[:-1], ring[1:])):
         edge = b - a

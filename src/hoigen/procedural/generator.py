@@ -35,6 +35,7 @@ class ProceduralGenerator:
         self.body = body
         self.rng = np.random.default_rng(seed)
         self.provider = make_grasp_provider(grasp_provider)
+        self._walks: dict = {}  # this step's walks to standing points (_walk_path), by (task, from, to)
 
     def start(self) -> Clip:
         """The person standing at the scene's human start."""
@@ -71,6 +72,10 @@ class ProceduralGenerator:
         from hoigen.planner.paths import CARRY_MARGIN_M, HUMAN_RADIUS_M, walk_path
         from hoigen.planner.solver import Pose
 
+        key = None if carrying else (id(task), *(round(float(v), 9) for v in (*from_xy[:2], *to_xy[:2])))
+        if key is not None and key in self._walks:  # (the approach's reachability check made it already)
+            return self._walks[key]
+
         def pose(t, yaw):
             p = [float(v) for v in t][:3]
             return Pose(tuple(p + [0.0] * (3 - len(p))), float(yaw))
@@ -82,7 +87,10 @@ class ProceduralGenerator:
         if carrying:
             radius = max(HUMAN_RADIUS_M + CARRY_MARGIN_M, clearance or 0.0)
             return walk_path(self.scene, poses, from_xy, to_xy, radius, exclude=(task.object,))
-        return walk_path(self.scene, poses, from_xy, to_xy)
+        if not self._walks or next(iter(self._walks))[0] != key[0]:
+            self._walks = {}  # (only this step's walks are asked for again)
+        self._walks[key] = walk_path(self.scene, poses, from_xy, to_xy)
+        return self._walks[key]
 
     def interact(self, state: Clip, task, approach: Approach) -> Interaction:
         return interact(self.body, state, ObjectInfo.from_geometry(task.geometry), approach, task.start_t,

@@ -877,16 +877,21 @@ def interaction_sequence(body: BodyModel, start: Clip, obj: ObjectInfo, start_t:
     whose standing points are free, else the freest. The object lands exactly at the goal pose.
     """
     s0 = start.frame(-1)
+    here = s0.trans[0, :2]
     if toward_xy is None:
         toward_xy = np.asarray(approach_path, float)[-1] if approach_path is not None and len(approach_path) \
-            else s0.trans[0, :2]
-    here = s0.trans[0, :2]
-    reachable = None if route is None else (lambda xy: route(here, xy, carrying=False) is not None)
+            else here
+
+    @functools.cache
+    def walk_to_stand(x: float, y: float):
+        return route(here, np.array([x, y]), carrying=False)
+
+    reachable = None if route is None else (lambda xy: walk_to_stand(*map(float, xy)) is not None)
     approach = choose_approach(body, obj, start_t, start_yaw, goal_t, goal_yaw, toward_xy, variation,
                                start_keep_out=start_keep_out, goal_keep_out=goal_keep_out, room=room,
                                provider=provider, furniture=furniture, rng=rng, reachable=reachable)
     if route is not None:
-        planned = route(s0.trans[0, :2], approach.stand_xy, carrying=False)
+        planned = walk_to_stand(*map(float, approach.stand_xy))
         approach_path = planned if planned is not None else approach_path
     nav = navigate(body, s0, approach, approach_path, speed_mps=speed_mps, rng=rng, keep_out=start_keep_out,
                    room=room, furniture=furniture_with(furniture, obj, start_t, start_yaw))
