@@ -366,3 +366,25 @@ def test_a_box_turns_to_be_put_down_by_the_side_it_was_picked_up_by(tmp_path):
 
 def wrap(a):
     return (a + math.pi) % (2 * math.pi) - math.pi
+
+
+@pytest.mark.parametrize("shelf_xy, yaw", [((0.2, 2.5), -90), ((5.8, 2.5), 90), ((3.0, 4.8), 180)])
+def test_a_box_for_the_middle_of_a_small_table_is_put_down_from_the_side_the_carry_comes_from(
+        tmp_path, shelf_xy, yaw):
+    # A box taken from a bookcase by a wall (by its face toward the room) goes in the middle of a
+    # free-standing small table, every edge of which is free and about as near: it is put down
+    # from the edge facing the bookcase, where the carry arrives (that face toward it), not from
+    # an edge walked round to. The person starts south of the table, away from every bookcase.
+    objects = [
+        {"name": "bookcase", "category": "shelf", "position": [*shelf_xy, 0.0], "yaw": yaw, "static": True},
+        {"name": "box", "category": "small_box", "position": [*shelf_xy, 1.2], "yaw": yaw},
+        {"name": "side_table", "category": "small_table", "position": [3.0, 2.6, 0.0]},
+    ]
+    scene = make_scene(tmp_path, objects, human=(3.0, 0.6))
+    smap = solve_scene_map(scene, program([on("box", "side_table")]))
+    pose = smap.poses["box"]
+    # The box's front (+y in its frame) faced the room, the side it is picked up by.
+    picked_face = facing_vector(pose.yaw_rad)
+    toward_shelf = np.asarray(shelf_xy) - pose.xy
+    assert picked_face @ toward_shelf / np.linalg.norm(toward_shelf) > 0.95
+    assert any("turned" in n and "box" in n for n in smap.notes)

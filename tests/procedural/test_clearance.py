@@ -457,3 +457,22 @@ def test_the_hands_do_not_reach_through_the_wall_for_a_box_beside_it(monkeypatch
     monkeypatch.setattr(generator, "wall_obstacles", lambda room: ())
     (tmp_path / "open").mkdir()
     assert wall_depth(tmp_path / "open") > 0.05
+
+
+def test_an_elbow_fallen_in_over_a_wide_bins_rim_at_the_grasp_swings_out(monkeypatch, tmp_path):
+    """The living room's storage bin (55 cm long) is taken by the lips at its two ends from its
+    long side: the arm IK carried on from the pre-grasp pose kept the left elbow inside the bin's
+    outline, the forearm 2.2 cm over its near rim as the hands closed (`hoigen eval motion`'s body
+    depth). Swung out round the shoulder-wrist line on the hands' last way in, the arms stay
+    within the 2 cm bound."""
+    from hoigen.procedural import interaction
+
+    def body_depth(run):
+        return _run_naturalness(run, "living_room.json",
+                                "put the storage bin next to the side table").body_furniture_depth_max_m
+
+    (tmp_path / "swung").mkdir()
+    assert body_depth(tmp_path / "swung") <= 0.012
+    monkeypatch.setattr(interaction, "REACH_SWIVEL_RAD", ())
+    (tmp_path / "plain").mkdir()
+    assert body_depth(tmp_path / "plain") > 0.02

@@ -626,7 +626,7 @@ class _Solver:
         for clearance in (SAME_SUPPORT_CLEARANCE_M, 0.0) if taken else (0.0,):
             for xy in cands:
                 yaws = [self.facing_yaw(name, xy, yaw)]
-                turn = self.reach_turn(n_start, edge, normals, xy)
+                turn = self.reach_turn(n_start, edge, normals, xy, self.start[name].xy - xy)
                 if turn:  # turned so that it is put down by the side it was picked up by, if it fits
                     yaws.insert(0, wrap_angle(yaw + turn))
                 for cyaw in yaws:
@@ -708,13 +708,20 @@ class _Solver:
         return n0[near[int(np.argmax(n0[near] @ toward))]]
 
     @staticmethod
-    def reach_turn(n_start: np.ndarray | None, edge: np.ndarray, normals: np.ndarray, xy: np.ndarray) -> float:
+    def reach_turn(n_start: np.ndarray | None, edge: np.ndarray, normals: np.ndarray, xy: np.ndarray,
+                   toward: np.ndarray | None = None) -> float:
         """The quarter turns (radians) that keep the side an object was picked up by (pick_side's
         normal `n_start`) facing the person putting it down at `xy` from the free edge `edge`
-        (normals `normals`) nearest to it; 0 when either side is unknown."""
+        (normals `normals`) nearest to it (of those about as near, the one facing `toward`, the
+        way the person comes from: a box put in the middle of a small table is put down from the
+        side the carry reaches first, not from the far side walked round to); 0 when either side
+        is unknown."""
         if n_start is None or len(edge) == 0:
             return 0.0
-        n_goal = normals[int(np.argmin(np.linalg.norm(edge - np.asarray(xy, float), axis=1)))]
+        d = np.linalg.norm(edge - np.asarray(xy, float), axis=1)
+        near = np.flatnonzero(d <= d.min() + EDGE_TIE_M)
+        pick = near[int(np.argmin(d[near]))] if toward is None else near[int(np.argmax(normals[near] @ toward))]
+        n_goal = normals[pick]
         turn = math.atan2(n_goal[1], n_goal[0]) - math.atan2(n_start[1], n_start[0])
         return wrap_angle(round(turn / (math.pi / 2)) * (math.pi / 2))
 

@@ -594,6 +594,10 @@ ARMS_OUT_INIT_FRACTIONS = (0.5, 1.0)
 # as it goes onto a high top) swings its elbow round the shoulder-wrist line by up to this much
 # over the put-down, the hand where it is (body.ik.swivel_arm): the least deep of these angles.
 PUT_DOWN_SWIVEL_RAD = tuple(np.radians(a) * s for a in (8.0, 16.0, 24.0, 32.0, 40.0, 50.0) for s in (1.0, -1.0))
+# So does one that ends the reach there (per-frame IK carried on from the pre-grasp pose can keep
+# an elbow fallen in over a wide bin's near rim as the hands close on its end lips), swinging out
+# over the hands' last way in.
+REACH_SWIVEL_RAD = PUT_DOWN_SWIVEL_RAD
 FOREARM_AXIS_RADIUS_M = 0.01
 
 
@@ -1445,7 +1449,8 @@ class Manipulation:
         """Bend (if the hands go low), bring the hands to the object from outside along the
         surface normals, closing the fingers; the last frame is the grasp (hands in contact).
         A hand that would sweep through the object or the furniture on its way comes in from
-        further out (PRE_GRASP_OFFSETS_M)."""
+        further out (PRE_GRASP_OFFSETS_M); an arm that ends it in them swings its elbow out
+        (REACH_SWIVEL_RAD)."""
         return self._clearest(lambda off: self._reach(start, off), PRE_GRASP_OFFSETS_M, slice(-1, None))
 
     def _reach(self, start: Clip, pre_offset_m: float) -> Clip:
@@ -1485,7 +1490,7 @@ class Manipulation:
                   np.broadcast_to(grasp_tg[s][1], (n2 + 1, 3, 3))) for s in grasp_tg}
         init = _splice(pb[n1:], _slerp_pose(pre_arm, grasp_arm, u2, self.arm_ids), self.arm_ids)
         sol, _ = solve_arms(body, tr[n1:], ro[n1:], init, hands[n1:], tg)
-        pb[n1:] = sol
+        pb[n1:] = self._swivelled_out(tr[n1:], ro[n1:], sol, u2, self._around(), REACH_SWIVEL_RAD)
         tr[0], ro[0], pb[0], hands[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0], s0.pose_hand[0]
         contacts = np.zeros((T, 4))
         contacts[:, 2:] = 1.0
@@ -1763,11 +1768,11 @@ class Manipulation:
         t = pivot_g + left[:, None] * (pivot_now - pivot_g) + (turn @ (t - pivot_g)[..., None])[..., 0]
         return t, turn @ R
 
-    def _swivelled_out(self, tr, ro, pb, w, around) -> np.ndarray:
-        """pose_body (T, 63) of a put-down whose last frame holds an upper arm or forearm deeper
-        than CLEARANCE_MARGIN_M in `around` (the furniture and the object at its goal; finely
+    def _swivelled_out(self, tr, ro, pb, w, around, angles=PUT_DOWN_SWIVEL_RAD) -> np.ndarray:
+        """pose_body (T, 63) of a put-down (or a reach) whose last frame holds an upper arm or
+        forearm deeper than CLEARANCE_MARGIN_M in `around` (the furniture and the object; finely
         sampled): that arm swung round its shoulder-wrist line, by w (T,) of the least deep of
-        PUT_DOWN_SWIVEL_RAD (the hands stay on their targets); else pb."""
+        `angles` (the hands stay on their targets); else pb."""
         body = self.body
         out = pb
         for sd in self.grasp.sides:
@@ -1780,7 +1785,7 @@ class Manipulation:
             best, best_d = None, depth(out)
             if best_d <= CLEARANCE_MARGIN_M:
                 continue
-            for a in PUT_DOWN_SWIVEL_RAD:
+            for a in angles:
                 cand = swivel_arm(body, tr[-1:], ro[-1:], out[-1:], sd, np.array([a]))
                 d = depth(cand)
                 if d < best_d - 1e-3:
