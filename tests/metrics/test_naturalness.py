@@ -487,6 +487,27 @@ def test_a_body_through_the_wall_is_as_deep_as_it_reaches_beyond_it(body):
     assert d[0, 0] == pytest.approx(0.15) and d[0, 1] == 0.0
 
 
+def test_a_moved_object_through_the_wall_is_as_deep_as_it_reaches_beyond_it(body):
+    """A 0.4 m box slid east in the 6 m room until its east face is 7 cm beyond the wall (x = 6):
+    its deepest surface point is 7 cm out; the same box standing still where it ends (never
+    moved by the motion) is not counted, nor one slid only up to 1 cm short of the wall."""
+    T = 10
+    params = _standing(body, T=T, xy=(3.0, 3.0))
+    x = np.linspace(5.0, 6.07 - 0.2, T)
+
+    def nat_of(xs):
+        box_pos = np.stack([xs, np.full(T, 3.0), np.zeros(T)], axis=1)
+        return _right_hand_carry(body, params, (0.4, 0.4, 0.4), 1.0, box_pos)
+
+    nat = nat_of(x)
+    assert nat.object_wall_depth_max_m == pytest.approx(0.07, abs=2e-4)
+    assert nat.where["object_wall_depth_max_m"] == {"part": "weight", "frame": T - 1}
+    assert not meets_bound("object_wall_depth_max_m", nat.object_wall_depth_max_m)
+    assert nat_of(np.full(T, 6.07 - 0.2)).object_wall_depth_max_m == 0.0
+    short = nat_of(np.linspace(5.0, 5.99 - 0.2, T))
+    assert short.object_wall_depth_max_m == 0.0 and meets_bound("object_wall_depth_max_m", 0.0)
+
+
 def test_the_walls_as_obstacles_are_what_lies_beyond_the_room():
     """clearance.wall_obstacles: a point 10 cm beyond a wall is 10 cm deep, one inside the room
     is clear (the same for a room given clockwise)."""
@@ -499,3 +520,12 @@ def test_the_walls_as_obstacles_are_what_lies_beyond_the_room():
         d = Furniture(wall_obstacles(Polygon(ring))).depth(pts, 0.0)
         assert d[0] == pytest.approx(0.1) and d[1] == pytest.approx(0.05)
         assert d[2] < 0.0 and d[3] < 0.0
+        # however far out: a tipped table's end swung 1.2 m through the wall is 1.2 m deep
+        far = Furniture(wall_obstacles(Polygon(ring))).depth(np.array([[3.5, -1.2, 0.5]]), 0.0)
+        assert far[0] == pytest.approx(1.2)
+    # An L-shaped room (its corner at (4, 3) points in): beside that corner inside the room is
+    # clear, a point outside it is as deep as its distance to the nearest wall; above the walls nothing is.
+    walls = Furniture(wall_obstacles(Polygon([(0, 0), (7, 0), (7, 3), (4, 3), (4, 5), (0, 5)])))
+    d = walls.depth(np.array([[3.9, 3.5, 1.0], [4.3, 3.4, 1.0], [5.5, 4.0, 1.0], [5.5, 4.0, 3.2]]), 0.0)
+    assert d[0] == pytest.approx(-0.1) and d[1] == pytest.approx(0.3) and d[2] == pytest.approx(1.0)
+    assert d[3] < 0.0

@@ -444,8 +444,9 @@ def test_a_box_set_down_against_a_door_is_not_held_by_the_face_toward_it(monkeyp
 
 def test_the_hands_do_not_reach_through_the_wall_for_a_box_beside_it(monkeypatch, tmp_path):
     """The living room's storage bin stands 20 cm from the south wall: its hand on that side
-    came onto the face from outside the room (a finger 10.8 cm beyond the wall). With the
-    walls among the obstacles the body stays inside (`hoigen eval motion`'s wall depth)."""
+    came onto the face from outside the room (a finger 10.8 cm beyond the wall; 3.7 cm since
+    the elbows swing out at the grasp). With the walls among the obstacles the body stays inside
+    (`hoigen eval motion`'s wall depth)."""
     from hoigen.procedural import generator
 
     def wall_depth(run):
@@ -456,7 +457,7 @@ def test_the_hands_do_not_reach_through_the_wall_for_a_box_beside_it(monkeypatch
     assert wall_depth(tmp_path / "walled") <= 0.02
     monkeypatch.setattr(generator, "wall_obstacles", lambda room: ())
     (tmp_path / "open").mkdir()
-    assert wall_depth(tmp_path / "open") > 0.05
+    assert wall_depth(tmp_path / "open") > 0.03
 
 
 def test_an_elbow_fallen_in_over_a_wide_bins_rim_at_the_grasp_swings_out(monkeypatch, tmp_path):
@@ -476,3 +477,25 @@ def test_an_elbow_fallen_in_over_a_wide_bins_rim_at_the_grasp_swings_out(monkeyp
     monkeypatch.setattr(interaction, "REACH_SWIVEL_RAD", ())
     (tmp_path / "plain").mkdir()
     assert body_depth(tmp_path / "plain") > 0.02
+
+
+def test_an_elbow_in_the_furniture_beside_the_put_down_stand_is_tucked_in_on_arrival(monkeypatch, tmp_path):
+    """The dining room's north chair put beside the sideboard is carried by its backrest's ends:
+    arriving at the stand, the elbow on the sideboard's side stuck out 3.8 cm into it
+    (`hoigen eval motion`'s body depth over the carry's last frames). Swung in round the
+    shoulder-wrist line over the last steps (the hands and the chair where they were), the arms
+    stay within the 2 cm bound there."""
+    from hoigen.io.motion import load_motion
+    from hoigen.procedural import interaction
+
+    def arrival_depth(run):
+        nat = _run_naturalness(run, "dining_room.json", "move the chair_north next to the sideboard")
+        seg = next(s for s in load_motion(run / "motion.npz").segments if s["kind"] == "interaction")
+        end = next(p for p in seg["phases"] if p["name"] == "put_down")["frames"][0]
+        return float(nat.per_frame["body_furniture_depth_m"][end - 10:end + 1].max())
+
+    (tmp_path / "tucked").mkdir()
+    assert arrival_depth(tmp_path / "tucked") <= 0.02
+    monkeypatch.setattr(interaction.Manipulation, "tucked_on_arrival", lambda self, clip: clip)
+    (tmp_path / "plain").mkdir()
+    assert arrival_depth(tmp_path / "plain") > 0.03

@@ -219,8 +219,9 @@ def test_reaching_bends_keep_out_of_the_object(monkeypatch, index, control):
     if control == "posture":
         plain = Manipulation._search_bend
         monkeypatch.setattr(Manipulation, "_search_bend", lambda self, *a, **k: plain(self, *a, **{**k, "switch": False}))
-    else:
+    else:  # (the elbow swung out at the end of the reach mends it too: without it as well)
         monkeypatch.setattr(I, "PRE_GRASP_OFFSETS_M", I.PRE_GRASP_OFFSETS_M[:3])
+        monkeypatch.setattr(I, "REACH_SWIVEL_RAD", ())
     assert _corpus_depth(index) > 0.02
 
 

@@ -27,6 +27,7 @@ NATURALNESS_BOUNDS: dict[str, tuple[str, float]] = {
     "carried_object_furniture_depth_max_m": ("<=", 0.02),  # nor a carried object
     "body_floor_depth_max_m": ("<=", 0.02),  # nor through the floor (a knee kneeling, a hand on it)
     "body_wall_depth_max_m": ("<=", 0.02),  # nor through the walls
+    "object_wall_depth_max_m": ("<=", 0.02),  # nor a moved object
     "turn_excess_max_deg": ("<=", 90.0),  # no turn more than 90 deg beyond the shortest way round
     "turn_in_place_frame_fraction": ("<", 0.10),  # under 10 % of frames turning on the spot
     "pelvis_vertical_accel_p95_walking_mps2": ("<", 6.0),  # captured walking ~3-5 m/s^2

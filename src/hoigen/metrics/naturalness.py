@@ -403,6 +403,7 @@ class Naturalness:
     body_held_object_depth_max_m: float = 0.0
     body_floor_depth_max_m: float = 0.0
     body_wall_depth_max_m: float = 0.0
+    object_wall_depth_max_m: float = 0.0
     turn_excess_max_deg: float = 0.0
     turns_over_180_deg: int = 0
     turn_in_place_frame_fraction: float = 0.0
@@ -611,6 +612,25 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
         nat.body_wall_depth_max_m = d
         if d > 0.0:
             nat.where["body_wall_depth_max_m"] = {"part": sph.names[sph.capsule[p]], "frame": t}
+        # ... and a moved object (a tipped table pushed round a corner swinging its far end out
+        # through the wall): its surface points beyond the outline, at the frames it has moved.
+        best = (0.0, -1, "")
+        outline = scene.room.outline()
+        for n, (tr, rot) in tracks.items():
+            if n not in names:
+                continue
+            moved = np.flatnonzero((np.abs(tr - tr[:1]).max(axis=1) > 1e-4)
+                                   | (np.abs(rot - rot[:1]).reshape(T, -1).max(axis=1) > 1e-4))
+            if not len(moved):
+                continue
+            surf = _held_surface(geoms[n])
+            pts = np.einsum("tij,pj->tpi", rot[moved], surf) + tr[moved, None]
+            d, t, _ = _deepest(wall_depths(outline, pts, np.zeros(len(surf))))
+            if d > best[0]:
+                best = (d, int(moved[t]), n)
+        nat.object_wall_depth_max_m = best[0]
+        if best[1] >= 0:
+            nat.where["object_wall_depth_max_m"] = {"part": best[2], "frame": best[1]}
 
     # Held objects into furniture, carry heights and fingertips.
     best = (0.0, -1, "", "")

@@ -54,40 +54,68 @@ class Obstacle:
         return cls.posed(geometry.name, geometry.mesh, geometry.sdf, position, yaw_rad)
 
 
-WALL_THICKNESS_M = 0.3
 WALL_HEIGHT_M = 3.0
+# (points further inside the room than this are not measured against a wall that is not straight)
+_WALL_NEAR_M = 0.5
 
 
 def wall_obstacles(room) -> tuple[Obstacle, ...]:
-    """The walls of `room` (a shapely Polygon, the floor outline) as obstacles: a slab
-    WALL_THICKNESS_M thick and WALL_HEIGHT_M high outside each edge (lengthened by the thickness
-    at both ends, so the corners are closed), whose inner face is the edge."""
+    """The walls of `room` (a shapely Polygon, the floor outline) as one obstacle: everything
+    outside the outline up to WALL_HEIGHT_M, however far out (a point 1 m beyond the wall is 1 m
+    deep; a slab of some thickness outside each edge would let a table swung far enough through
+    the wall come out on the slab's other side, and reach into the room past a corner that points
+    in)."""
     from shapely.geometry.polygon import orient
 
     ring = np.asarray(orient(room, 1.0).exterior.coords, float)[:, :2]  # counter-clockwise
     return _walls(tuple(map(tuple, ring)))
 
 
+class OutlineSDF:
+    """Signed distance (metres, > 0 inside the room) of points (N, 3) to the walls of a floor
+    outline `ring` (closed, counter-clockwise): a convex outline by its edges' lines, any other
+    by shapely (points deeper inside than _WALL_NEAR_M read as that far); above WALL_HEIGHT_M
+    nothing is a wall."""
+
+    def __init__(self, ring: np.ndarray):
+        import shapely
+
+        self.ring = np.asarray(ring, float)
+        self.polygon = shapely.Polygon(self.ring)
+        a, b = self.ring[:-1], self.ring[1:]
+        keep = np.linalg.norm(b - a, axis=1) > 1e-9
+        a, b = a[keep], b[keep]
+        along = (b - a) / np.linalg.norm(b - a, axis=1, keepdims=True)
+        self.inward = np.stack([-along[:, 1], along[:, 0]], axis=1)  # left of a counter-clockwise edge
+        self.offset = np.sum(self.inward * a, axis=1)
+        self.convex = bool(abs(self.polygon.convex_hull.area - self.polygon.area) <= 1e-9 * max(self.polygon.area, 1.0))
+        if not self.convex:
+            shapely.prepare(self.polygon)
+            self.inner = self.polygon.buffer(-_WALL_NEAR_M)
+            shapely.prepare(self.inner)
+
+    def __call__(self, points: np.ndarray) -> np.ndarray:
+        import shapely
+
+        p = np.asarray(points, float)
+        if self.convex:
+            d = (p[:, :2] @ self.inward.T - self.offset).min(axis=1)
+        else:
+            d = np.full(len(p), _WALL_NEAR_M)
+            near = ~shapely.contains_xy(self.inner, p[:, 0], p[:, 1])
+            if near.any():
+                x, y = p[near, 0], p[near, 1]
+                dist = shapely.distance(self.polygon.exterior, shapely.points(x, y))
+                d[near] = np.where(shapely.contains_xy(self.polygon, x, y), dist, -dist)
+        # above the walls: as far from them as it is above their top
+        return np.where(p[:, 2] > WALL_HEIGHT_M, np.maximum(d, p[:, 2] - WALL_HEIGHT_M), d)
+
+
 @functools.cache
 def _walls(ring: tuple[tuple[float, float], ...]) -> tuple[Obstacle, ...]:
     """wall_obstacles of a counter-clockwise closed ring, built once per room (every step asks)."""
-    import trimesh
-
-    ring = np.asarray(ring, float)
-    out = []
-    for k, (a, b) in enumerate(zip(ring[:-1], ring[1:])):
-        edge = b - a
-        length = float(np.linalg.norm(edge))
-        if length < 1e-6:
-            continue
-        along = edge / length
-        outward = np.array([along[1], -along[0]])  # right of a counter-clockwise edge
-        mesh = trimesh.creation.box((WALL_THICKNESS_M, length + 2.0 * WALL_THICKNESS_M, WALL_HEIGHT_M))
-        mesh.apply_translation((0.0, 0.0, WALL_HEIGHT_M / 2))  # bottom-centre origin, +y along the edge
-        centre = 0.5 * (a + b) + outward * WALL_THICKNESS_M / 2
-        yaw = float(np.arctan2(-along[0], along[1]))  # turns +y onto the edge's direction
-        out.append(Obstacle.posed(f"wall_{k}", mesh, MeshSDF(mesh), np.array([centre[0], centre[1], 0.0]), yaw))
-    return tuple(out)
+    big = np.full(3, 1e6)
+    return (Obstacle("walls", OutlineSDF(np.asarray(ring, float)), np.eye(3), np.zeros(3), -big, big),)
 
 
 @dataclass(frozen=True)

@@ -598,6 +598,10 @@ PUT_DOWN_SWIVEL_RAD = tuple(np.radians(a) * s for a in (8.0, 16.0, 24.0, 32.0, 4
 # an elbow fallen in over a wide bin's near rim as the hands close on its end lips), swinging out
 # over the hands' last way in.
 REACH_SWIVEL_RAD = PUT_DOWN_SWIVEL_RAD
+# A carry whose arms end in the furniture beside the stand tucks that elbow in over its last second.
+TUCK_ON_ARRIVAL_S = 1.0
+TUCK_CHECK_EVERY = 3
+TUCK_NEAR_M = 0.03  # (tucked in by where the arm first comes this near the furniture)
 FOREARM_AXIS_RADIUS_M = 0.01
 
 
@@ -1768,33 +1772,63 @@ class Manipulation:
         t = pivot_g + left[:, None] * (pivot_now - pivot_g) + (turn @ (t - pivot_g)[..., None])[..., 0]
         return t, turn @ R
 
-    def _swivelled_out(self, tr, ro, pb, w, around, angles=PUT_DOWN_SWIVEL_RAD) -> np.ndarray:
-        """pose_body (T, 63) of a put-down (or a reach) whose last frame holds an upper arm or
-        forearm deeper than CLEARANCE_MARGIN_M in `around` (the furniture and the object; finely
-        sampled): that arm swung round its shoulder-wrist line, by w (T,) of the least deep of
-        `angles` (the hands stay on their targets); else pb."""
+    def _swivelled_out(self, tr, ro, pb, w, around, angles=None, every: int | None = None) -> np.ndarray:
+        """pose_body (T, 63) of a put-down (or a reach, or a carry's last steps) whose last frame
+        (or any of every `every`-th frame and the last, if given) holds an upper arm or forearm
+        deeper than CLEARANCE_MARGIN_M in `around` (the furniture and the object; finely sampled):
+        that arm swung round its shoulder-wrist line, by w (T,) of the least deep (at its deepest
+        frame) of `angles` (default PUT_DOWN_SWIVEL_RAD; the hands stay on their targets); else pb."""
         body = self.body
+        angles = PUT_DOWN_SWIVEL_RAD if angles is None else angles
         out = pb
+        T = len(pb)
+        w = np.broadcast_to(np.asarray(w, float), (T,))
+        f = np.array([T - 1]) if every is None else np.unique(np.concatenate([np.arange(0, T, every), [T - 1]]))
+        f = f[w[f] > 0.0] if (w[f] > 0.0).any() else f[-1:]
         for sd in self.grasp.sides:
             skip = tuple(j for j in range(NUM_JOINTS) if j not in ARM_JOINTS[sd][1:3])
 
             def depth(pose: np.ndarray) -> float:
-                joints, G = body.fk(tr[-1:], ro[-1:], pose[-1:], None)
-                return float(body_depth(body, around, joints, G, skip_joints=skip, per_axis=FINE_AXIS_SAMPLES)[0])
+                joints, G = body.fk(tr[f], ro[f], pose, None)
+                return float(body_depth(body, around, joints, G, skip_joints=skip, per_axis=FINE_AXIS_SAMPLES).max())
 
-            best, best_d = None, depth(out)
+            best, best_d = None, depth(out[f])
             if best_d <= CLEARANCE_MARGIN_M:
                 continue
             for a in angles:
-                cand = swivel_arm(body, tr[-1:], ro[-1:], out[-1:], sd, np.array([a]))
-                d = depth(cand)
+                d = depth(swivel_arm(body, tr[f], ro[f], out[f], sd, a * w[f]))
                 if d < best_d - 1e-3:
                     best, best_d = a, d
                 if best_d <= CLEARANCE_MARGIN_M:
                     break
             if best is not None:
-                out = swivel_arm(body, tr, ro, out, sd, best * np.asarray(w, float))
+                out = swivel_arm(body, tr, ro, out, sd, best * w)
         return out
+
+    def tucked_on_arrival(self, walk_clip: Clip) -> Clip:
+        """A carrying walk (upper body holding) whose last frame has an upper arm or forearm in
+        the furniture beside the put-down stand (a chair carried by its backrest's ends, set down
+        beside a sideboard: the elbow on that side out into it) with that elbow swung in round
+        the shoulder-wrist line (the hands, and so the object, stay where they are), the least
+        deep way (_swivelled_out): in over TUCK_ON_ARRIVAL_S up to where the arm would first go
+        in, and kept in from there; else walk_clip."""
+        if not self.furniture or self.tip is not None:
+            return walk_clip
+        body = self.body
+        T = walk_clip.num_frames
+        f = np.unique(np.concatenate([np.arange(0, T, TUCK_CHECK_EVERY), [T - 1]]))
+        joints, G = body.fk(walk_clip.trans[f], walk_clip.root_orient[f], walk_clip.pose_body[f], None)
+        depth = body_depth(body, self.furniture, joints, G, skip_joints=_NOT_UPPER_ARMS, per_axis=FINE_AXIS_SAMPLES)
+        if depth[-1] <= CLEARANCE_MARGIN_M:
+            return walk_clip
+        # (the stretch near it that ends the walk: from the last frame checked that is clear of it)
+        deep = depth > -TUCK_NEAR_M
+        k = int(f[len(deep) - int(np.argmin(deep[::-1]))]) if not deep.all() else 0
+        n = max(2, int(round(TUCK_ON_ARRIVAL_S * FPS)))
+        w = minimum_jerk(np.clip((np.arange(T) - (k - n)) / n, 0.0, 1.0))
+        pb = self._swivelled_out(walk_clip.trans, walk_clip.root_orient, walk_clip.pose_body, w, self.furniture,
+                                 PUT_DOWN_SWIVEL_RAD, every=TUCK_CHECK_EVERY)
+        return walk_clip if pb is walk_clip.pose_body else replace(walk_clip, pose_body=pb)
 
     def _arms_fly_up(self, tr, ro, pb) -> bool:
         """Whether arms relaxing in joint space while standing up (pose_body pb (N, 63), the trunk

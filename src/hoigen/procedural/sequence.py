@@ -718,7 +718,7 @@ def interact(body: BodyModel, start: Clip, obj: ObjectInfo, approach: Approach, 
     _, lift, carry_walk = best
     if goal_t[2] > MIN_SUPPORT_TOP_M and furniture:
         carry_walk = _raised_on_arrival(body, m, furniture, carry_walk, float(goal_t[2]) + CARRY_OVER_TOP_M)
-    carry = m.carry(carry_walk)
+    carry = m.carry(m.tucked_on_arrival(carry_walk))
     m.posture = end.posture
     put = m.put_down(carry, goal_t, rot_z(float(goal_yaw)))
     release = m.release(put)
