@@ -70,6 +70,9 @@ EDGE_SAMPLE_M = 0.05
 TURNABLE_CATEGORIES = frozenset({"large_box", "small_box", "plastic_box", "trash_can", "floor_lamp",
                                  "clothes_stand", "tripod"})
 EDGE_TIE_M = 0.05  # free edges this much further than the nearest are as near
+# Kinds lined up with what they are put next to by the quarter turn nearest to how they stand
+# (a table with no front of its own is not turned round a quarter to match a sideboard's yaw).
+LINE_UP_CATEGORIES = TURNABLE_CATEGORIES | {"large_table", "small_table"}
 LOW_OBSTACLE_M = 0.30  # lower things (a mat, a rug) do not keep a person from an edge
 
 
@@ -496,6 +499,13 @@ class _Solver:
         walls = [r for r in rels if r.relation == "against"]
         current = self.poses[name]
         yaw = self.poses[adjacents[0].reference].yaw_rad if adjacents else current.yaw_rad
+        if adjacents and not ons and name not in self.facing and \
+                getattr(self.bodies[name].geometry, "category", None) in LINE_UP_CATEGORIES:
+            # Lined up with it by the quarter turn nearest to how it stands now: a table put
+            # beside a sideboard is pushed there, not also turned a quarter round on the way
+            # (its far end swinging out through the wall).
+            quarter = math.pi / 2
+            yaw = wrap_angle(yaw + round(wrap_angle(current.yaw_rad - yaw) / quarter) * quarter)
         preferred = None
         if adjacents:
             for _ in range(2):  # a facing yaw changes the footprint, and so the gap
