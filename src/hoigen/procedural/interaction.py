@@ -1224,6 +1224,7 @@ class Manipulation:
     furniture: object = None
     sdf: MeshSDF | None = None
     tip: Tip | None = None
+    tucked: bool = False  # the carry's arms were tucked in on arrival (tucked_on_arrival)
 
     @property
     def lead(self) -> str:
@@ -1748,7 +1749,9 @@ class Manipulation:
         init = _splice(pb, _slerp_pose(s0.pose_body[0], goal_arm, w, self.arm_ids), self.arm_ids)
         hands = np.repeat(hand[None], T, 0)
         sol, _ = solve_arms(body, tr, ro, init, hands, self.grasp.wrists_world(obj_t, obj_R))
-        pb = self._swivelled_out(tr, ro, sol, w, self._around(goal_t, goal_R))
+        # (arms tucked in on arrival are kept out all the way down, not only at the end)
+        pb = self._swivelled_out(tr, ro, sol, w, self._around(goal_t, goal_R),
+                                 every=TUCK_CHECK_EVERY if self.tucked else None)
         tr[0], ro[0], pb[0] = s0.trans[0], s0.root_orient[0], s0.pose_body[0]
         obj_t[0], obj_R[0] = t_now, R_now
         contacts = self._holding(np.ones((T, 4)))
@@ -1828,7 +1831,8 @@ class Manipulation:
         w = minimum_jerk(np.clip((np.arange(T) - (k - n)) / n, 0.0, 1.0))
         pb = self._swivelled_out(walk_clip.trans, walk_clip.root_orient, walk_clip.pose_body, w, self.furniture,
                                  PUT_DOWN_SWIVEL_RAD, every=TUCK_CHECK_EVERY)
-        return walk_clip if pb is walk_clip.pose_body else replace(walk_clip, pose_body=pb)
+        self.tucked = pb is not walk_clip.pose_body
+        return replace(walk_clip, pose_body=pb) if self.tucked else walk_clip
 
     def _arms_fly_up(self, tr, ro, pb) -> bool:
         """Whether arms relaxing in joint space while standing up (pose_body pb (N, 63), the trunk
