@@ -390,22 +390,26 @@ def test_a_box_for_the_middle_of_a_small_table_is_put_down_from_the_side_the_car
     assert any("turned" in n and "box" in n for n in smap.notes)
 
 
-def test_a_table_or_box_set_beside_something_is_lined_up_by_the_nearest_quarter_turn(tmp_path):
+def test_a_table_set_beside_something_is_lined_up_by_the_nearest_quarter_turn(tmp_path):
     # A sideboard at yaw 90 by the east wall: a table at yaw 0 put next to it stays at 0 (lined up
-    # with it across, not turned a quarter round to match it); a box at yaw 10 beside a chair at
-    # -120 goes to -30 (of -120 + k 90, the nearest to 10); a chair keeps the reference's yaw.
+    # with it across, not turned a quarter round to match it); beside an armchair at -120 a table
+    # at 10 goes to -30 (of -120 + k 90, the nearest to 10), while a box or a chair takes the
+    # armchair's yaw (only tables are lined up so).
     objects = [
         {"name": "sideboard", "category": "shelf", "position": [5.8, 2.5, 0.0], "yaw": 90, "static": True},
         {"name": "table", "category": "large_table", "position": [2.5, 2.5, 0.0], "yaw": 0},
         {"name": "armchair", "category": "white_chair", "position": [1.5, 4.0, 0.0], "yaw": -120},
         {"name": "box", "category": "small_box", "position": [3.5, 0.8, 0.0], "yaw": 10},
+        {"name": "side_table", "category": "small_table", "position": [3.0, 4.3, 0.0], "yaw": 10},
         {"name": "chair", "category": "wood_chair", "position": [1.0, 1.0, 0.0], "yaw": 0},
     ]
     scene = make_scene(tmp_path, objects, human=(3.0, 1.5))
     deg = lambda smap, n: math.degrees(wrap(smap.poses[n].yaw_rad))  # noqa: E731
     smap = solve_scene_map(scene, program([adj("table", "sideboard", "left", 0.2)]))
     assert deg(smap, "table") == pytest.approx(0.0, abs=1e-6)
+    smap = solve_scene_map(scene, program([adj("side_table", "armchair", "left", 0.2)]))
+    assert deg(smap, "side_table") == pytest.approx(-30.0, abs=1e-6)
     smap = solve_scene_map(scene, program([adj("box", "armchair", "left", 0.2)]))
-    assert deg(smap, "box") == pytest.approx(-30.0, abs=1e-6)
+    assert deg(smap, "box") == pytest.approx(-120.0, abs=1e-6)
     smap = solve_scene_map(scene, program([adj("chair", "armchair", "left", 0.2)]))
     assert deg(smap, "chair") == pytest.approx(-120.0, abs=1e-6)

@@ -499,3 +499,4 @@ def test_an_elbow_in_the_furniture_beside_the_put_down_stand_is_tucked_in_on_arr
     monkeypatch.setattr(interaction.Manipulation, "tucked_on_arrival", lambda self, clip: clip)
     (tmp_path / "plain").mkdir()
     assert arrival_depth(tmp_path / "plain") > 0.03
+

@@ -72,7 +72,7 @@ TURNABLE_CATEGORIES = frozenset({"large_box", "small_box", "plastic_box", "trash
 EDGE_TIE_M = 0.05  # free edges this much further than the nearest are as near
 # Kinds lined up with what they are put next to by the quarter turn nearest to how they stand
 # (a table with no front of its own is not turned round a quarter to match a sideboard's yaw).
-LINE_UP_CATEGORIES = TURNABLE_CATEGORIES | {"large_table", "small_table"}
+LINE_UP_CATEGORIES = frozenset({"large_table", "small_table"})
 LOW_OBSTACLE_M = 0.30  # lower things (a mat, a rug) do not keep a person from an edge
 
 
