@@ -1819,11 +1819,15 @@ class Manipulation:
             return walk_clip
         body = self.body
         T = walk_clip.num_frames
-        f = np.unique(np.concatenate([np.arange(0, T, TUCK_CHECK_EVERY), [T - 1]]))
-        joints, G = body.fk(walk_clip.trans[f], walk_clip.root_orient[f], walk_clip.pose_body[f], None)
-        depth = body_depth(body, self.furniture, joints, G, skip_joints=_NOT_UPPER_ARMS, per_axis=FINE_AXIS_SAMPLES)
-        if depth[-1] <= CLEARANCE_MARGIN_M:
+
+        def arm_depth(f: np.ndarray) -> np.ndarray:
+            joints, G = body.fk(walk_clip.trans[f], walk_clip.root_orient[f], walk_clip.pose_body[f], None)
+            return body_depth(body, self.furniture, joints, G, skip_joints=_NOT_UPPER_ARMS, per_axis=FINE_AXIS_SAMPLES)
+
+        if arm_depth(np.array([T - 1]))[0] <= CLEARANCE_MARGIN_M:  # (the common case, looked at first)
             return walk_clip
+        f = np.unique(np.concatenate([np.arange(0, T, TUCK_CHECK_EVERY), [T - 1]]))
+        depth = arm_depth(f)
         # (the stretch near it that ends the walk: from the last frame checked that is clear of it)
         deep = depth > -TUCK_NEAR_M
         k = int(f[len(deep) - int(np.argmin(deep[::-1]))]) if not deep.all() else 0
