@@ -608,14 +608,14 @@ def motion_naturalness(motion, body, scene=None) -> Naturalness:
 
     # Body through the walls: how far a body sphere reaches beyond the room's outline.
     if scene is not None:
-        d, t, p = _deepest(wall_depths(scene.room.outline(), centres, sph.radius))
+        outline = scene.room.outline()
+        d, t, p = _deepest(wall_depths(outline, centres, sph.radius))
         nat.body_wall_depth_max_m = d
         if d > 0.0:
             nat.where["body_wall_depth_max_m"] = {"part": sph.names[sph.capsule[p]], "frame": t}
         # ... and a moved object (a tipped table pushed round a corner swinging its far end out
         # through the wall): its surface points beyond the outline, at the frames it has moved.
         best = (0.0, -1, "")
-        outline = scene.room.outline()
         for n, (tr, rot) in tracks.items():
             if n not in names:
                 continue

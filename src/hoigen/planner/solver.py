@@ -76,6 +76,11 @@ LINE_UP_CATEGORIES = frozenset({"large_table", "small_table"})
 LOW_OBSTACLE_M = 0.30  # lower things (a mat, a rug) do not keep a person from an edge
 
 
+def _quarter_turns(angle_rad: float) -> float:
+    """`angle_rad` rounded to a whole number of quarter turns (radians)."""
+    return round(angle_rad / (math.pi / 2)) * (math.pi / 2)
+
+
 @dataclass(frozen=True)
 class Pose:
     """An upright scene pose: position (3,) of the bottom-face centre, metres; yaw about +z."""
@@ -504,8 +509,7 @@ class _Solver:
             # Lined up with it by the quarter turn nearest to how it stands now: a table put
             # beside a sideboard is pushed there, not also turned a quarter round on the way
             # (its far end swinging out through the wall).
-            quarter = math.pi / 2
-            yaw = wrap_angle(yaw + round(wrap_angle(current.yaw_rad - yaw) / quarter) * quarter)
+            yaw = wrap_angle(yaw + _quarter_turns(wrap_angle(current.yaw_rad - yaw)))
         preferred = None
         if adjacents:
             for _ in range(2):  # a facing yaw changes the footprint, and so the gap
@@ -729,11 +733,12 @@ class _Solver:
         if n_start is None or len(edge) == 0:
             return 0.0
         d = np.linalg.norm(edge - np.asarray(xy, float), axis=1)
-        near = np.flatnonzero(d <= d.min() + EDGE_TIE_M)
-        pick = near[int(np.argmin(d[near]))] if toward is None else near[int(np.argmax(normals[near] @ toward))]
+        pick = int(np.argmin(d))
+        if toward is not None:
+            near = np.flatnonzero(d <= d[pick] + EDGE_TIE_M)
+            pick = int(near[np.argmax(normals[near] @ toward)])
         n_goal = normals[pick]
-        turn = math.atan2(n_goal[1], n_goal[0]) - math.atan2(n_start[1], n_start[0])
-        return wrap_angle(round(turn / (math.pi / 2)) * (math.pi / 2))
+        return wrap_angle(_quarter_turns(math.atan2(n_goal[1], n_goal[0]) - math.atan2(n_start[1], n_start[0])))
 
     def _crowded_note(self, name: str, support: str, others: Sequence[str]) -> str:
         return (f"{name}: '{support}' has no room to keep {SAME_SUPPORT_CLEARANCE_M * 100:.0f} cm "

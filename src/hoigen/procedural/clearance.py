@@ -80,9 +80,9 @@ class OutlineSDF:
     def __init__(self, ring: np.ndarray):
         import shapely
 
-        self.ring = np.asarray(ring, float)
-        self.polygon = shapely.Polygon(self.ring)
-        a, b = self.ring[:-1], self.ring[1:]
+        ring = np.asarray(ring, float)
+        self.polygon = shapely.Polygon(ring)
+        a, b = ring[:-1], ring[1:]
         keep = np.linalg.norm(b - a, axis=1) > 1e-9
         a, b = a[keep], b[keep]
         along = (b - a) / np.linalg.norm(b - a, axis=1, keepdims=True)
@@ -95,12 +95,12 @@ class OutlineSDF:
             shapely.prepare(self.inner)
 
     def __call__(self, points: np.ndarray) -> np.ndarray:
-        import shapely
-
         p = np.asarray(points, float)
         if self.convex:
             d = (p[:, :2] @ self.inward.T - self.offset).min(axis=1)
         else:
+            import shapely
+
             d = np.full(len(p), _WALL_NEAR_M)
             near = ~shapely.contains_xy(self.inner, p[:, 0], p[:, 1])
             if near.any():

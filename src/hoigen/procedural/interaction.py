@@ -1834,7 +1834,7 @@ class Manipulation:
         n = max(2, int(round(TUCK_ON_ARRIVAL_S * FPS)))
         w = minimum_jerk(np.clip((np.arange(T) - (k - n)) / n, 0.0, 1.0))
         pb = self._swivelled_out(walk_clip.trans, walk_clip.root_orient, walk_clip.pose_body, w, self.furniture,
-                                 PUT_DOWN_SWIVEL_RAD, every=TUCK_CHECK_EVERY)
+                                 every=TUCK_CHECK_EVERY)
         self.tucked = pb is not walk_clip.pose_body
         return replace(walk_clip, pose_body=pb) if self.tucked else walk_clip
 
