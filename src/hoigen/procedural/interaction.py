@@ -228,9 +228,15 @@ ONE_HAND_CARRY_FORWARD_OF_STATURE = 0.2  # a lifted object clears its support by
 # pushed or dragged along on it (Manipulation.tip); the hands then carry what the floor does not,
 # about half the weight, and no moment.
 TIP_MIN_TORQUE_NM = 60.0
+# ... and so are long flat things held by their near end whose centre lies more than this beyond
+# the hands (a yoga mat, a board: held level, 1.8 m of it would stick out in front like a plank):
+# the far end slides on the floor while the hands lift and guide the near one.
+TIP_MIN_LEVER_M = 0.6
+TIP_FLAT_OF_LENGTH = 0.1  # flat: no taller than this share of its length along the way to its centre
 TIP_RISE_M = 0.10  # the near side's bottom clears the floor by this while tipped
 FLOOR_TOUCH_M = 0.02  # an object whose bottom is this close to the floor stands on it
-TIP_MAX_DEG = 30.0  # tipped at most this far
+TIP_MAX_DEG = 30.0  # tipped at most this far (a flat thing, with no legs to splay: TIP_MAX_FLAT_DEG)
+TIP_MAX_FLAT_DEG = 45.0
 TIP_GRIP_OF_STATURE = 0.6  # ... and so far that the hands come this high (~1.05 m at 1.75 m)
 # The trunk comes up from the reach until the arms hold it at this reach (leaving the arms room for
 # the walk's bob; between COMFORT_REACH_OF_ARM and MAX_REACH_OF_ARM).
@@ -796,22 +802,27 @@ def tip_for(body: BodyModel, mesh: trimesh.Trimesh, grasp: Grasp, obj_t, mass_kg
             ) -> Tip | None:
     """The Tip for an object standing on the floor (obj_t (3,)) and going onto the floor (goal_z)
     whose weight held level by this two-handed grasp would need more than TIP_MIN_TORQUE_NM at
-    the hands (a large table held by one side); None otherwise. Tipped far enough to lift the
+    the hands (a large table held by one side), or that is flat and has its centre more than
+    TIP_MIN_LEVER_M beyond the hands (a yoga mat held by its end); None otherwise. Tipped far enough to lift the
     near side's bottom TIP_RISE_M off the floor and bring the hands up to TIP_GRIP_OF_STATURE
-    of the stature, where the arms of someone standing upright hold it (at most TIP_MAX_DEG)."""
+    of the stature, where the arms of someone standing upright hold it (at most TIP_MAX_DEG, a flat
+    thing TIP_MAX_FLAT_DEG)."""
     if grasp.style != "two_hand" or float(obj_t[2]) > FLOOR_TOUCH_M or goal_z > FLOOR_TOUCH_M:
         return None
     com = _centre_of_mass(mesh)
     grip = np.mean([h.wrist_t for h in grasp.hands], axis=0)
     d = (com - grip)[:2]
     dist = float(np.linalg.norm(d))
-    if mass_kg * float(-GRAVITY[2]) * dist < TIP_MIN_TORQUE_NM:
+    if dist < 1e-9:
         return None
     d = d / dist
     v = np.asarray(mesh.vertices, float)
     bottom = v[v[:, 2] < v[:, 2].min() + FLOOR_TOUCH_M]
     proj = bottom[:, :2] @ d
     s_far, s_near = float(proj.max()), float(proj.min())
+    flat = float(np.ptp(v[:, 2])) <= TIP_FLAT_OF_LENGTH * (s_far - s_near)
+    if mass_kg * float(-GRAVITY[2]) * dist < TIP_MIN_TORQUE_NM and not (flat and dist > TIP_MIN_LEVER_M):
+        return None
     s_com, s_grip = float(com[:2] @ d), float(grip[:2] @ d)
     if s_far - s_near < 2.0 * TIP_RISE_M or s_far - s_grip <= 1e-6:
         return None
@@ -821,10 +832,11 @@ def tip_for(body: BodyModel, mesh: trimesh.Trimesh, grasp: Grasp, obj_t, mass_kg
     least = float(np.arcsin(min(1.0, TIP_RISE_M / (s_far - s_near))))
     # the grip's height tipped by a: its level distance r from the edge and height h above it turned by a
     r, h = s_far - s_grip, float(grip[2] - point[2])
-    angles = np.radians(np.arange(0.0, TIP_MAX_DEG + 1e-9, 0.5))
+    most = TIP_MAX_FLAT_DEG if flat else TIP_MAX_DEG
+    angles = np.radians(np.arange(0.0, most + 1e-9, 0.5))
     high = np.flatnonzero(r * np.sin(angles) + h * np.cos(angles) + float(obj_t[2])
                           >= TIP_GRIP_OF_STATURE * body.height_m)
-    angle = float(angles[high[0]]) if len(high) else np.radians(TIP_MAX_DEG)
+    angle = float(angles[high[0]]) if len(high) else np.radians(most)
     return Tip(point, axis, max(least, angle), load)
 
 
@@ -1653,7 +1665,9 @@ class Manipulation:
         # Drawn toward the body as it comes up (its edge sliding on the floor), as far as a carried
         # object would be (_carry_targets), and stood up as far as the arms still hold it.
         fwd = facing_vector(stance.yaw)
-        hands_mid = np.mean([p for p, _ in self.grasp.wrists_world(self.obj_t, self.obj_R).values()], axis=0)
+        # (where the hands would be once tipped: tipping swings them toward the far edge)
+        hands_mid = np.mean([p for p, _ in self.grasp.wrists_world(*tip.pose(self.obj_t, self.obj_R, angle)).values()],
+                            axis=0)
         near = max(CARRY_MIN_FORWARD_OF_STATURE * body.height_m,
                    self.grasp.near_face_m + BELLY_CLEARANCE_OF_STATURE * body.height_m)
         cands = BEND_CANDIDATES[BEND_CANDIDATES <= self.bend + 1e-9]
