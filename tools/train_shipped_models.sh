@@ -11,9 +11,10 @@ mkdir -p "$out"
 [ -f "$out/features/manifest.json" ] || $hoigen data features "$out/corpus" --out "$out/features" --workers 2
 common=(--batch-size 16 --lr 0.0005 --warmup 200 --val-every 500 --checkpoint-every 500 --d-model 128
         --layers 4 --heads 4 --velocity-weight 1.0 --save-dtype float32 --seed 0 --threads 2)
-for spec in coarse:10000 refine:8000 nav:10000 finger:6000; do
-  model=${spec%%:*} steps=${spec##*:}
+for spec in coarse:10000:10 refine:8000:10 nav:10000:10 finger:6000:0; do
+  IFS=: read -r model steps feet <<< "$spec"
   resume=()
   [ -d "$out/ckpt/$model/state" ] && resume=(--resume)
-  $hoigen train "$model" --data "$out/features" --out "$out/ckpt/$model" --steps "$steps" "${common[@]}" "${resume[@]}"
+  $hoigen train "$model" --data "$out/features" --out "$out/ckpt/$model" --steps "$steps" --foot-weight "$feet" \
+    "${common[@]}" "${resume[@]}"
 done

@@ -9,6 +9,7 @@ from hoigen.diffusion.denoiser import Denoiser, DenoiserConfig
 from hoigen.diffusion.models import (
     SPECS,
     block,
+    foot_slide_loss,
     relative_loss,
     waypoint_frames,
     wrist_object_points,
@@ -82,6 +83,34 @@ def test_wrist_object_points_are_the_object_points_in_the_wrist_frame():
     np.testing.assert_allclose(got[0, 1, 1], want, atol=1e-9)
     raw_t = torch.tensor(raw)
     assert float(relative_loss(raw_t, raw_t, torch.tensor(K))) == 0.0
+
+
+@pytest.mark.parametrize("layout", ["interaction", "refine", "navigation"])
+def test_foot_slide_loss_is_the_planted_feet_step_and_ignores_swinging_ones(layout):
+    """The left foot's ankle and toe joints slide 1 cm per frame over frames 0-5 where its true
+    label says planted (and 5 cm per frame after, where it swings): the loss is 0.01 m. The
+    right foot is planted and still. Nothing planted: 0."""
+    from hoigen.conventions import ANKLE, FOOT
+    from hoigen.data.features import feature_size
+
+    L = 10
+    true = torch.zeros(1, L, feature_size(layout), dtype=torch.float64)
+    name, first = ("foot_contacts", 0) if layout == "navigation" else ("contacts", 2)
+    c = block(layout, name)
+    true[0, :6, c.start + first] = 1.0  # left planted on frames 0..5
+    true[0, :, c.start + first + 1] = 1.0  # right planted throughout
+    pred = true.clone()
+    pos = block(layout, "joint_positions")
+    x = torch.cat([0.01 * torch.arange(6.0, dtype=torch.float64), 0.05 + 0.05 * torch.arange(4.0, dtype=torch.float64)])
+    for j in (ANKLE["left"], FOOT["left"]):
+        pred[0, :, pos.start + 3 * j] = x
+        pred[0, :, pos.start + 3 * j + 1] = 3.0  # a constant y
+    # 5 left pairs x 2 joints at 0.01, 9 right pairs x 2 joints at 0: mean over 28 steps
+    want = (5 * 2 * 0.01) / (2 * (5 + 9))
+    assert float(foot_slide_loss(layout, pred, true)) == pytest.approx(want, abs=1e-12)
+    assert float(foot_slide_loss(layout, true, true)) == 0.0
+    free = torch.zeros_like(true)
+    assert float(foot_slide_loss(layout, pred, free)) == 0.0
 
 
 def _tiny_net():

@@ -176,3 +176,13 @@ def test_the_four_shipped_models_load_and_meet_their_known_entries():
         m = model.known_mask(known).numpy() > 0.5
         assert x.shape == (1, L, D) and np.isfinite(x).all()
         np.testing.assert_array_equal(x[m], np.broadcast_to(known, x.shape)[m])
+
+
+def test_a_run_saved_before_a_setting_existed_resumes_with_its_default():
+    """Configs saved before `foot_weight` existed read as 0 (the default): they resume with the
+    same settings; a different weight is a different run."""
+    cfg = TrainConfig(model="nav", steps=6)
+    saved = cfg.to_json()
+    del saved["foot_weight"]
+    assert cfg.same_run(saved) == []
+    assert TrainConfig(model="nav", steps=6, foot_weight=10.0).same_run(saved) == ["foot_weight"]

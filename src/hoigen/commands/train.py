@@ -57,6 +57,9 @@ def register(app: typer.Typer) -> None:
         heads: int = typer.Option(4, "--heads", min=1, help="Attention heads."),
         velocity_weight: float = typer.Option(1.0, "--velocity-weight", min=0.0,
                                               help="Weight of the L1 loss on frame-to-frame differences of x0."),
+        foot_weight: float = typer.Option(0.0, "--foot-weight", min=0.0,
+                                          help="Weight of the planted feet's slide (metres per frame; models with "
+                                               "feet: coarse, refine, nav)."),
         interpolate_known: bool = typer.Option(True, "--interpolate-known/--sparse-known",
                                                help="Give the network the known entries interpolated over time (and "
                                                     "predict x0 as that plus its output), or only on their frames."),
@@ -85,6 +88,7 @@ def register(app: typer.Typer) -> None:
         cfg = TrainConfig(model=model, steps=steps, batch_size=batch_size, lr=lr, warmup_steps=warmup,
                           val_every=val_every, checkpoint_every=checkpoint_every, seed=seed, d_model=d_model,
                           layers=layers, heads=heads, save_dtype=save_dtype, velocity_weight=velocity_weight,
+                          foot_weight=foot_weight,
                           known_interpolation=interpolate_known, residual_on_known=interpolate_known)
         import os
 
@@ -105,7 +109,7 @@ def register(app: typer.Typer) -> None:
 
             options = {"steps": steps, "batch-size": batch_size, "lr": lr, "warmup": warmup, "val-every": val_every,
                        "checkpoint-every": checkpoint_every, "d-model": d_model, "layers": layers, "heads": heads,
-                       "velocity-weight": velocity_weight, "sparse-known": not interpolate_known,
+                       "velocity-weight": velocity_weight, "foot-weight": foot_weight, "sparse-known": not interpolate_known,
                        "save-dtype": save_dtype, "seed": seed, "threads": threads}
             doc = train(cfg, data, out, resume=resume, force=force, device=device,
                         command=_command_line(model, data, out, options),

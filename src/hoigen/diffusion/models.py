@@ -20,7 +20,7 @@ import dataclasses
 
 import torch
 
-from hoigen.conventions import WAYPOINT_EVERY_FRAMES, WINDOW_FRAMES, WRIST
+from hoigen.conventions import ANKLE, FOOT, WAYPOINT_EVERY_FRAMES, WINDOW_FRAMES, WRIST
 from hoigen.data.features import LAYOUTS, feature_size
 from hoigen.diffusion.denoiser import DenoiserConfig
 from hoigen.diffusion.sampler import Conditions
@@ -196,9 +196,39 @@ def relative_loss(pred_raw: torch.Tensor, true_raw: torch.Tensor, points: torch.
     return (err * held).sum() / held.sum().clamp_min(1.0)
 
 
-def extra_loss(model_spec: ModelSpec, x0_pred: torch.Tensor, batch: dict, stats) -> torch.Tensor | None:
-    """The model's loss beyond the L1 on x0 (RefineNet's relative loss, weighted), or None."""
-    if model_spec.name != "refine":
-        return None
-    return RELATIVE_LOSS_WEIGHT * relative_loss(stats.denormalize(x0_pred), stats.denormalize(batch["x"]),
-                                                batch["object_points"].float())
+# --- planted feet ------------------------------------------------------------------------------
+
+FOOT_CONTACT_BLOCKS = {"interaction": ("contacts", 2), "refine": ("contacts", 2), "navigation": ("foot_contacts", 0)}
+
+
+def foot_slide_loss(layout: str, pred_raw: torch.Tensor, true_raw: torch.Tensor) -> torch.Tensor:
+    """Mean horizontal step (metres per frame) of the predicted ankle and toe-ball joints over the
+    frame pairs where the true label has that foot planted on both frames (MDM's foot-contact
+    loss, with our labels); 0 when no foot is planted. `layout`: a feature layout with feet labels;
+    pred_raw, true_raw (B, L, D) in feature units."""
+    name, first = FOOT_CONTACT_BLOCKS[layout]
+    c = block(layout, name)
+    planted = true_raw[..., c.start + first:c.start + first + 2] > CONTACT_ON  # (B, L, 2) left, right
+    both = (planted[:, 1:] & planted[:, :-1]).to(pred_raw.dtype)  # (B, L-1, 2)
+    pos = block(layout, "joint_positions")
+    steps = []
+    for k, side in enumerate(("left", "right")):
+        for j in (ANKLE[side], FOOT[side]):
+            xy = pred_raw[..., pos.start + 3 * j:pos.start + 3 * j + 2]
+            steps.append((xy.diff(dim=1).norm(dim=-1) * both[..., k]))
+    weight = 2.0 * both.sum()
+    return torch.stack(steps).sum() / weight.clamp_min(1.0)
+
+
+def extra_loss(model_spec: ModelSpec, x0_pred: torch.Tensor, batch: dict, stats,
+               foot_weight: float = 0.0) -> torch.Tensor | None:
+    """The model's loss beyond the L1 on x0 (RefineNet's relative loss, weighted; `foot_weight` x
+    the foot-slide loss for the models with feet), or None."""
+    terms = []
+    if model_spec.name == "refine":
+        terms.append(RELATIVE_LOSS_WEIGHT * relative_loss(stats.denormalize(x0_pred), stats.denormalize(batch["x"]),
+                                                          batch["object_points"].float()))
+    if foot_weight and model_spec.features in FOOT_CONTACT_BLOCKS:
+        terms.append(foot_weight * foot_slide_loss(model_spec.features, stats.denormalize(x0_pred),
+                                                   stats.denormalize(batch["x"])))
+    return sum(terms) if terms else None

@@ -41,6 +41,7 @@ class TrainConfig:
     warmup_steps: int = 200
     grad_clip: float = 1.0
     velocity_weight: float = 1.0  # L1 on the frame-to-frame differences of x0 too (MDM's velocity loss)
+    foot_weight: float = 0.0  # x the planted feet's slide in metres per frame (models.foot_slide_loss)
     ema_beta: float = 0.995
     ema_after: int = 100  # EMA starts copying after this many steps (ema-pytorch's warm-up follows)
     val_every: int = 500
@@ -68,7 +69,8 @@ class TrainConfig:
         """The settings that differ from a saved run's (steps and checkpoint cadence may change)."""
         free = {"steps", "val_every", "checkpoint_every", "save_dtype", "val_windows"}
         mine = self.to_json()
-        return [k for k in mine if k not in free and k in other and other[k] != mine[k]]
+        defaults = {f.name: f.default for f in dataclasses.fields(self)}
+        return [k for k in mine if k not in free and other.get(k, defaults[k]) != mine[k]]
 
 
 @dataclasses.dataclass
@@ -134,9 +136,11 @@ def batch_of(ds, idx: np.ndarray, device) -> dict:
 
 
 def diffusion_step_loss(net, model_spec, batch: dict, stats, t: torch.Tensor, noise: torch.Tensor,
-                        schedule: NoiseSchedule, velocity_weight: float = 0.0) -> torch.Tensor:
+                        schedule: NoiseSchedule, velocity_weight: float = 0.0, foot_weight: float = 0.0
+                        ) -> torch.Tensor:
     """The training loss of one batch at timesteps t (B,) with noise (B, L, D): L1 on x0, plus
-    `velocity_weight` x L1 on its frame-to-frame differences, plus RefineNet's relative loss."""
+    `velocity_weight` x L1 on its frame-to-frame differences, plus RefineNet's relative loss and
+    `foot_weight` x the foot-slide loss (models.extra_loss)."""
     cond = model_spec.conditions(batch, stats)
     x0 = batch["x"]
     x_t = schedule.add_noise(x0, noise, t)
@@ -144,7 +148,7 @@ def diffusion_step_loss(net, model_spec, batch: dict, stats, t: torch.Tensor, no
     loss = l1_loss(pred, x0)
     if velocity_weight:
         loss = loss + velocity_weight * l1_loss(pred.diff(dim=1), x0.diff(dim=1))
-    more = extra_loss(model_spec, pred, batch, stats)
+    more = extra_loss(model_spec, pred, batch, stats, foot_weight)
     return loss if more is None else loss + more
 
 
@@ -158,7 +162,7 @@ def step_noise(seed: int, step: int, shape: tuple, device) -> tuple[torch.Tensor
 
 @torch.no_grad()
 def validation_loss(net, model_spec, ds, stats, schedule, windows: int, batch_size: int, device,
-                    velocity_weight: float = 0.0) -> float:
+                    velocity_weight: float = 0.0, foot_weight: float = 0.0) -> float:
     """Mean loss of up to `windows` validation windows at fixed timesteps and noise."""
     n = min(len(ds), windows)
     if n == 0:
@@ -173,7 +177,7 @@ def validation_loss(net, model_spec, ds, stats, schedule, windows: int, batch_si
         idx = np.arange(a, min(n, a + batch_size))
         b = batch_of(ds, idx, device)
         loss = diffusion_step_loss(net, model_spec, b, stats, t_all[idx].to(device), noise_all[idx].to(device), schedule,
-                                   velocity_weight)
+                                   velocity_weight, foot_weight)
         total += float(loss) * len(idx)
     net.train(was)
     return total / n
@@ -280,7 +284,8 @@ def train(cfg: TrainConfig, data_dir: str | os.PathLike, out: str | os.PathLike,
         mine = slice(dist.rank * per_rank, (dist.rank + 1) * per_rank)
         batch = batch_of(ds, idx[mine], dist.device)
         torch.manual_seed(cfg.seed * _SEED_STRIDE + step * 131 + dist.rank)  # dropout
-        loss = diffusion_step_loss(ddp, model_spec, batch, stats, t[mine], noise[mine], schedule, cfg.velocity_weight)
+        loss = diffusion_step_loss(ddp, model_spec, batch, stats, t[mine], noise[mine], schedule, cfg.velocity_weight,
+                                   cfg.foot_weight)
         opt.zero_grad(set_to_none=True)
         loss.backward()
         if cfg.grad_clip:
@@ -302,7 +307,7 @@ def train(cfg: TrainConfig, data_dir: str | os.PathLike, out: str | os.PathLike,
         done = step + 1
         if dist.main and (done % cfg.val_every == 0 or done == cfg.steps) and len(val):
             last_val = validation_loss(ema.ema_model, model_spec, val, stats, schedule, cfg.val_windows,
-                                       per_rank * dist.world, dist.device, cfg.velocity_weight)
+                                       per_rank * dist.world, dist.device, cfg.velocity_weight, cfg.foot_weight)
             val_history.append([done, last_val])
             event["val_loss"] = last_val
         if done % cfg.checkpoint_every == 0 or done == end:
