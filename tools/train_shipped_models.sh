@@ -11,7 +11,7 @@ mkdir -p "$out"
 [ -f "$out/features/manifest.json" ] || $hoigen data features "$out/corpus" --out "$out/features" --workers 2
 common=(--batch-size 16 --lr 0.0005 --warmup 200 --val-every 500 --checkpoint-every 500 --d-model 128
         --layers 4 --heads 4 --velocity-weight 1.0 --save-dtype float32 --seed 0 --threads 2)
-for spec in coarse:10000:10 refine:8000:10 nav:10000:10 finger:6000:0; do
+for spec in coarse:10000:0 refine:8000:0 nav:10000:0 finger:6000:0; do  # model:steps:foot weight
   IFS=: read -r model steps feet <<< "$spec"
   resume=()
   [ -d "$out/ckpt/$model/state" ] && resume=(--resume)
