@@ -118,6 +118,31 @@ def test_a_path_behind_starts_with_back_steps_and_turns_the_short_way(body, turn
     assert np.linalg.norm(clip.trans[-1, :2] - path[-1]) < 0.1
 
 
+@pytest.mark.parametrize("turn_sign", [1.0, -1.0])
+def test_with_no_room_ahead_a_quarter_turn_is_a_step_back_turning_not_a_turn_on_the_spot(body, turn_sign):
+    """A path 100 deg off the facing, walked with no room ahead for an arc (room_scale -1, what
+    the carry tries when an arc takes the box into the shelf it came off): back steps first that
+    move the pelvis 0.3 m or more back turning toward the path, the rest turned within the walk,
+    and less of it turning on the spot than with the turn on the spot of room_scale 0 (the only
+    way before)."""
+    start = standing_state(body, [0.0, 0.0], 0.0)
+    heading = np.radians(100.0) * turn_sign
+    path = np.array([[0.0, 0.0]]) + np.linspace(0.3, 3.0, 4)[:, None] * facing_vector(heading)[None]
+    clip = walk(body, start, path, rng=5, room_scale=-1.0)
+    assert_quality(body, clip, start)
+    first = clip.phases[0] if clip.phases[0]["name"] == "back_step" else clip.phases[1]
+    assert first["name"] == "back_step"
+    back = clip.trans[first["end"], :2] - clip.trans[0, :2]
+    assert back @ facing_vector(0.0) < -0.3
+    yaw = pelvis_yaw(clip)
+    assert turn_sign * (yaw[first["end"]] - yaw[0]) > np.radians(20.0)  # toward the path, from back there
+    assert spot_turn_fraction(clip) < MAX_SPOT_FRACTION
+    assert np.sign(yaw[-1] - yaw[0]) == turn_sign and abs(yaw[-1] - yaw[0]) < np.radians(100.0 + 45.0)
+    assert np.linalg.norm(clip.trans[-1, :2] - path[-1]) < 0.1
+    on_spot = walk(body, start, path, rng=5, room_scale=0.0)
+    assert spot_turn_fraction(clip) < spot_turn_fraction(on_spot)
+
+
 def test_the_longest_turn_in_one_go_has_the_known_answer():
     from hoigen.geometry.rotations import heading_rotation, matrix_to_axis_angle
     from hoigen.procedural.locomotion import _longest_turn

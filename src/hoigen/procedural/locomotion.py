@@ -124,6 +124,10 @@ RETREAT_MIN_RAD = np.radians(120.0)
 RETREAT_MIN_PATH_M = 1.0
 RETREAT_M = 0.3
 RETREAT_TURN_RAD = np.radians(45.0)
+# Where there is no room ahead for an arc (walk's room_scale < 0: furniture or a wall in front), a
+# path starting more than TURN_BEFORE_WALK_RAD off the facing starts with back steps of
+# BACK_TURN_M that turn all the way toward it (a drop step back from a shelf), not a turn on the spot.
+BACK_TURN_M = 0.45
 # ... and one starting within EITHER_WAY_RAD of straight behind is walked both ways round and the
 # one whose longest turn in one go (_longest_turn) is shorter taken (walk).
 EITHER_WAY_RAD = np.radians(30.0)
@@ -1013,7 +1017,8 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     carry_mass_kg: mass in the hands (kg); with upper_body_hold the trunk leans back with it.
     rng: varies speed, stride, step width, arm swing, bob, sway, lean. room_scale: how much room
     the walk's curves take, scaling the radius of the turns within the walk and the smoothing of
-    the path's corners (< 1 where furniture is close; 0: turn on the spot, least smoothing).
+    the path's corners (< 1 where furniture is close; 0: turn on the spot, least smoothing; < 0:
+    step back while turning, least smoothing).
 
     Plans: a path starting more than 10 deg off the facing is entered on an arc tangent to the
     facing (radius 0.45 m, the short way round), turning within the first steps; one starting
@@ -1024,7 +1029,9 @@ def walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad: float | None = N
     doubles back (turns > 130 deg within 0.6 m) the walk stops and
     the next piece again starts on an arc; an end_yaw up to 120 deg off the path's end heading is
     turned into over the last metre of footprints, beyond that with a turn in place. The turn on
-    the spot remains only where no arc fits. The head turns toward the heading 0.25 s ahead.
+    the spot remains only where no arc fits. room_scale < 0 (no room ahead for an arc): a path
+    starting more than 40 deg off the facing starts with back steps (0.45 m) turning all the way
+    toward it. The head turns toward the heading 0.25 s ahead.
     The returned clip's frame 0 equals `start`'s last frame; feet contacts (columns 2, 3) are 1
     during stance; object poses in `start` are held (carried ones follow the body).
     """
@@ -1115,7 +1122,15 @@ def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stri
     turn0 = float(wrap_angle(head0 - yaw_now))
     start_xy = st.pelvis[:2]
     arc_side = None
-    if abs(turn0) > RETREAT_MIN_RAD and path.length > RETREAT_MIN_PATH_M * gait.scale:
+    if room_scale < 0.0 and abs(turn0) > TURN_BEFORE_WALK_RAD and path.length > RETREAT_MIN_PATH_M * gait.scale:
+        back_xy = start_xy - facing_vector(yaw_now) * BACK_TURN_M * gait.scale
+        rest = _smooth_path(back_xy, path_xy, sigma)
+        _, head_b = rest.at(min(0.3 * gait.scale, rest.length / 2))
+        back_turn = float(wrap_angle(head_b - yaw_now))
+        lead = "left" if back_turn > 0 else "right"
+        steps = _shuffle_steps(body, gait, feet, start_xy, back_xy, yaw_now, yaw_now + back_turn, lead)
+        start_xy, yaw_now = back_xy, yaw_now + back_turn
+    elif abs(turn0) > RETREAT_MIN_RAD and path.length > RETREAT_MIN_PATH_M * gait.scale:
         if abs(turn0) > np.pi - EITHER_WAY_RAD:
             behind = True
             if flip:

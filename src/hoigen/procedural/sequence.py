@@ -91,8 +91,9 @@ CARRY_CLEARANCE_M = 0.015  # a carrying walk whose body or object goes deeper in
 # bound of `hoigen eval motion` is 2 cm, measured more finely: a margin below it)
 CARRY_CHECK_EVERY = 2  # frames
 # A walk that goes into furniture is re-made keeping closer to its path (locomotion.walk's
-# room_scale: tighter turns and corners; 0: turning on the spot before walking straight off).
-ROOM_SCALE_TRIES = (1.0, 0.5, 0.25, 0.0)
+# room_scale: tighter turns and corners; -1: stepping back while turning before walking straight
+# off; 0: turning on the spot).
+ROOM_SCALE_TRIES = (1.0, 0.5, 0.25, -1.0, 0.0)
 # A carrying walk that goes into the furniture though, its object going onto a top (a goal this far
 # off the floor), is tried again with the object carried at least CARRY_OVER_TOP_M above that top.
 CARRY_OVER_TOP_M = 0.03
