@@ -224,11 +224,13 @@ def extra_loss(model_spec: ModelSpec, x0_pred: torch.Tensor, batch: dict, stats,
                foot_weight: float = 0.0) -> torch.Tensor | None:
     """The model's loss beyond the L1 on x0 (RefineNet's relative loss, weighted; `foot_weight` x
     the foot-slide loss for the models with feet), or None."""
+    feet = bool(foot_weight) and model_spec.features in FOOT_CONTACT_BLOCKS
+    if model_spec.name != "refine" and not feet:
+        return None
+    pred, true = stats.denormalize(x0_pred), stats.denormalize(batch["x"])
     terms = []
     if model_spec.name == "refine":
-        terms.append(RELATIVE_LOSS_WEIGHT * relative_loss(stats.denormalize(x0_pred), stats.denormalize(batch["x"]),
-                                                          batch["object_points"].float()))
-    if foot_weight and model_spec.features in FOOT_CONTACT_BLOCKS:
-        terms.append(foot_weight * foot_slide_loss(model_spec.features, stats.denormalize(x0_pred),
-                                                   stats.denormalize(batch["x"])))
-    return sum(terms) if terms else None
+        terms.append(RELATIVE_LOSS_WEIGHT * relative_loss(pred, true, batch["object_points"].float()))
+    if feet:
+        terms.append(foot_weight * foot_slide_loss(model_spec.features, pred, true))
+    return sum(terms)

@@ -1665,16 +1665,16 @@ class Manipulation:
         # Drawn toward the body as it comes up (its edge sliding on the floor), as far as a carried
         # object would be (_carry_targets), and stood up as far as the arms still hold it.
         fwd = facing_vector(stance.yaw)
-        # (where the hands would be once tipped: tipping swings them toward the far edge)
-        hands_mid = np.mean([p for p, _ in self.grasp.wrists_world(*tip.pose(self.obj_t, self.obj_R, angle)).values()],
-                            axis=0)
+        # (where the hands are once tipped: tipping swings them toward the far edge)
+        tipped_t, tipped_R = tip.pose(self.obj_t, self.obj_R, angle)
+        hands_mid = np.mean([p for p, _ in self.grasp.wrists_world(tipped_t, tipped_R).values()], axis=0)
         near = max(CARRY_MIN_FORWARD_OF_STATURE * body.height_m,
                    self.grasp.near_face_m + BELLY_CLEARANCE_OF_STATURE * body.height_m)
         cands = BEND_CANDIDATES[BEND_CANDIDATES <= self.bend + 1e-9]
         trc, roc, pbc = bent_body(body, stance, cands, posture=self.posture)
         pull = np.zeros(3)  # (from the upright pelvis)
         pull[:2] = fwd * min(0.0, near - float((hands_mid[:2] - trc[0, :2]) @ fwd))
-        end_t, end_R = tip.pose(self.obj_t + pull, self.obj_R, angle)
+        end_t, end_R = tipped_t + pull, tipped_R  # (tip.pose moves with the object's position)
         ends = self.grasp.wrists_world(end_t, end_R)
         jc, _ = body.fk(trc, roc, pbc, None)
         # (the walk that follows straightens the knees: the shoulders as high as standing)

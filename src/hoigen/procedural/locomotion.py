@@ -1122,14 +1122,13 @@ def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stri
     turn0 = float(wrap_angle(head0 - yaw_now))
     start_xy = st.pelvis[:2]
     arc_side = None
+    back_xy = None
     if room_scale < 0.0 and abs(turn0) > TURN_BEFORE_WALK_RAD and path.length > RETREAT_MIN_PATH_M * gait.scale:
+        # (no room ahead: the back steps turn toward the path as it lies from where they end)
         back_xy = start_xy - facing_vector(yaw_now) * BACK_TURN_M * gait.scale
-        rest = _smooth_path(back_xy, path_xy, sigma)
-        _, head_b = rest.at(min(0.3 * gait.scale, rest.length / 2))
+        path = _smooth_path(back_xy, path_xy, sigma)
+        _, head_b = path.at(min(0.3 * gait.scale, path.length / 2))
         back_turn = float(wrap_angle(head_b - yaw_now))
-        lead = "left" if back_turn > 0 else "right"
-        steps = _shuffle_steps(body, gait, feet, start_xy, back_xy, yaw_now, yaw_now + back_turn, lead)
-        start_xy, yaw_now = back_xy, yaw_now + back_turn
     elif abs(turn0) > RETREAT_MIN_RAD and path.length > RETREAT_MIN_PATH_M * gait.scale:
         if abs(turn0) > np.pi - EITHER_WAY_RAD:
             behind = True
@@ -1137,12 +1136,12 @@ def _walk(body: BodyModel, start: Clip, path_xy, *, end_yaw_rad, speed_mps, stri
                 turn0 -= float(np.sign(turn0)) * 2.0 * np.pi
         back_turn = float(np.sign(turn0)) * RETREAT_TURN_RAD
         back_xy = start_xy - facing_vector(yaw_now) * RETREAT_M * gait.scale
-        lead = "left" if turn0 > 0 else "right"
+        path = _smooth_path(back_xy, path_xy, sigma)
+    if back_xy is not None:
+        lead = "left" if back_turn > 0 else "right"
         steps = _shuffle_steps(body, gait, feet, start_xy, back_xy, yaw_now, yaw_now + back_turn, lead)
         start_xy, yaw_now = back_xy, yaw_now + back_turn
     # A path starting off the facing: walk off along the facing and turn within the first steps.
-    if steps:
-        path = _smooth_path(start_xy, path_xy, sigma)
     curved = _curved_start(path, yaw_now, gait.scale, room_scale)
     if curved is not None:
         path = _smooth_path(start_xy, curved[0], ARC_BLEND_SIGMA_M * gait.scale)
